@@ -1,0 +1,1 @@
+"""Studies, statistics, tables, plots, reports and the command line."""

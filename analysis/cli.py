@@ -1,0 +1,246 @@
+"""The ``swarmpath`` command: thin argparse subcommands over the library.
+
+Every subcommand parses its options, calls the library and prints. Bad input
+(an :class:`planners.InputError`, or an argparse error) prints one line on stderr
+and exits with status 2, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import os
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+from planners import BOUNDARY_MODES, InputError, make_solver
+from scenarios import BENCHMARKS, benchmark
+
+__all__ = ["main", "build_parser"]
+
+log = logging.getLogger(__name__)
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line: ``swarmpath optimize: error: ...``."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+# -- option types: each rejects a bad value with a message naming it ----------------
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text}")
+    return value
+
+
+def _nonneg(text: str) -> float:
+    value = _finite(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
+def _inertia(text: str) -> float | tuple[float, float]:
+    """``0.7`` (constant) or ``0.9:0.4`` (linear schedule)."""
+    parts = text.split(":")
+    if len(parts) > 2:
+        raise argparse.ArgumentTypeError(f"expected W or START:END, got {text!r}")
+    values = tuple(_nonneg(p) for p in parts)
+    return values[0] if len(values) == 1 else values
+
+
+def _range(text: str) -> tuple[float, float]:
+    parts = text.split(":")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"expected LOW:HIGH, got {text!r}")
+    lo, hi = (_nonneg(p) for p in parts)
+    if lo > hi:
+        raise argparse.ArgumentTypeError(f"LOW must be <= HIGH, got {text!r}")
+    return lo, hi
+
+
+def _output_path(text: str) -> Path:
+    """A file path we can write to: checked before any work is done."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a directory")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise argparse.ArgumentTypeError(f"directory {parent} does not exist")
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise argparse.ArgumentTypeError(f"{text} is not writable")
+    return path
+
+
+def _add_swarm_options(p: argparse.ArgumentParser, *, iterations: int) -> None:
+    """Options shared by every swarm solver (see planners.PSO for their meaning)."""
+    g = p.add_argument_group("swarm parameters")
+    g.add_argument("--particles", type=_positive_int, default=20, help="swarm size (default 20)")
+    g.add_argument(
+        "--iterations",
+        type=_positive_int,
+        default=iterations,
+        help=f"maximum iterations (default {iterations})",
+    )
+    g.add_argument(
+        "--w",
+        type=_inertia,
+        default=(0.9, 0.4),
+        metavar="W|START:END",
+        help="inertia weight, constant or a linear schedule (default 0.9:0.4)",
+    )
+    g.add_argument("--c1", type=_nonneg, default=2.0, help="cognitive coefficient (default 2)")
+    g.add_argument("--c2", type=_nonneg, default=2.0, help="social coefficient (default 2)")
+    g.add_argument(
+        "--vmax",
+        type=_finite,
+        default=0.2,
+        help="velocity limit as a fraction of each dimension's range (default 0.2)",
+    )
+    g.add_argument(
+        "--boundary",
+        choices=BOUNDARY_MODES,
+        default="clip",
+        help="positions leaving the box: clip (keep velocity), absorb (zero it) "
+        "or reflect (default clip)",
+    )
+    g.add_argument(
+        "--max-nfev", type=_positive_int, default=None, help="stop before exceeding N evaluations"
+    )
+    g.add_argument("--target", type=_finite, default=None, help="stop when best <= TARGET")
+    g.add_argument(
+        "--reset-range",
+        type=_range,
+        default=None,
+        metavar="LOW:HIGH",
+        help="VPSO only: reset factor range (default 0.25:0.75; the other reading is 0.5:1)",
+    )
+
+
+def _swarm_params(args: argparse.Namespace) -> dict[str, Any]:
+    params: dict[str, Any] = {
+        "particles": args.particles,
+        "iterations": args.iterations,
+        "w": args.w,
+        "c1": args.c1,
+        "c2": args.c2,
+        "vmax": args.vmax,
+        "boundary": args.boundary,
+        "max_nfev": args.max_nfev,
+        "target": args.target,
+    }
+    if args.reset_range is not None:
+        if not args.solver.startswith("vpso"):
+            raise InputError(f"--reset-range applies to vpso only, not to {args.solver!r}")
+        params["reset_range"] = args.reset_range
+    return params
+
+
+def _write_json(path: Path, payload: dict[str, Any]) -> None:
+    try:
+        path.write_text(json.dumps(payload, indent=2, allow_nan=False) + "\n")
+    except OSError as exc:
+        raise InputError(f"cannot write {path}: {exc.strerror}") from None
+
+
+# -- subcommands -------------------------------------------------------------------
+def _cmd_optimize(args: argparse.Namespace) -> int:
+    problem = benchmark(args.function, args.dim, args.instance)
+    solver = make_solver(args.solver, **_swarm_params(args))
+    result = solver.solve(problem, rng=args.seed)
+    print(
+        f"{result.solver} on {result.problem}: best f = {result.fun:.6g} "
+        f"after {result.nit} iterations, {result.nfev} evaluations, "
+        f"{result.wall_time_s:.3f} s ({result.message})"
+    )
+    if args.json is not None:
+        payload = result.to_dict()
+        payload["params"] = solver.params()
+        payload["instance"] = args.instance
+        _write_json(args.json, payload)
+        print(f"wrote {args.json}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``swarmpath`` argument parser with all its subcommands."""
+    parser = _Parser(
+        prog="swarmpath",
+        description="Particle swarm optimisation (PSO, VPSO) for multi-robot path planning.",
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    p = sub.add_parser(
+        "optimize",
+        help="minimise a benchmark function with one solver and seed",
+        description="Minimise one of the benchmark functions with PSO or VPSO.",
+    )
+    p.add_argument("--function", required=True, choices=list(BENCHMARKS), help="benchmark function")
+    p.add_argument("--dim", required=True, type=_positive_int, help="dimension (>= 2 rosenbrock)")
+    p.add_argument(
+        "--instance",
+        type=_nonneg_int,
+        default=0,
+        help="0 = textbook function, K >= 1 = seeded shift of the optimum (default 0)",
+    )
+    p.add_argument("--solver", required=True, choices=["pso", "vpso"], help="solver")
+    p.add_argument("--seed", required=True, type=_nonneg_int, help="random seed")
+    _add_swarm_options(p, iterations=1000)
+    p.add_argument("--json", type=_output_path, default=None, help="write the result here")
+    p.set_defaults(run=_cmd_optimize)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``swarmpath`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    run: Callable[[argparse.Namespace], int] = args.run
+    try:
+        return run(args)
+    except InputError as exc:
+        print(f"swarmpath {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"swarmpath {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

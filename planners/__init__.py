@@ -1,0 +1,34 @@
+"""Solvers and the problem interface."""
+
+from ._errors import InputError
+from ._problem import Problem, check_problem
+from ._pso import (
+    BOUNDARY_MODES,
+    PSO,
+    VPSO,
+    apply_bounds,
+    clamp_velocity,
+    reset_velocity,
+    velocity_update,
+)
+from ._registry import SOLVERS, Solver, make_solver, register_solver, solver_names
+from ._result import OptimizeResult
+
+__all__ = [
+    "BOUNDARY_MODES",
+    "InputError",
+    "OptimizeResult",
+    "PSO",
+    "Problem",
+    "SOLVERS",
+    "Solver",
+    "VPSO",
+    "apply_bounds",
+    "check_problem",
+    "clamp_velocity",
+    "make_solver",
+    "register_solver",
+    "reset_velocity",
+    "solver_names",
+    "velocity_update",
+]

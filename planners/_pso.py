@@ -1,0 +1,414 @@
+"""PSO and VPSO: one vectorised update kernel, two velocity rules.
+
+Array layout: independent runs along axis 0, particles along axis -2, dimensions
+along axis -1, so a batch of ``R`` runs of ``n`` particles in ``d`` dimensions is
+``(R, n, d)``. One iteration of every run in the batch is a handful of numpy calls.
+
+Random numbers: each run owns a :class:`numpy.random.Generator`. The initial swarm
+takes ``n*d`` uniforms for the positions then ``n*d`` for the velocities, so PSO
+and VPSO given the same seed start from the same swarm. Each iteration then takes
+``m*n*d`` uniforms, ``m = 2`` for PSO (``r1``, ``r2``) and ``m = 3`` for VPSO (the
+reset factor too), drawn for a block of iterations at a time. The block size
+depends only on ``m``, ``n`` and ``d``, never on the number of runs, which is why
+a run of :meth:`PSO.solve_many` is bit-identical to :meth:`PSO.solve` with the same
+seed.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ._errors import InputError
+from ._problem import Problem, check_problem
+from ._result import OptimizeResult
+
+__all__ = [
+    "PSO",
+    "VPSO",
+    "velocity_update",
+    "clamp_velocity",
+    "reset_velocity",
+    "apply_bounds",
+    "BOUNDARY_MODES",
+]
+
+#: How positions that leave the box are handled (see :func:`apply_bounds`).
+BOUNDARY_MODES = ("clip", "absorb", "reflect")
+
+# Uniforms drawn per run per block of iterations (about 1 MiB of doubles).
+_BLOCK_DOUBLES = 1 << 17
+
+
+def velocity_update(
+    X: np.ndarray,
+    V: np.ndarray,
+    P: np.ndarray,
+    G: np.ndarray,
+    *,
+    w: float,
+    c1: float,
+    c2: float,
+    r1: np.ndarray,
+    r2: np.ndarray,
+) -> np.ndarray:
+    """The standard PSO velocity update (NOTES.md section 1), before any limit.
+
+    ``V' = w V + c1 r1 (P - X) + c2 r2 (G - X)``, element-wise.
+
+    Parameters
+    ----------
+    X, V, P : ndarray, shape (..., n, d)
+        Positions, velocities and personal bests.
+    G : ndarray, shape (..., 1, d) or broadcastable
+        The swarm's best position.
+    w, c1, c2 : float
+        Inertia weight and acceleration coefficients.
+    r1, r2 : ndarray, shape (..., n, d)
+        Uniform random numbers on [0, 1), fresh per particle and dimension.
+    """
+    return w * V + c1 * r1 * (P - X) + c2 * r2 * (G - X)
+
+
+def clamp_velocity(V: np.ndarray, vmax: np.ndarray) -> np.ndarray:
+    """Standard PSO limit: components beyond ``+-vmax`` become exactly ``+-vmax``."""
+    return np.clip(V, -vmax, vmax)
+
+
+def reset_velocity(
+    V: np.ndarray,
+    vmax: np.ndarray,
+    u: np.ndarray,
+    low: float = 0.25,
+    high: float = 0.75,
+) -> np.ndarray:
+    """VPSO limit (NOTES.md section 2): a random reset that keeps the sign.
+
+    A component with ``|V| > vmax`` becomes ``sign(V) * (low + (high - low) u) * vmax``;
+    every other component is unchanged. The default range [0.25, 0.75] is the
+    reading ``(0.5 + R) / 2`` of the paper; ``low=0.5, high=1.0`` is the reading
+    ``0.5 + R / 2``.
+
+    Parameters
+    ----------
+    V : ndarray, shape (..., n, d)
+        Velocities after :func:`velocity_update`.
+    vmax : ndarray, shape (d,)
+        Velocity limit per dimension.
+    u : ndarray, shape (..., n, d)
+        Uniform random numbers on [0, 1), fresh per component.
+    low, high : float
+        The range of the reset factor.
+    """
+    reset = np.copysign((low + (high - low) * u) * vmax, V)
+    return np.where(np.abs(V) > vmax, reset, V)
+
+
+def apply_bounds(
+    X: np.ndarray, V: np.ndarray, lower: np.ndarray, upper: np.ndarray, mode: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """Bring positions that left the box back into it.
+
+    Modes
+    -----
+    ``"clip"`` (default)
+        The position is clipped to the nearest bound; the velocity is kept, so
+        the particle is pulled back by its attractors. Cheapest.
+    ``"absorb"``
+        As ``"clip"``, and the velocity component that crossed is set to zero.
+    ``"reflect"``
+        The position is mirrored at the bound it crossed and that velocity
+        component reversed (then clipped, for steps longer than the box).
+    """
+    if mode == "clip":
+        return np.clip(X, lower, upper), V
+    below, above = X < lower, X > upper
+    out = below | above
+    if mode == "absorb":
+        return np.clip(X, lower, upper), np.where(out, 0.0, V)
+    X = np.where(below, 2 * lower - X, np.where(above, 2 * upper - X, X))
+    return np.clip(X, lower, upper), np.where(out, -V, V)
+
+
+@dataclass(frozen=True)
+class PSO:
+    """Standard particle swarm optimisation with the velocity clamped to ``+-Vmax``.
+
+    Parameters
+    ----------
+    particles : int, default 20
+        Swarm size ``n``.
+    iterations : int, default 1000
+        Maximum number of iterations (velocity and position updates).
+    w : float or (float, float), default (0.9, 0.4)
+        Inertia weight: a constant, or a linear schedule from ``w[0]`` at the first
+        iteration to ``w[1]`` at the last of ``iterations``.
+    c1, c2 : float, default 2.0
+        Cognitive and social acceleration coefficients (the paper's c1 = c2 = 2).
+    vmax : float, default 0.2
+        Velocity limit as a fraction of each dimension's range ``upper - lower``.
+    boundary : {"clip", "absorb", "reflect"}, default "clip"
+        How positions that leave the box are handled, see :func:`apply_bounds`.
+    max_nfev : int, optional
+        Stop before an iteration would exceed this many evaluations (whole
+        swarms only: at most ``max_nfev // particles - 1`` iterations).
+    target : float, optional
+        Stop a run as soon as its best value is ``<= target``; ``success`` then
+        says whether the target was reached.
+
+    Notes
+    -----
+    The initial positions are uniform in the box and the initial velocities
+    uniform in ``[-Vmax, Vmax]``. A non-finite objective value (NaN, +-inf)
+    ranks worst: it never becomes a personal or global best.
+    """
+
+    particles: int = 20
+    iterations: int = 1000
+    w: float | tuple[float, float] = (0.9, 0.4)
+    c1: float = 2.0
+    c2: float = 2.0
+    vmax: float = 0.2
+    boundary: str = "clip"
+    max_nfev: int | None = None
+    target: float | None = None
+
+    name: ClassVar[str] = "pso"
+    # Uniform arrays per iteration that the velocity rule needs beyond r1, r2.
+    _rule_uniforms: ClassVar[int] = 0
+
+    def __post_init__(self) -> None:
+        n = self.name
+        _check_int(n, "particles", self.particles, 1)
+        _check_int(n, "iterations", self.iterations, 1)
+        if isinstance(self.w, tuple | list):
+            if len(self.w) != 2:
+                raise InputError(f"{n}: w must be a number or a pair (start, end), got {self.w}")
+            object.__setattr__(self, "w", tuple(float(v) for v in self.w))
+            for v in self.w:
+                _check_real(n, "w", v, 0.0)
+        else:
+            _check_real(n, "w", self.w, 0.0)
+        _check_real(n, "c1", self.c1, 0.0)
+        _check_real(n, "c2", self.c2, 0.0)
+        _check_real(n, "vmax", self.vmax, 0.0, strict=True)
+        if self.boundary not in BOUNDARY_MODES:
+            raise InputError(
+                f"{n}: boundary must be one of {', '.join(BOUNDARY_MODES)}, got {self.boundary!r}"
+            )
+        if self.max_nfev is not None:
+            _check_int(n, "max_nfev", self.max_nfev, 2 * self.particles)
+        if self.target is not None:
+            _check_real(n, "target", self.target, -math.inf)
+
+    # -- the velocity rule: the only difference between PSO and VPSO ---------------
+    def limit_velocity(self, V: np.ndarray, vmax: np.ndarray, u: np.ndarray | None) -> np.ndarray:
+        """Apply this solver's velocity limit (here: :func:`clamp_velocity`)."""
+        return clamp_velocity(V, vmax)
+
+    # -- public API ---------------------------------------------------------------
+    def params(self) -> dict[str, Any]:
+        """The configuration as a plain dict (for stores and reports)."""
+        return asdict(self)
+
+    def solve(
+        self, problem: Problem, *, rng: int | np.random.Generator | None = None
+    ) -> OptimizeResult:
+        """Minimise ``problem`` from a seeded random swarm.
+
+        Parameters
+        ----------
+        problem : Problem
+            Any object with ``name``, ``dim``, ``lower``, ``upper``, ``evaluate``.
+        rng : int, numpy.random.Generator or None
+            Seed or generator. The same seed gives a bit-identical result.
+        """
+        return self.solve_many(problem, [rng])[0]
+
+    def solve_many(
+        self, problem: Problem, seeds: Sequence[int | np.random.Generator | None]
+    ) -> list[OptimizeResult]:
+        """Run one independent run per seed in a single vectorised pass.
+
+        Result ``r`` is bit-identical to ``solve(problem, rng=seeds[r])``: every
+        run draws from its own generator, in the same order as a single run.
+        The reported ``wall_time_s`` is the batch's time divided by the runs.
+        """
+        if len(seeds) == 0:
+            return []
+        lower, upper = check_problem(problem)
+        t_start = time.perf_counter()
+        gens = [np.random.default_rng(s) for s in seeds]
+        R, n, d = len(gens), self.particles, lower.size
+        n_iter = self.iterations
+        if self.max_nfev is not None:
+            n_iter = min(n_iter, self.max_nfev // n - 1)
+        span = upper - lower
+        vmax = self.vmax * span
+        if isinstance(self.w, tuple):
+            weights = np.linspace(self.w[0], self.w[1], n_iter)
+        else:
+            weights = np.full(n_iter, float(self.w))
+        c1, c2, target = float(self.c1), float(self.c2), self.target
+
+        X = np.empty((R, n, d))
+        V = np.empty((R, n, d))
+        for r, g in enumerate(gens):
+            X[r] = lower + g.random((n, d)) * span
+            V[r] = (2.0 * g.random((n, d)) - 1.0) * vmax
+        initial = X.copy()
+        f = _evaluate(problem, X, R, n)
+        P, Pf = X.copy(), f.copy()
+        runs = np.arange(R)
+        best = np.argmin(Pf, axis=1)
+        G, gf = P[runs, best], Pf[runs, best]
+        history = np.empty((R, n_iter + 1))
+        history[:, 0] = gf
+
+        # Per-run stop record (a run that reaches the target is frozen there).
+        nit = np.full(R, n_iter)
+        x_stop, f_stop = G.copy(), gf.copy()
+        done = np.zeros(R, dtype=bool)
+        if target is not None:
+            done = gf <= target
+            nit[done] = 0
+
+        m = 2 + self._rule_uniforms
+        block = max(1, min(n_iter, _BLOCK_DOUBLES // (m * n * d)))
+        U = np.empty((R, block, m, n, d))
+        t = 0
+        while t < n_iter and not done.all():
+            k = t % block
+            if k == 0:
+                size = min(block, n_iter - t)
+                for r, g in enumerate(gens):
+                    g.random(out=U[r, :size])
+            u = U[:, k]
+            V = velocity_update(
+                X, V, P, G[:, None, :], w=weights[t], c1=c1, c2=c2, r1=u[:, 0], r2=u[:, 1]
+            )
+            V = self.limit_velocity(V, vmax, u[:, 2] if m > 2 else None)
+            X, V = apply_bounds(X + V, V, lower, upper, self.boundary)
+            f = _evaluate(problem, X, R, n)
+            improved = f < Pf  # False for NaN and +inf; -inf was mapped to +inf
+            np.copyto(P, X, where=improved[..., None])
+            np.copyto(Pf, f, where=improved)
+            best = np.argmin(Pf, axis=1)
+            G, gf = P[runs, best], Pf[runs, best]
+            t += 1
+            history[:, t] = gf
+            if target is not None:
+                newly = ~done & (gf <= target)
+                if newly.any():
+                    nit[newly] = t
+                    x_stop[newly], f_stop[newly] = G[newly], gf[newly]
+                    done |= newly
+        live = ~done
+        x_stop[live], f_stop[live], nit[live] = G[live], gf[live], t
+
+        wall = (time.perf_counter() - t_start) / R
+        results = []
+        for r, seed in enumerate(seeds):
+            fun = float(f_stop[r])
+            reached = target is not None and bool(done[r])
+            if reached:
+                success, message = True, f"target {target:g} reached"
+            elif not math.isfinite(fun):
+                success, message = False, "no finite objective value found"
+            elif target is not None:
+                success, message = False, f"target {target:g} not reached within the budget"
+            elif self.max_nfev is not None and n_iter < self.iterations:
+                success, message = True, "maximum number of evaluations reached"
+            else:
+                success, message = True, "maximum number of iterations reached"
+            results.append(
+                OptimizeResult(
+                    x=x_stop[r].copy(),
+                    fun=fun,
+                    nfev=int(n * (nit[r] + 1)),
+                    nit=int(nit[r]),
+                    history=history[r, : nit[r] + 1].copy(),
+                    wall_time_s=wall,
+                    solver=self.name,
+                    problem=str(problem.name),
+                    success=success,
+                    message=message,
+                    seed=_int_seed(seed),
+                    initial_swarm=initial[r],
+                )
+            )
+        return results
+
+
+@dataclass(frozen=True)
+class VPSO(PSO):
+    """The paper's improved PSO: a random velocity reset instead of the clamp.
+
+    All parameters of :class:`PSO`, plus
+
+    reset_range : (float, float), default (0.25, 0.75)
+        A velocity component beyond ``+-Vmax`` becomes ``+-U(lo, hi) * Vmax`` with
+        its sign (:func:`reset_velocity`). (0.5, 1.0) is the other reading of the
+        paper's formula.
+    """
+
+    reset_range: tuple[float, float] = (0.25, 0.75)
+
+    name: ClassVar[str] = "vpso"
+    _rule_uniforms: ClassVar[int] = 1
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        rr = self.reset_range
+        if not isinstance(rr, tuple | list) or len(rr) != 2:
+            raise InputError(f"vpso: reset_range must be a pair (low, high), got {rr!r}")
+        lo, hi = (float(v) for v in rr)
+        _check_real("vpso", "reset_range low", lo, 0.0)
+        _check_real("vpso", "reset_range high", hi, 0.0)
+        if lo > hi:
+            raise InputError(f"vpso: reset_range low must be <= high, got ({lo}, {hi})")
+        object.__setattr__(self, "reset_range", (lo, hi))
+
+    def limit_velocity(self, V: np.ndarray, vmax: np.ndarray, u: np.ndarray | None) -> np.ndarray:
+        """Apply the VPSO reset (:func:`reset_velocity`)."""
+        return reset_velocity(V, vmax, u, *self.reset_range)
+
+
+def _evaluate(problem: Problem, X: np.ndarray, R: int, n: int) -> np.ndarray:
+    """Evaluate a ``(R, n, d)`` batch in one call; non-finite values become +inf."""
+    f = np.asarray(problem.evaluate(X.reshape(R * n, -1)), dtype=float)
+    if f.shape != (R * n,):
+        raise ValueError(
+            f"problem {problem.name!r}: evaluate returned shape {f.shape}, expected ({R * n},)"
+        )
+    f = f.reshape(R, n)
+    # One cheap reduction detects NaN/inf (a finite overflow only takes the slow path).
+    if not math.isfinite(f.sum()):
+        f = np.where(np.isfinite(f), f, np.inf)
+    return f
+
+
+def _int_seed(seed: Any) -> int | None:
+    return int(seed) if isinstance(seed, int | np.integer) else None
+
+
+def _check_int(solver: str, key: str, value: Any, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise InputError(f"{solver}: {key} must be an integer, got {value!r}")
+    if value < minimum:
+        raise InputError(f"{solver}: {key} must be >= {minimum}, got {value}")
+
+
+def _check_real(solver: str, key: str, value: Any, minimum: float, strict: bool = False) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise InputError(f"{solver}: {key} must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise InputError(f"{solver}: {key} must be finite, got {value}")
+    if value < minimum or (strict and value == minimum):
+        op = ">" if strict else ">="
+        raise InputError(f"{solver}: {key} must be {op} {minimum:g}, got {value}")
