@@ -56,6 +56,8 @@ def velocity_update(
     c2: float,
     r1: np.ndarray,
     r2: np.ndarray,
+    out: np.ndarray | None = None,
+    scratch: np.ndarray | None = None,
 ) -> np.ndarray:
     """The standard PSO velocity update (NOTES.md section 1), before any limit.
 
@@ -71,13 +73,27 @@ def velocity_update(
         Inertia weight and acceleration coefficients.
     r1, r2 : ndarray, shape (..., n, d)
         Uniform random numbers on [0, 1), fresh per particle and dimension.
+    out, scratch : ndarray, shape (..., n, d), optional
+        Write the result into ``out`` (which may be ``V``) using ``scratch`` as
+        work space, without allocating: the solver's hot loop does this.
     """
-    return w * V + c1 * r1 * (P - X) + c2 * r2 * (G - X)
+    if out is None:
+        return w * V + c1 * r1 * (P - X) + c2 * r2 * (G - X)
+    s = np.empty_like(X) if scratch is None else scratch
+    np.multiply(V, w, out=out)
+    for coef, r, attractor in ((c1, r1, P), (c2, r2, G)):
+        np.subtract(attractor, X, out=s)
+        s *= r
+        s *= coef
+        out += s
+    return out
 
 
-def clamp_velocity(V: np.ndarray, vmax: np.ndarray) -> np.ndarray:
+def clamp_velocity(V: np.ndarray, vmax: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Standard PSO limit: components beyond ``+-vmax`` become exactly ``+-vmax``."""
-    return np.clip(V, -vmax, vmax)
+    # maximum/minimum: np.clip with array bounds is several times slower.
+    out = np.maximum(V, -vmax, out=out)
+    return np.minimum(out, vmax, out=out)
 
 
 def reset_velocity(
@@ -86,6 +102,7 @@ def reset_velocity(
     u: np.ndarray,
     low: float = 0.25,
     high: float = 0.75,
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """VPSO limit (NOTES.md section 2): a random reset that keeps the sign.
 
@@ -101,12 +118,22 @@ def reset_velocity(
     vmax : ndarray, shape (d,)
         Velocity limit per dimension.
     u : ndarray, shape (..., n, d)
-        Uniform random numbers on [0, 1), fresh per component.
+        Uniform random numbers on [0, 1), fresh per component (only those of the
+        reset components are used).
     low, high : float
         The range of the reset factor.
+    out : ndarray, optional
+        Where to write the result (may be ``V``).
     """
-    reset = np.copysign((low + (high - low) * u) * vmax, V)
-    return np.where(np.abs(V) > vmax, reset, V)
+    over = np.abs(V) > vmax
+    if out is None:
+        out = V.copy()
+    elif out is not V:
+        np.copyto(out, V)
+    if over.any():  # usually few components: work on those alone
+        scale = np.broadcast_to(vmax, V.shape)[over]
+        out[over] = np.copysign((low + (high - low) * u[over]) * scale, V[over])
+    return out
 
 
 def apply_bounds(
@@ -117,8 +144,8 @@ def apply_bounds(
     Modes
     -----
     ``"clip"`` (default)
-        The position is clipped to the nearest bound; the velocity is kept, so
-        the particle is pulled back by its attractors. Cheapest.
+        The position is clipped to the nearest bound (in place); the velocity is
+        kept, so the particle is pulled back by its attractors. Cheapest.
     ``"absorb"``
         As ``"clip"``, and the velocity component that crossed is set to zero.
     ``"reflect"``
@@ -126,7 +153,8 @@ def apply_bounds(
         component reversed (then clipped, for steps longer than the box).
     """
     if mode == "clip":
-        return np.clip(X, lower, upper), V
+        np.maximum(X, lower, out=X)
+        return np.minimum(X, upper, out=X), V
     below, above = X < lower, X > upper
     out = below | above
     if mode == "absorb":
@@ -208,8 +236,8 @@ class PSO:
 
     # -- the velocity rule: the only difference between PSO and VPSO ---------------
     def limit_velocity(self, V: np.ndarray, vmax: np.ndarray, u: np.ndarray | None) -> np.ndarray:
-        """Apply this solver's velocity limit (here: :func:`clamp_velocity`)."""
-        return clamp_velocity(V, vmax)
+        """Apply this solver's velocity limit (here: :func:`clamp_velocity`, in place)."""
+        return clamp_velocity(V, vmax, out=V)
 
     # -- public API ---------------------------------------------------------------
     def params(self) -> dict[str, Any]:
@@ -281,6 +309,7 @@ class PSO:
         m = 2 + self._rule_uniforms
         block = max(1, min(n_iter, _BLOCK_DOUBLES // (m * n * d)))
         U = np.empty((R, block, m, n, d))
+        scratch = np.empty_like(X)
         t = 0
         while t < n_iter and not done.all():
             k = t % block
@@ -289,11 +318,22 @@ class PSO:
                 for r, g in enumerate(gens):
                     g.random(out=U[r, :size])
             u = U[:, k]
-            V = velocity_update(
-                X, V, P, G[:, None, :], w=weights[t], c1=c1, c2=c2, r1=u[:, 0], r2=u[:, 1]
+            velocity_update(
+                X,
+                V,
+                P,
+                G[:, None, :],
+                w=weights[t],
+                c1=c1,
+                c2=c2,
+                r1=u[:, 0],
+                r2=u[:, 1],
+                out=V,
+                scratch=scratch,
             )
             V = self.limit_velocity(V, vmax, u[:, 2] if m > 2 else None)
-            X, V = apply_bounds(X + V, V, lower, upper, self.boundary)
+            X += V
+            X, V = apply_bounds(X, V, lower, upper, self.boundary)
             f = _evaluate(problem, X, R, n)
             improved = f < Pf  # False for NaN and +inf; -inf was mapped to +inf
             np.copyto(P, X, where=improved[..., None])
@@ -375,8 +415,8 @@ class VPSO(PSO):
         object.__setattr__(self, "reset_range", (lo, hi))
 
     def limit_velocity(self, V: np.ndarray, vmax: np.ndarray, u: np.ndarray | None) -> np.ndarray:
-        """Apply the VPSO reset (:func:`reset_velocity`)."""
-        return reset_velocity(V, vmax, u, *self.reset_range)
+        """Apply the VPSO reset (:func:`reset_velocity`, in place)."""
+        return reset_velocity(V, vmax, u, *self.reset_range, out=V)
 
 
 def _evaluate(problem: Problem, X: np.ndarray, R: int, n: int) -> np.ndarray:

@@ -26,24 +26,28 @@ _SHIFT_ENTROPY = 20260101
 
 def sphere(Z: np.ndarray) -> np.ndarray:
     """F1, ``sum x_i^2`` over the last axis."""
-    return np.sum(Z * Z, axis=-1)
+    # einsum: a short last axis reduces several times faster than np.sum(Z * Z, -1).
+    return np.einsum("...i,...i->...", Z, Z)
 
 
 def rosenbrock(Z: np.ndarray) -> np.ndarray:
     """F2, ``sum_{i<n} 100 (x_{i+1} - x_i^2)^2 + (x_i - 1)^2`` over the last axis."""
     a, b = Z[..., :-1], Z[..., 1:]
-    return np.sum(100.0 * (b - a * a) ** 2 + (a - 1.0) ** 2, axis=-1)
+    q, r = b - a * a, a - 1.0
+    return 100.0 * np.einsum("...i,...i->...", q, q) + np.einsum("...i,...i->...", r, r)
 
 
 def rastrigin(Z: np.ndarray) -> np.ndarray:
     """F3, ``sum x_i^2 - 10 cos(2 pi x_i) + 10`` over the last axis."""
-    return np.sum(Z * Z - 10.0 * np.cos(2.0 * np.pi * Z) + 10.0, axis=-1)
+    c = np.cos(2.0 * np.pi * Z)
+    return np.einsum("...i,...i->...", Z, Z) - 10.0 * np.einsum("...i->...", c) + 10.0 * Z.shape[-1]
 
 
 def griewank(Z: np.ndarray) -> np.ndarray:
     """F4, ``1 + sum x_i^2 / 4000 - prod cos(x_i / sqrt(i))`` over the last axis."""
     i = np.arange(1, Z.shape[-1] + 1)
-    return 1.0 + np.sum(Z * Z, axis=-1) / 4000.0 - np.prod(np.cos(Z / np.sqrt(i)), axis=-1)
+    s = np.einsum("...i,...i->...", Z, Z)
+    return 1.0 + s / 4000.0 - np.prod(np.cos(Z / np.sqrt(i)), axis=-1)
 
 
 @dataclass(frozen=True)
