@@ -1,0 +1,277 @@
+"""Figures of a study: convergence curves, ECDFs of runtimes, box plots.
+
+Each plotting function draws into ``ax`` when given one, otherwise into a new
+:class:`matplotlib.figure.Figure` (built without pyplot, so no global figure registry,
+no GUI backend and nothing to close), and returns the Axes; ``ax.figure`` is its Figure.
+Library code never calls ``plt.show()``.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from planners._errors import InputError
+
+from ._stats import RUN_KEYS
+
+__all__ = ["box_plot", "convergence_plot", "default_targets", "ecdf_plot", "save_figures"]
+
+#: Smallest value drawn on a log axis: values (or gaps to ``f_opt``) below it are clipped.
+FLOOR = 1e-12
+
+
+def _axes(ax: Axes | None) -> Axes:
+    return Figure(figsize=(6.0, 4.0), layout="constrained").subplots() if ax is None else ax
+
+
+def _select(frame: pd.DataFrame, problem: str, where: str) -> pd.DataFrame:
+    rows = frame[frame["problem"] == problem]
+    if rows.empty:
+        known = sorted(map(str, pd.unique(frame["problem"])))
+        raise InputError(f"{where}: no data for problem {problem!r} (have {known})")
+    return rows
+
+
+def _best_so_far(hist: pd.DataFrame, x: str) -> pd.DataFrame:
+    """Best-so-far of every run on the union of their ``x`` values (rows: x, columns: run).
+
+    A run's value at ``x`` is its last recorded best at or before ``x``; it is NaN before
+    the run's first record and keeps its final best after its last one (the run stopped).
+    """
+    wide = hist.pivot_table(index=x, columns="run", values="best", aggfunc="min")
+    return wide.sort_index().ffill()
+
+
+def convergence_plot(
+    history: pd.DataFrame,
+    problem: str,
+    ax: Axes | None = None,
+    *,
+    x: str = "nfev",
+    f_opt: float | None = None,
+    floor: float = FLOOR,
+    band: bool = True,
+) -> Axes:
+    """Median best-so-far against evaluations, with an interquartile band, per solver.
+
+    The paper's Figure 1 (PSO against VPSO). One line per solver (``ax.lines``), the band
+    as a filled area.
+
+    Parameters
+    ----------
+    history : DataFrame
+        Columns ``problem``, ``solver``, ``run``, ``iteration``, ``nfev``, ``best``.
+    problem : str
+        Which problem to draw.
+    ax : Axes, optional
+        Where to draw; a new Figure is made otherwise.
+    x : {"nfev", "iteration"}
+        Horizontal axis: evaluations (default, comparable across swarm sizes) or iterations.
+    f_opt : float, optional
+        Known optimum. When given, the curve is the gap ``best - f_opt``, clipped below at
+        ``floor`` so runs that hit the optimum stay on the log axis.
+    floor : float
+        Lower clip for the log scale.
+    band : bool
+        Draw the 25-75 % band across runs.
+
+    Returns
+    -------
+    Axes
+
+    Notes
+    -----
+    Without ``f_opt`` the raw best values are drawn; the y axis is logarithmic only if
+    they are all positive, linear otherwise (a log axis cannot show them faithfully).
+    """
+    if x not in ("nfev", "iteration"):
+        raise InputError(f"convergence_plot: x must be 'nfev' or 'iteration', got {x!r}")
+    hist = _select(history, problem, "convergence_plot")
+    ax = _axes(ax)
+    log = True
+    for solver, rows in hist.groupby("solver", sort=False):
+        wide = _best_so_far(rows, x)
+        values = wide.to_numpy(float)
+        if f_opt is not None:
+            values = np.maximum(values - f_opt, floor)
+        log &= bool(np.nanmin(values) > 0)
+        lo, med, hi = np.nanquantile(values, [0.25, 0.5, 0.75], axis=1)
+        (line,) = ax.plot(wide.index, med, label=str(solver))
+        if band:
+            ax.fill_between(wide.index, lo, hi, color=line.get_color(), alpha=0.25, lw=0)
+    ax.set_yscale("log" if log else "linear")
+    ax.set_xlabel("function evaluations" if x == "nfev" else "iteration")
+    ax.set_ylabel("best - f*" if f_opt is not None else "best so far")
+    ax.set_title(f"{problem}: median and IQR over runs")
+    ax.legend()
+    return ax
+
+
+def ecdf_plot(
+    history: pd.DataFrame,
+    problem: str,
+    targets: Sequence[float],
+    ax: Axes | None = None,
+) -> Axes:
+    """COCO-style ECDF of the evaluations needed to reach a set of targets, per solver.
+
+    For each solver, the curve at ``n`` evaluations is the share of all (run, target)
+    pairs whose target the run had reached (``best <= target``) within ``n`` evaluations.
+    The curve ends at the largest budget; its final height is the overall success share.
+
+    Parameters
+    ----------
+    history : DataFrame
+        Columns ``problem``, ``solver``, ``run``, ``nfev``, ``best``.
+    problem : str
+        Which problem to draw.
+    targets : sequence of float
+        Absolute target values (e.g. ``f_opt + 10.0 ** np.arange(2, -9, -1)``); see
+        :func:`default_targets`.
+    ax : Axes, optional
+        Where to draw; a new Figure is made otherwise.
+
+    Returns
+    -------
+    Axes
+        One step line per solver; x axis logarithmic.
+    """
+    t = np.asarray(targets, dtype=float).ravel()
+    if t.size == 0 or np.isnan(t).any():
+        raise InputError(f"ecdf_plot: targets must be a non-empty list of numbers, got {targets}")
+    hist = _select(history, problem, "ecdf_plot")
+    ax = _axes(ax)
+    best = hist["best"].to_numpy(float)
+    nfev = hist["nfev"].to_numpy(float)
+    # First evaluations at which each (row, target) is reached, minimised per run.
+    hit = np.where(best[:, None] <= t[None, :], nfev[:, None], np.inf)
+    first = pd.DataFrame(hit, index=pd.MultiIndex.from_frame(hist[RUN_KEYS]))
+    first = first.groupby(level=RUN_KEYS, sort=False).min()
+    start, budget = max(float(nfev.min()), 1.0), float(nfev.max())
+    for solver, runs in first.groupby(level="solver", sort=False):
+        evals = runs.to_numpy().ravel()
+        reached = np.sort(evals[np.isfinite(evals)])
+        share = np.arange(1, reached.size + 1) / evals.size
+        xs = np.concatenate([[start], reached, [budget]])
+        ys = np.concatenate([[0.0], share, share[-1:] if share.size else [0.0]])
+        ax.step(xs, ys, where="post", label=str(solver))
+    ax.set_xscale("log")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("function evaluations")
+    ax.set_ylabel("share of (run, target) pairs reached")
+    ax.set_title(f"{problem}: {t.size} targets")
+    ax.legend(loc="lower right")
+    return ax
+
+
+def box_plot(
+    runs: pd.DataFrame,
+    problem: str,
+    metric: str = "fun",
+    ax: Axes | None = None,
+    *,
+    log: bool = False,
+) -> Axes:
+    """Box plot of a final metric per solver over the runs that finished (``status == "ok"``).
+
+    Parameters
+    ----------
+    runs : DataFrame
+        Columns ``problem``, ``solver``, ``metric`` and optionally ``status``.
+    problem : str
+        Which problem to draw.
+    metric : str
+        Column to draw (``fun``, ``length``, ``optimality_gap``, ...).
+    ax : Axes, optional
+        Where to draw; a new Figure is made otherwise.
+    log : bool
+        Logarithmic y axis (only sensible for positive values).
+
+    Returns
+    -------
+    Axes
+        One box per solver, ticks labelled with the solver names.
+    """
+    if metric not in runs.columns:
+        raise InputError(f"box_plot: runs has no column {metric!r}")
+    rows = _select(runs, problem, "box_plot")
+    if "status" in rows.columns:
+        rows = rows[rows["status"].astype(str) == "ok"]
+    groups = rows.groupby("solver", sort=False)[metric]
+    names = [str(s) for s in groups.groups]
+    data = [s.astype(float).dropna().to_numpy() for _, s in groups]
+    ax = _axes(ax)
+    ax.boxplot(data)
+    ax.set_xticks(range(1, len(names) + 1), names)
+    ax.set_yscale("log" if log else "linear")
+    ax.set_ylabel(metric)
+    ax.set_title(f"{problem}: {metric} over runs")
+    return ax
+
+
+def _f_opt(runs: pd.DataFrame, problem: str) -> float | None:
+    """The known optimum of ``problem`` from ``runs["f_opt"]``, or None."""
+    if "f_opt" not in runs.columns:
+        return None
+    known = runs.loc[runs["problem"] == problem, "f_opt"].dropna()
+    return float(known.iloc[0]) if len(known) else None
+
+
+def default_targets(
+    runs: pd.DataFrame, history: pd.DataFrame, problem: str, n: int = 11
+) -> np.ndarray:
+    """Targets for :func:`ecdf_plot` when none are given.
+
+    With a known ``f_opt``: ``f_opt + 10**k`` for ``n`` values of ``k`` evenly spaced from
+    2 down to -8 (COCO-like precisions). Otherwise: ``n`` quantiles (0 to 1) of the final
+    values of all runs on the problem, so every target is reached by some run.
+    """
+    f_opt = _f_opt(runs, problem)
+    if f_opt is not None:
+        return f_opt + 10.0 ** np.linspace(2, -8, n)
+    final = _select(history, problem, "default_targets").groupby(RUN_KEYS)["best"].min()
+    return np.quantile(final.to_numpy(float), np.linspace(0, 1, n))
+
+
+def _slug(name: str) -> str:
+    return re.sub(r"[^\w.-]+", "_", name).strip("_") or "problem"
+
+
+def save_figures(
+    runs: pd.DataFrame, history: pd.DataFrame, out_dir: str | Path, *, dpi: int = 120
+) -> list[Path]:
+    """Write convergence, ECDF and box-plot PNGs for every problem of a study.
+
+    Files are ``<out_dir>/<kind>_<problem>.png`` with ``kind`` in ``convergence``,
+    ``ecdf`` and ``box`` (problem names made file-safe). The convergence plot uses
+    ``f_opt`` from ``runs`` when it is known, the ECDF :func:`default_targets`.
+
+    Returns
+    -------
+    list of Path
+        The files written, in problem order.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for problem in pd.unique(runs["problem"]):
+        if not (history["problem"] == problem).any():
+            continue  # a problem whose runs all failed before recording history
+        targets = default_targets(runs, history, problem)
+        axes = {
+            "convergence": convergence_plot(history, problem, f_opt=_f_opt(runs, problem)),
+            "ecdf": ecdf_plot(history, problem, targets),
+            "box": box_plot(runs, problem),
+        }
+        for kind, ax in axes.items():
+            path = out / f"{kind}_{_slug(str(problem))}.png"
+            ax.figure.savefig(path, dpi=dpi)
+            paths.append(path)
+    return paths

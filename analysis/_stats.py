@@ -1,0 +1,228 @@
+"""Statistics for comparing solvers: effect size, tests, multiple comparisons, runtimes.
+
+Every function here is pure and reads numbers only; the tables and plots build on them.
+
+Conventions
+-----------
+All quantities are *minimised* (a smaller ``fun`` is better). Effect sizes and tests are
+symmetric in meaning but not in sign, so the direction is spelled out in each docstring.
+Runtimes are counted in function evaluations, as in COCO, never in seconds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import NamedTuple
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from planners._errors import InputError
+
+__all__ = [
+    "MannWhitney",
+    "a12",
+    "average_runtime",
+    "evals_to_target",
+    "holm",
+    "mann_whitney",
+]
+
+#: Columns identifying one run in a history frame.
+RUN_KEYS = ["problem", "solver", "run"]
+
+
+def _sample(values: object, name: str) -> np.ndarray:
+    """Return ``values`` as a non-empty 1-D float array without NaN, or raise."""
+    arr = np.asarray(values, dtype=float).ravel()
+    if arr.size == 0:
+        raise InputError(f"{name}: sample is empty")
+    if np.isnan(arr).any():
+        raise InputError(f"{name}: sample contains NaN (drop failed runs first)")
+    return arr
+
+
+def a12(x: object, y: object) -> float:
+    """Vargha-Delaney A12 effect size of ``x`` against ``y``.
+
+    A12 is the probability that a value drawn from ``x`` is *larger* than one drawn from
+    ``y``, ties counting one half:
+    ``A12 = (#{x_i > y_j} + 0.5 #{x_i = y_j}) / (n m)``.
+
+    Parameters
+    ----------
+    x, y : array_like
+        Samples of sizes ``n`` and ``m``; non-empty, no NaN (``inf`` is allowed).
+
+    Returns
+    -------
+    float
+        In [0, 1]; 0.5 means no tendency. For minimisation, ``A12 < 0.5`` means ``x``
+        tends to be *smaller*, that is better. Vargha and Delaney call 0.56, 0.64 and
+        0.71 (and their mirrors 0.44, 0.36, 0.29) small, medium and large effects.
+
+    Notes
+    -----
+    Computed from mid-ranks of the pooled sample in O((n + m) log(n + m)): with ``R1`` the
+    rank sum of ``x``, ``U1 = R1 - n (n + 1) / 2`` is the Mann-Whitney statistic of ``x``
+    and ``A12 = U1 / (n m)``.
+    """
+    xa, ya = _sample(x, "a12 x"), _sample(y, "a12 y")
+    n, m = xa.size, ya.size
+    ranks = stats.rankdata(np.concatenate([xa, ya]))
+    u1 = ranks[:n].sum() - n * (n + 1) / 2
+    return float(u1 / (n * m))
+
+
+def holm(pvalues: object) -> np.ndarray:
+    """Holm-Bonferroni adjusted p-values (step-down, controls the family-wise error rate).
+
+    With the ``k`` non-NaN p-values sorted ascending, ``p_(1) <= ... <= p_(k)``, the adjusted
+    values are ``q_(i) = min(1, max_{j <= i} (k - j + 1) p_(j))``, returned in the input
+    order. Rejecting every hypothesis with ``q < alpha`` is Holm's procedure.
+
+    Parameters
+    ----------
+    pvalues : array_like
+        P-values in [0, 1]. NaN entries (comparisons that could not be made) stay NaN
+        and do not count in ``k``.
+
+    Returns
+    -------
+    ndarray
+        Adjusted p-values, same shape as the input.
+
+    Examples
+    --------
+    >>> holm([0.01, 0.04, 0.03, 0.005]).round(6).tolist()
+    [0.03, 0.06, 0.06, 0.02]
+    """
+    p = np.asarray(pvalues, dtype=float)
+    flat = p.ravel()
+    valid = ~np.isnan(flat)
+    pv = flat[valid]
+    bad = pv[(pv < 0) | (pv > 1)]
+    if bad.size:
+        raise InputError(f"holm: p-values must lie in [0, 1], got {bad[0]!r}")
+    out = np.full(flat.shape, np.nan)
+    k = pv.size
+    order = np.argsort(pv, kind="stable")
+    # Step-down: multiply the i-th smallest by (k - i), then enforce monotonicity.
+    scaled = np.maximum.accumulate((k - np.arange(k)) * pv[order])
+    adjusted = np.empty(k)
+    adjusted[order] = np.minimum(scaled, 1.0)
+    out[valid] = adjusted
+    return out.reshape(p.shape)
+
+
+class MannWhitney(NamedTuple):
+    """Result of :func:`mann_whitney`: ``statistic`` is ``U1`` of ``x``, ``pvalue`` two-sided."""
+
+    statistic: float
+    pvalue: float
+
+
+def mann_whitney(x: object, y: object) -> MannWhitney:
+    """Two-sided Mann-Whitney U test of ``x`` against ``y``.
+
+    A thin wrapper over :func:`scipy.stats.mannwhitneyu` (``method="auto"``: exact for
+    small samples without ties, normal approximation with tie correction otherwise).
+
+    Parameters
+    ----------
+    x, y : array_like
+        Samples; non-empty, no NaN.
+
+    Returns
+    -------
+    MannWhitney
+        ``statistic`` is ``U1``, the number of pairs with ``x_i > y_j`` plus half the
+        ties (so ``U1 / (n m)`` is :func:`a12`); ``pvalue`` is two-sided.
+
+    Notes
+    -----
+    When every value of both samples is the same (e.g. all runs reached the optimum
+    exactly), the tie-corrected variance is zero and the normal approximation is 0 / 0
+    (NaN with some scipy versions); the samples are then indistinguishable and the result
+    is ``U1 = n m / 2``, ``p = 1`` whatever the scipy version.
+    """
+    xa, ya = _sample(x, "mann_whitney x"), _sample(y, "mann_whitney y")
+    pooled = np.concatenate([xa, ya])
+    if (pooled == pooled[0]).all():
+        return MannWhitney(xa.size * ya.size / 2, 1.0)
+    res = stats.mannwhitneyu(xa, ya, alternative="two-sided")
+    return MannWhitney(float(res.statistic), float(res.pvalue))
+
+
+def evals_to_target(history: pd.DataFrame, target: float | Mapping[str, float]) -> pd.DataFrame:
+    """Evaluations each run needed to reach a target value.
+
+    A run reaches the target at the first history row with ``best <= target``; its
+    evaluations are that row's ``nfev``. A run that never reaches it is charged its whole
+    budget, the largest ``nfev`` in its history (COCO's convention).
+
+    Parameters
+    ----------
+    history : DataFrame
+        Columns ``problem``, ``solver``, ``run``, ``nfev``, ``best`` (one row per iteration;
+        ``nfev`` non-decreasing within a run).
+    target : float or mapping of str to float
+        One target for all problems, or one per problem name (NaN: never reached).
+
+    Returns
+    -------
+    DataFrame
+        Indexed by ``(problem, solver, run)``, columns ``evals`` (float) and ``success``
+        (bool); ready for :func:`average_runtime`.
+    """
+    missing = {*RUN_KEYS, "nfev", "best"} - set(history.columns)
+    if missing:
+        raise InputError(f"evals_to_target: history lacks columns {sorted(missing)}")
+    if isinstance(target, Mapping):
+        unknown = set(history["problem"].unique()) - set(target)
+        if unknown:
+            raise InputError(f"evals_to_target: no target for problems {sorted(unknown)}")
+        t = history["problem"].map(target).to_numpy(dtype=float)
+    else:
+        t = float(target)
+    groups = history.groupby(RUN_KEYS, sort=True)
+    budget = groups["nfev"].max().astype(float)
+    reached = history["best"].to_numpy(dtype=float) <= t
+    first = history.loc[reached].groupby(RUN_KEYS)["nfev"].min().reindex(budget.index)
+    return pd.DataFrame(
+        {"evals": first.fillna(budget).astype(float), "success": first.notna()},
+        index=budget.index,
+    )
+
+
+def average_runtime(evals_to_target: object, success: object) -> float:
+    """COCO's average runtime (ERT) to a target.
+
+    ``ERT = sum(evals) / #successes``: the evaluations of all runs, unsuccessful runs
+    counting their full budget, divided by the number of runs that reached the target.
+
+    Parameters
+    ----------
+    evals_to_target : array_like
+        Per run: evaluations to reach the target, or the whole budget if it did not.
+    success : array_like of bool
+        Per run: whether it reached the target.
+
+    Returns
+    -------
+    float
+        The ERT in evaluations; ``inf`` if no run succeeded, NaN for no runs at all.
+    """
+    evals = np.asarray(evals_to_target, dtype=float).ravel()
+    ok = np.asarray(success, dtype=bool).ravel()
+    if evals.shape != ok.shape:
+        raise InputError(
+            f"average_runtime: {evals.size} evaluation counts but {ok.size} success flags"
+        )
+    if (np.isnan(evals) | (evals < 0)).any():
+        raise InputError("average_runtime: evaluation counts must be non-negative numbers")
+    if evals.size == 0:
+        return float("nan")
+    n_ok = int(ok.sum())
+    return float(evals.sum() / n_ok) if n_ok else float("inf")
