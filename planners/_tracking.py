@@ -212,10 +212,10 @@ _CALLABLES = ("g_a", "g_r")
 
 @dataclass(frozen=True)
 class TrackingParams:
-    """Robot model, controller gains and evaluation thresholds.
+    """Robot model, controller gains, initial layout and evaluation thresholds.
 
-    Dynamics
-    --------
+    Attributes
+    ----------
     mass : float
         Robot mass ``m`` > 0.
     b : float
@@ -242,17 +242,11 @@ class TrackingParams:
         robots at the same point); the weight there multiplies ``x_i - x_j = 0``, and a
         non-finite weight at ``y = 0`` (e.g. ``g(y) = 1 / y``) is replaced by 0, so
         coincident robots exert no force on each other and everything stays finite.
-
-    Setup
-    -----
     spawn_radius : float
         Robots placed by :func:`simulate` start spread over a disc of this radius
         around the reference start, at rest (:func:`spawn_disc`).
     settle_time : float
         Default ``t_end`` of :func:`simulate` is ``reference.duration + settle_time``.
-
-    Evaluation
-    ----------
     goal_tol : float
         The goal is reached when the swarm centre is within ``goal_tol`` of it.
     min_separation : float
@@ -295,9 +289,7 @@ class TrackingParams:
     def scalars(self) -> dict[str, float]:
         """The numeric parameters as a flat dict (for tables)."""
         return {
-            f.name: float(getattr(self, f.name))
-            for f in fields(self)
-            if f.type != "Magnitude | None"
+            f.name: float(getattr(self, f.name)) for f in fields(self) if f.name not in _CALLABLES
         }
 
 
@@ -531,6 +523,8 @@ def tracking_metrics(
     to_goal = np.hypot(*(centre - np.asarray(goal, dtype=float)).T)
     inside = to_goal <= goal_tol
     goal_time = float(times[np.argmax(inside)]) if inside.any() else math.inf
+    err_max = float(err.max())
+    rms = err_max * math.sqrt(np.mean((err / err_max) ** 2)) if err_max > 0 else 0.0
     first, second = np.triu_indices(M, 1)
     min_pair = min_clear = math.inf
     max_radius = 0.0
@@ -544,8 +538,8 @@ def tracking_metrics(
             gap = B[:, :, None, :] - C  # (block, M, O, 2)
             min_clear = min(min_clear, float((np.hypot(*gap.T).T - r).min()))
     return TrackingMetrics(
-        centre_rms_error=float(np.sqrt(np.mean(err**2))),
-        centre_max_error=float(err.max()),
+        centre_rms_error=rms,
+        centre_max_error=err_max,
         final_goal_error=float(to_goal[-1]),
         goal_time=goal_time,
         reached_goal=math.isfinite(goal_time),
@@ -753,8 +747,9 @@ def simulate(
     Raises
     ------
     InputError
-        On a bad time step, method, final time, initial state, obstacle set, or a
-        reference returning arrays of the wrong shape.
+        On a bad time step, method, final time, initial state, obstacle set, a
+        reference returning arrays of the wrong shape, or a run that diverged (a time
+        step too large for the gains).
     """
     p = TrackingParams() if params is None else params
     if method not in METHODS:
@@ -784,7 +779,8 @@ def simulate(
     states = np.empty((n + 1, 4, M))
     S = np.concatenate([X0.T, V0.T])
     states[0] = S
-    with np.errstate(over="ignore", under="ignore"):
+    # A diverging run overflows; that is detected once, after the loop.
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
         if method == "rk4":
             half, sixth = 0.5 * dt, dt / 6.0
             for k in range(n):
@@ -807,7 +803,7 @@ def simulate(
                 S[2:] += dt * D[2:]
                 S[:2] += dt * S[2:]
                 states[k + 1] = S
-    if not np.all(np.isfinite(states[-1])):
+    if not np.all(np.isfinite(states)):
         raise InputError(f"simulate: the state diverged (dt = {dt} too large for the gains?)")
 
     positions = np.ascontiguousarray(states[:, :2].transpose(0, 2, 1))
