@@ -1,5 +1,28 @@
 """Concrete problems: the benchmark functions and the obstacle scenarios."""
 
 from ._functions import BENCHMARKS, BenchmarkFunction, benchmark
+from ._optimum import ShortestPath, polyline_clearance, scenario_optimum, shortest_path
+from ._scenario import (
+    Scenario,
+    generate_scenario,
+    list_scenarios,
+    load_scenario,
+    scenario_from_toml,
+    scenario_to_toml,
+)
 
-__all__ = ["BENCHMARKS", "BenchmarkFunction", "benchmark"]
+__all__ = [
+    "BENCHMARKS",
+    "BenchmarkFunction",
+    "Scenario",
+    "ShortestPath",
+    "benchmark",
+    "generate_scenario",
+    "list_scenarios",
+    "load_scenario",
+    "polyline_clearance",
+    "scenario_from_toml",
+    "scenario_optimum",
+    "scenario_to_toml",
+    "shortest_path",
+]

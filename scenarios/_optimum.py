@@ -1,0 +1,442 @@
+"""The exact shortest path with clearance around disk obstacles.
+
+The path from ``start`` to ``goal`` must keep a distance of at least ``r_i + d_safe`` from every
+obstacle centre ``c_i``: it lives outside the *inflated* disks of radius ``R_i = r_i + d_safe``
+(touching allowed). Such a shortest path is a chain of straight segments tangent to the inflated
+circles and arcs along them, so it is a shortest path in the *tangent visibility graph*:
+
+- nodes: start, goal, the tangent points of the lines from start and goal to every circle and
+  of the outer and inner bitangents of every pair of circles;
+- segment edges: those tangent segments (and start-goal), kept only if they enter no open disk;
+- arc edges: between angularly consecutive nodes on one circle, kept only if the arc enters no
+  other open disk (and, with bounds, stays inside the box).
+
+Nodes inside another disk are discarded, which makes overlapping disks come out right: a path
+never bends at the intersection point of two circles (the free space is convex there).
+
+With ``lower`` and ``upper`` the path must also stay in the box. The box is convex, so a segment
+stays in it if its end points do, and the shortest path still bends only on circles; the graph is
+the same with the nodes, segments and arcs that leave the box removed.
+
+Everything is vectorised over node pairs and disks with numpy; Dijkstra runs in
+``scipy.sparse.csgraph``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import dijkstra
+
+from planners._errors import InputError
+
+__all__ = ["ShortestPath", "shortest_path", "scenario_optimum", "polyline_clearance"]
+
+_TWO_PI = 2.0 * np.pi
+
+
+@dataclass(frozen=True)
+class ShortestPath:
+    """The shortest path with clearance, as found by :func:`shortest_path`.
+
+    Attributes
+    ----------
+    length : float
+        Length of the shortest feasible path, ``inf`` if there is none.
+    points : ndarray, shape (K, 2)
+        Dense polyline along the path for plotting. Every point lies exactly on the path
+        (arc samples on their circle), so the chords of an arc cut slightly into its disk: by at
+        most ``R * arc_step**2 / 8``. Empty (0, 2) if there is no path.
+    waypoints : ndarray, shape (P, 2)
+        Start, the tangent points where the path changes between segment and arc, and goal.
+    arc_of : ndarray of int, shape (P - 1,)
+        For each piece between consecutive waypoints, the index of the obstacle whose inflated
+        circle it follows, or -1 for a straight segment.
+    n_nodes, n_edges : int
+        Size of the tangent visibility graph (valid nodes and edges).
+    """
+
+    length: float
+    points: np.ndarray
+    waypoints: np.ndarray
+    arc_of: np.ndarray
+    n_nodes: int = 0
+    n_edges: int = 0
+
+    @property
+    def feasible(self) -> bool:
+        """Whether a feasible path exists."""
+        return bool(np.isfinite(self.length))
+
+
+def polyline_clearance(points: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Exact clearance of polylines: min over segments and obstacles of distance minus radius.
+
+    Parameters
+    ----------
+    points : array_like, shape (..., K, 2)
+        Polylines with ``K >= 1`` vertices (a batch along the leading axes).
+    centers : array_like, shape (O, 2)
+    radii : array_like, shape (O,)
+
+    Returns
+    -------
+    ndarray, shape (...)
+        ``min_k (dist(polyline, c_k) - r_k)``; ``inf`` when there are no obstacles. A path keeps
+        the safe distance when this is ``>= d_safe``.
+    """
+    P = np.asarray(points, dtype=float)
+    C = np.asarray(centers, dtype=float).reshape(-1, 2)
+    r = np.asarray(radii, dtype=float).reshape(-1)
+    if C.shape[0] == 0:
+        return np.full(P.shape[:-2], np.inf)
+    if P.shape[-2] == 1:
+        P = np.concatenate([P, P], axis=-2)
+    d = _segment_disk_distance(P[..., :-1, :], P[..., 1:, :], C)  # (..., K-1, O)
+    return np.min(d - r, axis=(-2, -1))
+
+
+def _segment_disk_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Distance from segments ``a[..., :] -> b[..., :]`` (shape (..., 2)) to points ``c`` (O, 2).
+
+    Returns shape (..., O).
+    """
+    ab = (b - a)[..., None, :]
+    ac = c - a[..., None, :]
+    den = np.sum(ab * ab, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(den > 0.0, np.sum(ac * ab, axis=-1) / den, 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    return np.linalg.norm(ac - t[..., None] * ab, axis=-1)
+
+
+def _as_point(x: Any, what: str) -> np.ndarray:
+    p = np.asarray(x, dtype=float)
+    if p.shape != (2,) or not np.all(np.isfinite(p)):
+        raise InputError(f"shortest_path: {what} must be 2 finite numbers, got {x!r}")
+    return p
+
+
+def _check_inputs(start, goal, centers, radii, d_safe, lower, upper):
+    s = _as_point(start, "start")
+    g = _as_point(goal, "goal")
+    C = np.asarray(centers, dtype=float)
+    if C.size == 0:
+        C = C.reshape(0, 2)
+    r = np.asarray(radii, dtype=float).reshape(-1)
+    if C.ndim != 2 or C.shape[1] != 2 or r.shape != (C.shape[0],):
+        raise InputError(
+            f"shortest_path: centers must have shape (O, 2) and radii (O,), "
+            f"got {C.shape} and {r.shape}"
+        )
+    if not (np.all(np.isfinite(C)) and np.all(np.isfinite(r)) and np.all(r >= 0)):
+        raise InputError("shortest_path: centers and radii must be finite, radii >= 0")
+    if not (np.isfinite(d_safe) and d_safe >= 0):
+        raise InputError(f"shortest_path: d_safe must be finite and >= 0, got {d_safe!r}")
+    if (lower is None) != (upper is None):
+        raise InputError("shortest_path: give both lower and upper, or neither")
+    if lower is not None:
+        lower = _as_point(lower, "lower")
+        upper = _as_point(upper, "upper")
+        if np.any(lower >= upper):
+            raise InputError(f"shortest_path: lower {lower} must be below upper {upper}")
+    return s, g, C, r, float(d_safe), lower, upper
+
+
+def _no_path(n_nodes: int = 0, n_edges: int = 0) -> ShortestPath:
+    return ShortestPath(
+        length=float("inf"),
+        points=np.empty((0, 2)),
+        waypoints=np.empty((0, 2)),
+        arc_of=np.empty(0, dtype=int),
+        n_nodes=n_nodes,
+        n_edges=n_edges,
+    )
+
+
+def _point_tangents(p: np.ndarray, C: np.ndarray, R: np.ndarray):
+    """Angles (O, 2) on each circle of the two tangent points seen from ``p``.
+
+    A point on (or within rounding of) a circle gets its own position twice.
+    """
+    v = p - C
+    dist = np.hypot(v[:, 0], v[:, 1])
+    theta = np.arctan2(v[:, 1], v[:, 0])
+    beta = np.arccos(np.clip(R / np.maximum(dist, 1e-300), -1.0, 1.0))
+    ang = theta[:, None] + np.stack([beta, -beta], axis=1)
+    return ang
+
+
+def _bitangents(C: np.ndarray, R: np.ndarray):
+    """Outer and inner bitangents of every pair of circles i < j.
+
+    Returns circle indices ``i, j`` (T,), the angles of the tangent points on circle i and on
+    circle j (T,), for T = 4 lines per pair; ``ok`` (T,) marks the lines that exist.
+    """
+    i, j = np.triu_indices(C.shape[0], k=1)
+    dv = C[j] - C[i]
+    d = np.hypot(dv[:, 0], dv[:, 1])
+    theta = np.arctan2(dv[:, 1], dv[:, 0])
+    safe_d = np.maximum(d, 1e-300)
+    cos_out = (R[i] - R[j]) / safe_d
+    cos_in = (R[i] + R[j]) / safe_d
+    ok_out = (d > 0) & (np.abs(cos_out) <= 1.0)
+    ok_in = (d > 0) & (cos_in <= 1.0)
+    g_out = np.arccos(np.clip(cos_out, -1.0, 1.0))
+    g_in = np.arccos(np.clip(cos_in, -1.0, 1.0))
+    # Outer lines touch both circles on the same side (normal n); inner lines on opposite sides.
+    ang_i = np.stack([theta + g_out, theta - g_out, theta + g_in, theta - g_in], axis=1)
+    ang_j = ang_i + np.array([0.0, 0.0, np.pi, np.pi])
+    ok = np.stack([ok_out, ok_out, ok_in, ok_in], axis=1)
+    rep = np.repeat
+    return rep(i, 4), rep(j, 4), ang_i.ravel(), ang_j.ravel(), ok.ravel()
+
+
+def _blocked_intervals(C, R, lower, upper, tol):
+    """Angular intervals of each circle that lie inside another open disk or outside the box.
+
+    Returns ``phi, alpha`` of shape (O, B): blocker b covers the open interval
+    ``(phi - alpha, phi + alpha)`` of circle i; ``alpha <= 0`` means no overlap, ``alpha >= pi``
+    the whole circle.
+    """
+    n_obs = C.shape[0]
+    dv = C[None, :, :] - C[:, None, :]  # (i, k): from circle i to disk k
+    d = np.hypot(dv[..., 0], dv[..., 1])
+    Ri, Rk = R[:, None], R[None, :]
+    phi = np.arctan2(dv[..., 1], dv[..., 0])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos_a = (d * d + Ri * Ri - Rk * Rk) / (2.0 * d * Ri)
+    alpha = np.arccos(np.clip(np.nan_to_num(cos_a, nan=1.0), -1.0, 1.0))
+    apart = d >= Ri + Rk - tol  # circles at most touch from outside
+    k_inside_i = d + Rk <= Ri + tol  # disk k within disk i: circle i never enters it
+    i_inside_k = d + Ri <= Rk - tol  # circle i strictly within disk k: all blocked
+    alpha = np.where(apart | k_inside_i, 0.0, alpha)
+    alpha = np.where(i_inside_k & ~k_inside_i, np.pi, alpha)
+    alpha[np.arange(n_obs), np.arange(n_obs)] = 0.0
+    if lower is None:
+        return phi, alpha
+    # Half-planes x >= lo_x, x <= hi_x, y >= lo_y, y <= hi_y; s = signed distance inside.
+    s = np.stack([C[:, 0] - lower[0], upper[0] - C[:, 0], C[:, 1] - lower[1], upper[1] - C[:, 1]])
+    out_dir = np.array([np.pi, 0.0, -np.pi / 2, np.pi / 2])  # direction leaving the box
+    wall_alpha = np.arccos(np.clip(s.T / R[:, None], -1.0, 1.0))
+    wall_alpha = np.where(s.T >= R[:, None] - tol, 0.0, wall_alpha)
+    wall_phi = np.broadcast_to(out_dir, (n_obs, 4))
+    return np.hstack([phi, wall_phi]), np.hstack([alpha, wall_alpha])
+
+
+def _arcs(circ, ang, valid, phi, alpha, R, tol):
+    """Arc edges between angularly consecutive valid nodes on each circle.
+
+    Returns node pairs ``u, v`` (counter-clockwise from u to v), start angle, sweep and
+    circle index of the unblocked arcs.
+    """
+    idx = np.flatnonzero(valid & (circ >= 0))
+    if idx.size == 0:
+        e = np.empty(0)
+        return e.astype(int), e.astype(int), e, e, e.astype(int)
+    a = np.mod(ang[idx], _TWO_PI)
+    order = np.lexsort((a, circ[idx]))
+    idx, a, c = idx[order], a[order], circ[idx][order]
+    first = np.r_[True, c[1:] != c[:-1]]
+    group_start = np.maximum.accumulate(np.where(first, np.arange(idx.size), 0))
+    last = np.r_[c[1:] != c[:-1], True]
+    nxt = np.where(last, group_start, np.arange(idx.size) + 1)
+    keep = nxt != np.arange(idx.size)  # a circle with one node has no arc
+    u, v = idx[keep], idx[nxt[keep]]
+    a0, c = a[keep], c[keep]
+    sweep = np.mod(a[nxt[keep]] - a0, _TWO_PI)
+    # Distance from each blocker's centre direction to the arc [a0, a0 + sweep].
+    w = np.mod(phi[c] - a0[:, None], _TWO_PI)
+    gap = np.where(w <= sweep[:, None], 0.0, np.minimum(w - sweep[:, None], _TWO_PI - w))
+    blocked = np.any(gap < alpha[c] - tol / R[c][:, None], axis=1)
+    ok = ~blocked
+    return u[ok], v[ok], a0[ok], sweep[ok], c[ok]
+
+
+def shortest_path(
+    start: np.ndarray,
+    goal: np.ndarray,
+    centers: np.ndarray,
+    radii: np.ndarray,
+    d_safe: float,
+    lower: np.ndarray | None = None,
+    upper: np.ndarray | None = None,
+    *,
+    arc_step: float = 0.02,
+) -> ShortestPath:
+    """Exact shortest path keeping distance ``>= radii[i] + d_safe`` from every centre.
+
+    Parameters
+    ----------
+    start, goal : array_like, shape (2,)
+    centers : array_like, shape (O, 2)
+        Obstacle centres.
+    radii : array_like, shape (O,)
+        Obstacle radii, ``>= 0`` (0 is a point obstacle, as in the paper).
+    d_safe : float
+        Safe distance, ``>= 0``.
+    lower, upper : array_like, shape (2,), optional
+        Map bounds; the path must then stay in the box. ``None`` (both): unbounded plane.
+    arc_step : float, optional
+        Angular step (radians) between samples of an arc in ``points``.
+
+    Returns
+    -------
+    ShortestPath
+        ``length`` is ``inf`` when no feasible path exists (start or goal inside an inflated
+        disk or out of the box, or enclosed).
+
+    Notes
+    -----
+    Touching is allowed: a segment or arc at distance exactly ``R_i`` from a centre is feasible
+    (tolerance ``1e-9`` times the scene's scale). Obstacles with ``r + d_safe = 0`` are ignored.
+    """
+    s, g, C_all, r_all, d_safe, lower, upper = _check_inputs(
+        start, goal, centers, radii, d_safe, lower, upper
+    )
+    R_all = r_all + d_safe
+    keep = np.flatnonzero(R_all > 0.0)
+    C, R = C_all[keep], R_all[keep]
+    n_obs = C.shape[0]
+    scale = max(
+        1.0, float(np.max(np.abs(np.vstack([s, g, C]).ravel()))), float(np.max(R, initial=0))
+    )
+    tol = 1e-9 * scale
+
+    ends = np.stack([s, g])
+    if lower is not None and np.any((ends < lower - tol) | (ends > upper + tol)):
+        return _no_path()
+    if n_obs and np.any(np.linalg.norm(ends[:, None] - C, axis=-1) < R - tol):
+        return _no_path()
+
+    # Nodes: 0 start, 1 goal, then tangent points (circle index and angle on it).
+    pt_ang = [_point_tangents(p, C, R) for p in ends]
+    bi, bj, ang_i, ang_j, ok_bt = _bitangents(C, R)
+    bi, bj, ang_i, ang_j = bi[ok_bt], bj[ok_bt], ang_i[ok_bt], ang_j[ok_bt]
+    n_pt = 2 * n_obs
+    circ = np.concatenate(
+        [[-1, -1], np.repeat(np.arange(n_obs), 2), np.repeat(np.arange(n_obs), 2), bi, bj]
+    ).astype(int)
+    ang = np.concatenate([[0.0, 0.0], pt_ang[0].ravel(), pt_ang[1].ravel(), ang_i, ang_j])
+    N = circ.size
+    P = np.empty((N, 2))
+    P[:2] = ends
+    cn = circ[2:]
+    P[2:] = C[cn] + R[cn, None] * np.stack([np.cos(ang[2:]), np.sin(ang[2:])], axis=1)
+
+    valid = np.ones(N, dtype=bool)
+    if n_obs:
+        valid &= np.all(np.linalg.norm(P[:, None, :] - C, axis=-1) >= R - tol, axis=1)
+    if lower is not None:
+        valid &= np.all((P >= lower - tol) & (P <= upper + tol), axis=1)
+    valid[:2] = True
+
+    # Segment edges: start-goal, start/goal to their tangent points, bitangents.
+    n_bt = bi.size
+    t0 = 2
+    seg_u = np.concatenate(
+        [[0], np.zeros(n_pt, int), np.ones(n_pt, int), t0 + 2 * n_pt + np.arange(n_bt)]
+    )
+    seg_v = np.concatenate([[1], t0 + np.arange(2 * n_pt), t0 + 2 * n_pt + n_bt + np.arange(n_bt)])
+    seg_ok = valid[seg_u] & valid[seg_v]
+    seg_u, seg_v = seg_u[seg_ok], seg_v[seg_ok]
+    if n_obs:
+        dist = _segment_disk_distance(P[seg_u], P[seg_v], C)
+        clear = np.all(dist >= R - tol, axis=1)
+        seg_u, seg_v = seg_u[clear], seg_v[clear]
+    seg_w = np.linalg.norm(P[seg_v] - P[seg_u], axis=1)
+
+    if n_obs:
+        phi, alpha = _blocked_intervals(C, R, lower, upper, tol)
+        arc_u, arc_v, arc_a0, arc_sw, arc_c = _arcs(circ, ang, valid, phi, alpha, R, tol)
+    else:
+        arc_u = arc_v = arc_c = np.empty(0, dtype=int)
+        arc_a0 = arc_sw = np.empty(0)
+    arc_w = R[arc_c] * arc_sw if arc_c.size else np.empty(0)
+
+    # One edge per node pair: the shortest (arcs on a circle with two nodes come in pairs).
+    eu = np.concatenate([seg_u, arc_u])
+    ev = np.concatenate([seg_v, arc_v])
+    ew = np.concatenate([seg_w, arc_w])
+    lo_n, hi_n = np.minimum(eu, ev), np.maximum(eu, ev)
+    key = lo_n.astype(np.int64) * N + hi_n
+    order = np.lexsort((ew, key))
+    first = np.r_[True, key[order][1:] != key[order][:-1]]
+    sel = order[first]
+    graph = sp.csr_matrix((ew[sel], (lo_n[sel], hi_n[sel])), shape=(N, N))
+    dist_from_start, pred = dijkstra(graph, directed=False, indices=0, return_predecessors=True)
+    n_nodes, n_edges = int(np.count_nonzero(valid)), int(sel.size)
+    length = float(dist_from_start[1])
+    if not np.isfinite(length):
+        return _no_path(n_nodes, n_edges)
+
+    chain = [1]
+    while chain[-1] != 0:
+        chain.append(int(pred[chain[-1]]))
+    chain = np.array(chain[::-1])
+
+    # Look up the chosen edge of each step; index >= len(seg_u) means an arc.
+    sel_keys = key[sel]
+    step_key = np.minimum(chain[:-1], chain[1:]).astype(np.int64) * N + np.maximum(
+        chain[:-1], chain[1:]
+    )
+    edge = sel[np.searchsorted(sel_keys, step_key)]
+    n_seg = seg_u.size
+    # Consecutive arcs on one circle are merged into one piece between two waypoints.
+    pieces, way, arc_of = [P[chain[:1]]], [int(chain[0])], []
+    for step, e in enumerate(edge):
+        a, b = chain[step], chain[step + 1]
+        if e < n_seg:
+            pieces.append(P[b][None])
+            way.append(int(b))
+            arc_of.append(-1)
+            continue
+        k = e - n_seg
+        m = max(2, int(np.ceil(arc_sw[k] / arc_step)) + 1)
+        th = arc_a0[k] + np.linspace(0.0, arc_sw[k], m)
+        if a != arc_u[k]:  # traversed clockwise, from v to u
+            th = th[::-1]
+        ci = arc_c[k]
+        pts = C[ci] + R[ci] * np.stack([np.cos(th), np.sin(th)], axis=1)
+        pts[0], pts[-1] = P[a], P[b]
+        pieces.append(pts[1:])
+        if arc_of and arc_of[-1] == keep[ci]:
+            way[-1] = int(b)
+        else:
+            way.append(int(b))
+            arc_of.append(int(keep[ci]))
+    return ShortestPath(
+        length=length,
+        points=np.vstack(pieces),
+        waypoints=P[way],
+        arc_of=np.array(arc_of, dtype=int),
+        n_nodes=n_nodes,
+        n_edges=n_edges,
+    )
+
+
+def scenario_optimum(scenario: Any, *, use_bounds: bool = True, **kwargs: Any) -> ShortestPath:
+    """:func:`shortest_path` for a :class:`~scenarios._scenario.Scenario`.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Anything with ``start, goal, centers, radii, d_safe, lower, upper``.
+    use_bounds : bool, optional
+        Keep the path inside the scenario's bounds (default) or ignore them.
+    **kwargs
+        Passed to :func:`shortest_path` (``arc_step``).
+    """
+    box = (scenario.lower, scenario.upper) if use_bounds else (None, None)
+    return shortest_path(
+        scenario.start,
+        scenario.goal,
+        scenario.centers,
+        scenario.radii,
+        scenario.d_safe,
+        *box,
+        **kwargs,
+    )

@@ -1,0 +1,478 @@
+"""Scenarios: the map, start, goal, obstacles and safe distance of one planning problem.
+
+A scenario is a small TOML file::
+
+    name = "paper"
+    description = "..."
+    bounds = { x = [0.0, 10.0], y = [0.0, 10.0] }
+    start = [0.5, 0.5]
+    goal = [9.5, 9.5]
+    d_safe = 0.6
+    n_splines = 5            # optional, default 5
+    [[obstacles]]
+    center = [3.0, 3.2]
+    radius = 0.0             # optional, default 0: a point obstacle, as in the paper
+
+``name``, ``bounds``, ``start``, ``goal`` and ``d_safe`` are required; ``description`` (default
+"") , ``n_splines`` and ``obstacles`` (default none) are optional. The library of shipped
+scenarios lives in ``scenarios/library/*.toml``. Every problem with a file is reported as an
+:class:`~planners._errors.InputError` with one line naming the file, the key and the value;
+obstacles are counted from 0 (``obstacles[0]`` is the first).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from planners._errors import InputError
+
+from ._optimum import shortest_path
+
+__all__ = [
+    "Scenario",
+    "load_scenario",
+    "list_scenarios",
+    "scenario_from_toml",
+    "scenario_to_toml",
+    "generate_scenario",
+]
+
+_TOP_KEYS = {"name", "description", "bounds", "start", "goal", "d_safe", "n_splines", "obstacles"}
+_REQUIRED = ("name", "bounds", "start", "goal", "d_safe")
+_OBSTACLE_KEYS = {"center", "radius"}
+_BOUNDS_KEYS = ("x", "y")
+_TOUCH_TOL = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """One planning problem: map bounds, start, goal, obstacles and safe distance.
+
+    Attributes
+    ----------
+    name, description : str
+    lower, upper : ndarray, shape (2,)
+        Map bounds ``(x_lo, y_lo)`` and ``(x_hi, y_hi)``.
+    start, goal : ndarray, shape (2,)
+    d_safe : float
+        Safe distance the path keeps from every obstacle's surface.
+    n_splines : int
+        Number of Ferguson spline segments of the planned path.
+    centers : ndarray, shape (O, 2)
+    radii : ndarray, shape (O,)
+        Obstacle radii; 0 is a point obstacle (the paper's case).
+    source : str
+        The file it came from, ``"library:NAME"``, or ``"generated"``.
+
+    Notes
+    -----
+    Construction validates everything (finite values, ``lower < upper``, ``d_safe >= 0``,
+    radii ``>= 0``, ``n_splines >= 1``, start and goal inside the bounds, distinct, and at least
+    ``radius + d_safe`` (less 1e-9) from every obstacle centre) and raises ``InputError``.
+    Arrays are read-only. Two scenarios are equal when everything but ``source`` is equal.
+    """
+
+    name: str
+    description: str
+    lower: np.ndarray
+    upper: np.ndarray
+    start: np.ndarray
+    goal: np.ndarray
+    d_safe: float
+    n_splines: int
+    centers: np.ndarray
+    radii: np.ndarray
+    source: str = "<memory>"
+
+    def __post_init__(self) -> None:
+        where = self.source
+        for key in ("name", "description"):
+            if not isinstance(getattr(self, key), str):
+                _fail(where, key, "must be a string", getattr(self, key))
+        if not self.name:
+            _fail(where, "name", "must not be empty", self.name)
+        n_splines = self.n_splines
+        if isinstance(n_splines, bool) or not isinstance(n_splines, int | np.integer):
+            _fail(where, "n_splines", "must be an integer", n_splines)
+        if n_splines < 1:
+            _fail(where, "n_splines", "must be >= 1", n_splines)
+        d_safe = _finite(self.d_safe, where, "d_safe")
+        if d_safe < 0:
+            _fail(where, "d_safe", "must be >= 0", d_safe)
+        lower = _array(self.lower, (2,), where, "bounds", finite=False)
+        upper = _array(self.upper, (2,), where, "bounds", finite=False)
+        for k, axis in enumerate(_BOUNDS_KEYS):
+            pair = [float(lower[k]), float(upper[k])]
+            if not np.all(np.isfinite(pair)):
+                _fail(where, f"bounds.{axis}", "must be finite", pair)
+            if not pair[0] < pair[1]:
+                _fail(where, f"bounds.{axis}", "lower must be below upper", pair)
+        start = _array(self.start, (2,), where, "start")
+        goal = _array(self.goal, (2,), where, "goal")
+        centers = np.array(self.centers, dtype=float).reshape(-1, 2)
+        radii = np.array(self.radii, dtype=float).reshape(-1)
+        if radii.shape != (centers.shape[0],):
+            _fail(where, "obstacles", "centers and radii differ in number", radii.shape)
+        bad = ~np.all(np.isfinite(centers), axis=1)
+        if np.any(bad):
+            i = int(np.argmax(bad))
+            _fail(where, f"obstacles[{i}].center", "must be finite", centers[i].tolist())
+        for i in np.flatnonzero(~np.isfinite(radii) | (radii < 0))[:1]:
+            _fail(where, f"obstacles[{i}].radius", "must be finite and >= 0", float(radii[i]))
+        for key, p in (("start", start), ("goal", goal)):
+            if np.any((p < lower) | (p > upper)):
+                _fail(where, key, f"is outside the bounds {lower.tolist()}..{upper.tolist()}", p)
+            # Touching is allowed, with a tolerance for decimal input such as 6.5 - 4.9.
+            clearance = np.linalg.norm(centers - p, axis=1) - radii - d_safe
+            if np.any(clearance < -_TOUCH_TOL):
+                i = int(np.argmin(clearance))
+                _fail(
+                    where,
+                    key,
+                    f"is within d_safe + radius = {radii[i] + d_safe:g} of obstacles[{i}] "
+                    f"at {centers[i].tolist()}",
+                    p,
+                )
+        if np.array_equal(start, goal):
+            _fail(where, "goal", "must differ from start", goal)
+        for arr in (lower, upper, start, goal, centers, radii):
+            arr.setflags(write=False)
+        values = {
+            "lower": lower,
+            "upper": upper,
+            "start": start,
+            "goal": goal,
+            "centers": centers,
+            "radii": radii,
+            "d_safe": d_safe,
+            "n_splines": int(n_splines),
+        }
+        for key, value in values.items():
+            object.__setattr__(self, key, value)
+
+    @property
+    def n_obstacles(self) -> int:
+        """Number of obstacles."""
+        return int(self.radii.size)
+
+    @property
+    def inflated_radii(self) -> np.ndarray:
+        """``radii + d_safe``: the radius the path's centre line must keep from each centre."""
+        return self.radii + self.d_safe
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Scenario):
+            return NotImplemented
+        return (
+            self.name == other.name
+            and self.description == other.description
+            and self.d_safe == other.d_safe
+            and self.n_splines == other.n_splines
+            and all(
+                np.array_equal(getattr(self, k), getattr(other, k))
+                for k in ("lower", "upper", "start", "goal", "centers", "radii")
+            )
+        )
+
+    __hash__ = None  # type: ignore[assignment]  # holds arrays: not hashable
+
+
+# ----------------------------------------------------------------------------- validation
+
+
+def _fail(where: str, key: str, problem: str, value: Any) -> None:
+    if isinstance(value, np.ndarray | np.generic):
+        value = value.tolist()
+    raise InputError(f"{where}: {key}: {problem}, got {value!r}")
+
+
+def _finite(value: Any, where: str, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        _fail(where, key, "must be a number", value)
+    x = float(value)
+    if not math.isfinite(x):
+        _fail(where, key, "must be finite", x)
+    return x
+
+
+def _array(
+    value: Any, shape: tuple[int, ...], where: str, key: str, finite: bool = True
+) -> np.ndarray:
+    arr = np.array(value, dtype=float)
+    if arr.shape != shape:
+        _fail(where, key, f"must have shape {shape}", value)
+    if finite and not np.all(np.isfinite(arr)):
+        _fail(where, key, "must be finite", arr)
+    return arr
+
+
+def _number(value: Any, where: str, key: str) -> float:
+    """A TOML number: int or float, not bool (NaN and inf are caught by Scenario)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        _fail(where, key, "must be a number", value)
+    return float(value)
+
+
+def _pair(value: Any, where: str, key: str) -> list[float]:
+    if not isinstance(value, list) or len(value) != 2:
+        _fail(where, key, "must be a list of 2 numbers", value)
+    return [_number(v, where, f"{key}[{k}]") for k, v in enumerate(value)]
+
+
+def _check_keys(table: Any, allowed: set[str], required: tuple[str, ...], where, prefix) -> None:
+    if not isinstance(table, dict):
+        _fail(where, prefix.rstrip("."), "must be a table", table)
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        _fail(
+            where,
+            prefix + unknown[0],
+            f"unknown key (allowed: {', '.join(sorted(allowed))})",
+            table[unknown[0]],
+        )
+    for key in required:
+        if key not in table:
+            raise InputError(f"{where}: {prefix}{key}: missing required key")
+
+
+def _from_dict(data: dict[str, Any], where: str) -> Scenario:
+    _check_keys(data, _TOP_KEYS, _REQUIRED, where, "")
+    for key in ("name", "description"):
+        if key in data and not isinstance(data[key], str):
+            _fail(where, key, "must be a string", data[key])
+    bounds = data["bounds"]
+    _check_keys(bounds, set(_BOUNDS_KEYS), _BOUNDS_KEYS, where, "bounds.")
+    bx, by = (_pair(bounds[k], where, f"bounds.{k}") for k in _BOUNDS_KEYS)
+    n_splines = data.get("n_splines", 5)
+    if isinstance(n_splines, bool) or not isinstance(n_splines, int):
+        _fail(where, "n_splines", "must be an integer", n_splines)
+    obstacles = data.get("obstacles", [])
+    if not isinstance(obstacles, list):
+        _fail(where, "obstacles", "must be an array of tables ([[obstacles]])", obstacles)
+    centers, radii = [], []
+    for i, ob in enumerate(obstacles):
+        _check_keys(ob, _OBSTACLE_KEYS, ("center",), where, f"obstacles[{i}].")
+        centers.append(_pair(ob["center"], where, f"obstacles[{i}].center"))
+        radii.append(_number(ob.get("radius", 0.0), where, f"obstacles[{i}].radius"))
+    return Scenario(
+        name=data["name"],
+        description=data.get("description", ""),
+        lower=np.array([bx[0], by[0]]),
+        upper=np.array([bx[1], by[1]]),
+        start=np.array(_pair(data["start"], where, "start")),
+        goal=np.array(_pair(data["goal"], where, "goal")),
+        d_safe=_number(data["d_safe"], where, "d_safe"),
+        n_splines=n_splines,
+        centers=np.array(centers, dtype=float).reshape(-1, 2),
+        radii=np.array(radii, dtype=float),
+        source=where,
+    )
+
+
+# ----------------------------------------------------------------------------- files
+
+
+def scenario_from_toml(text: str, source: str = "<string>") -> Scenario:
+    """Parse and validate a scenario from TOML text.
+
+    Parameters
+    ----------
+    text : str
+        The TOML document.
+    source : str, optional
+        Where it came from, used in error messages and stored as ``Scenario.source``.
+
+    Raises
+    ------
+    InputError
+        If the text is not TOML or not a valid scenario.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{source}: not valid TOML: {exc}") from None
+    return _from_dict(data, source)
+
+
+def _library() -> Any:
+    return resources.files("scenarios").joinpath("library")
+
+
+def list_scenarios() -> list[str]:
+    """Names of the scenarios shipped in the library, sorted."""
+    return sorted(
+        p.name.removesuffix(".toml") for p in _library().iterdir() if p.name.endswith(".toml")
+    )
+
+
+def load_scenario(name_or_path: str | os.PathLike[str]) -> Scenario:
+    """Load a scenario from the library by name, or from a ``.toml`` file.
+
+    Parameters
+    ----------
+    name_or_path : str or path-like
+        A library name (see :func:`list_scenarios`) or a path. Anything that ends in ``.toml``,
+        contains a path separator or is a ``PathLike`` is taken as a path.
+
+    Raises
+    ------
+    InputError
+        Unknown name, unreadable file, or an invalid scenario.
+    """
+    text_name = os.fspath(name_or_path)
+    is_path = (
+        isinstance(name_or_path, os.PathLike)
+        or text_name.endswith(".toml")
+        or "/" in text_name
+        or os.sep in text_name
+    )
+    if is_path:
+        try:
+            text = Path(text_name).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            reason = exc.strerror if isinstance(exc, OSError) else "not UTF-8 text"
+            raise InputError(f"{text_name}: cannot read scenario file: {reason}") from None
+        return scenario_from_toml(text, source=text_name)
+    names = list_scenarios()
+    if text_name not in names:
+        raise InputError(
+            f"unknown scenario {text_name!r}; the library has {', '.join(names)} "
+            "(or give a path to a .toml file)"
+        )
+    text = _library().joinpath(f"{text_name}.toml").read_text(encoding="utf-8")
+    return scenario_from_toml(text, source=f"library:{text_name}")
+
+
+def _toml_str(s: str) -> str:
+    # A JSON string is a valid TOML basic string once DEL (allowed raw in JSON) is escaped.
+    return json.dumps(s, ensure_ascii=False).replace("\x7f", "\\u007f")
+
+
+def _toml_float(x: float) -> str:
+    return repr(float(x))  # shortest repr round-trips exactly
+
+
+def _toml_pair(p: np.ndarray) -> str:
+    return f"[{_toml_float(p[0])}, {_toml_float(p[1])}]"
+
+
+def scenario_to_toml(scn: Scenario) -> str:
+    """Write a scenario as TOML text; :func:`scenario_from_toml` reads it back equal."""
+    bx = _toml_pair([scn.lower[0], scn.upper[0]])
+    by = _toml_pair([scn.lower[1], scn.upper[1]])
+    lines = [
+        f"name = {_toml_str(scn.name)}",
+        f"description = {_toml_str(scn.description)}",
+        f"bounds = {{ x = {bx}, y = {by} }}",
+        f"start = {_toml_pair(scn.start)}",
+        f"goal = {_toml_pair(scn.goal)}",
+        f"d_safe = {_toml_float(scn.d_safe)}",
+        f"n_splines = {scn.n_splines}",
+    ]
+    for c, r in zip(scn.centers, scn.radii, strict=True):
+        lines += ["", "[[obstacles]]", f"center = {_toml_pair(c)}", f"radius = {_toml_float(r)}"]
+    return "\n".join(lines) + "\n"
+
+
+# ----------------------------------------------------------------------------- generator
+
+
+def generate_scenario(
+    n_obstacles: int,
+    rng: np.random.Generator | int | None,
+    *,
+    name: str | None = None,
+    size: float = 10.0,
+    d_safe: float = 0.6,
+    radius_range: tuple[float, float] = (0.2, 0.8),
+    point_fraction: float = 0.3,
+    n_splines: int = 5,
+    max_attempts: int = 100,
+) -> Scenario:
+    """A random solvable scene on a ``size`` x ``size`` map.
+
+    Start is drawn in ``[0.5, 1.5]^2``, goal in ``[size - 1.5, size - 0.5]^2`` (near opposite
+    corners). Each obstacle is a point (radius 0) with probability ``point_fraction``, else a
+    disk with radius uniform in ``radius_range``; centres are uniform on the map and redrawn
+    while closer than ``radius + d_safe + 0.1`` to start or goal. The whole set is redrawn until
+    :func:`~scenarios._optimum.shortest_path` (inside the bounds) finds a feasible path.
+
+    Parameters
+    ----------
+    n_obstacles : int
+        Number of obstacles, ``>= 0``.
+    rng : numpy.random.Generator or int or None
+        Source of randomness (normalised with ``numpy.random.default_rng``); the same seed
+        gives the same scenario.
+    name : str, optional
+        Default ``"random-{n_obstacles}"``.
+    size, d_safe, radius_range, point_fraction, n_splines
+        Map size and scene parameters, see above.
+    max_attempts : int, optional
+        Draws of the obstacle set before giving up.
+
+    Raises
+    ------
+    InputError
+        Bad parameters, or no solvable scene within ``max_attempts`` draws.
+    """
+    rng = np.random.default_rng(rng)
+    where = "generate_scenario"
+    if isinstance(n_obstacles, bool) or not isinstance(n_obstacles, int) or n_obstacles < 0:
+        _fail(where, "n_obstacles", "must be an integer >= 0", n_obstacles)
+    r_lo, r_hi = radius_range
+    if not (0 <= r_lo <= r_hi) or not (0 <= point_fraction <= 1) or not size > 3:
+        _fail(
+            where,
+            "radius_range/point_fraction/size",
+            "out of range",
+            (radius_range, point_fraction, size),
+        )
+    if d_safe < 0:
+        _fail(where, "d_safe", "must be >= 0", d_safe)
+    lower, upper = np.zeros(2), np.full(2, float(size))
+    start = rng.uniform(0.5, 1.5, 2)
+    goal = rng.uniform(size - 1.5, size - 0.5, 2)
+    ends = np.stack([start, goal])
+    for _ in range(max_attempts):
+        radii = np.where(
+            rng.random(n_obstacles) < point_fraction, 0.0, rng.uniform(r_lo, r_hi, n_obstacles)
+        )
+        centers = rng.uniform(0.0, size, (n_obstacles, 2))
+        for _ in range(1000):  # redraw only the centres that crowd start or goal
+            near = np.any(
+                np.linalg.norm(centers[:, None] - ends, axis=-1) < (radii + d_safe + 0.1)[:, None],
+                axis=1,
+            )
+            if not np.any(near):
+                break
+            centers[near] = rng.uniform(0.0, size, (int(near.sum()), 2))
+        else:
+            continue
+        if shortest_path(start, goal, centers, radii, d_safe, lower, upper).feasible:
+            return Scenario(
+                name=name or f"random-{n_obstacles}",
+                description=f"random scene, {n_obstacles} obstacles (generate_scenario)",
+                lower=lower,
+                upper=upper,
+                start=start,
+                goal=goal,
+                d_safe=float(d_safe),
+                n_splines=n_splines,
+                centers=centers,
+                radii=radii,
+                source="generated",
+            )
+    raise InputError(
+        f"{where}: no solvable scene with n_obstacles={n_obstacles}, radius_range={radius_range},"
+        f" d_safe={d_safe} in {max_attempts} attempts; use fewer or smaller obstacles"
+    )
