@@ -192,6 +192,77 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_study(args: argparse.Namespace) -> int:
+    from ._study import run_study
+    from ._studyfile import load_study
+
+    config = load_study(args.study)
+    if args.runs is not None or args.iterations is not None:
+        config = config.with_overrides(runs=args.runs, iterations=args.iterations)
+    try:
+        out = run_study(
+            config,
+            args.db,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            batch=args.batch,
+            progress=not args.quiet,
+        )
+    except KeyboardInterrupt:
+        print(
+            f"swarmpath study: interrupted; finished runs are kept in {args.db}, "
+            "run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 130
+    print(
+        f"study {config.name!r} (config {out.config_hash}): {out.ran} runs done, "
+        f"{out.skipped} already stored, {out.failed} failed, {out.wall_time_s:.1f} s -> {args.db}"
+    )
+    return 0
+
+
+def _cmd_table(args: argparse.Namespace) -> int:
+    from ._store import read_history, read_runs
+    from ._tables import comparison_table, summary_table, to_csv, to_latex, to_markdown
+
+    runs = read_runs(args.db)
+    if runs.empty:
+        raise InputError(f"--db {args.db}: holds no finished runs")
+    if args.kind == "summary":
+        table = summary_table(runs, read_history(args.db))
+    else:
+        table = comparison_table(runs, metric=args.metric)
+    text = {"markdown": to_markdown, "latex": to_latex, "csv": to_csv}[args.format](table)
+    if args.out is not None:
+        args.out.write_text(text)
+        print(f"wrote {args.out}")
+    else:
+        print(text)
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from ._plots import save_figures
+    from ._store import read_history, read_runs
+
+    runs = read_runs(args.db)
+    if runs.empty:
+        raise InputError(f"--db {args.db}: holds no finished runs")
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out {args.out}: cannot create ({exc.strerror})") from None
+    paths = save_figures(runs, read_history(args.db), args.out)
+    for p in paths:
+        print(p)
+    return 0
+
+
+def _db_path(text: str) -> Path:
+    return Path(text)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``swarmpath`` argument parser with all its subcommands."""
     parser = _Parser(
@@ -220,6 +291,56 @@ def build_parser() -> argparse.ArgumentParser:
     _add_swarm_options(p, iterations=1000)
     p.add_argument("--json", type=_output_path, default=None, help="write the result here")
     p.set_defaults(run=_cmd_optimize)
+
+    p = sub.add_parser(
+        "study",
+        help="run a study (many seeds x solvers x problems) into a resumable SQLite store",
+        description="Run every run of a study not yet in the store. Killed or interrupted, "
+        "it keeps the finished runs; the same command resumes.",
+    )
+    p.add_argument("study", help="a study file (TOML) or a shipped study name")
+    p.add_argument("--db", required=True, type=_db_path, help="the study's SQLite store")
+    ex = p.add_mutually_exclusive_group()
+    ex.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=None,
+        help="local worker processes (default: the number of cores; 1 = serial)",
+    )
+    ex.add_argument(
+        "--scheduler", default=None, help="Dask distributed scheduler address, tcp://HOST:PORT"
+    )
+    p.add_argument(
+        "--batch", type=_positive_int, default=None, help="runs per task (default: automatic)"
+    )
+    p.add_argument("--runs", type=_positive_int, default=None, help="override the study's runs")
+    p.add_argument(
+        "--iterations", type=_positive_int, default=None, help="override every solver's iterations"
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=_cmd_study)
+
+    p = sub.add_parser(
+        "table",
+        help="summary or pairwise comparison table of a study store",
+        description="Tables from the store only: per (problem, solver) statistics, or the "
+        "pairwise Mann-Whitney U comparison with Holm correction and A12 effect sizes.",
+    )
+    p.add_argument("--db", required=True, type=_db_path, help="the study's SQLite store")
+    p.add_argument("--kind", choices=["summary", "comparison"], default="summary")
+    p.add_argument("--format", choices=["markdown", "latex", "csv"], default="markdown")
+    p.add_argument("--metric", default="fun", help="comparison metric column (default fun)")
+    p.add_argument("--out", type=_output_path, default=None, help="write to FILE, not stdout")
+    p.set_defaults(run=_cmd_table)
+
+    p = sub.add_parser(
+        "plot",
+        help="convergence, ECDF and box-plot figures of a study store",
+        description="Figures from the store only, one set per problem, as PNG files.",
+    )
+    p.add_argument("--db", required=True, type=_db_path, help="the study's SQLite store")
+    p.add_argument("--out", required=True, type=Path, help="output directory")
+    p.set_defaults(run=_cmd_plot)
     return parser
 
 

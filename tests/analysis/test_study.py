@@ -1,0 +1,237 @@
+"""The study harness: seeds, executors, resume after SIGKILL, configuration guard."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import sqlite3
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis._store import read_history, read_meta, read_runs
+from analysis._study import execute_task, plan_tasks, run_seed, run_study
+from analysis._studyfile import load_study
+from analysis.cli import main
+from planners import VPSO, InputError
+from scenarios import benchmark
+
+SMALL = """
+name = "small"
+seed = 11
+runs = {runs}
+[[problems]]
+function = "sphere"
+dim = 5
+[[problems]]
+function = "rastrigin"
+dim = 4
+instance = 2
+[[solvers]]
+name = "pso"
+particles = 10
+iterations = {iterations}
+[[solvers]]
+name = "vpso"
+particles = 10
+iterations = {iterations}
+"""
+
+
+def _study(tmp_path: Path, runs: int = 4, iterations: int = 40, name: str = "s.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(SMALL.format(runs=runs, iterations=iterations))
+    return path
+
+
+def _comparable(df: pd.DataFrame) -> pd.DataFrame:
+    return (
+        df.drop(columns=["wall_time_s"])
+        .sort_values(["problem", "solver", "run"])
+        .reset_index(drop=True)
+    )
+
+
+def test_seed_depends_on_key_only():
+    s = run_seed(11, "sphere-5d", 3)
+    assert s == run_seed(11, "sphere-5d", 3)
+    assert len({run_seed(11, "sphere-5d", r) for r in range(50)}) == 50
+    assert s != run_seed(12, "sphere-5d", 3) and s != run_seed(11, "sphere-6d", 3)
+    assert 0 <= s < 2**63
+
+
+def test_task_order_does_not_matter(tmp_path):
+    cfg = load_study(_study(tmp_path))
+    tasks = plan_tasks(cfg, batch=3)
+    shuffled = tasks[:]
+    random.Random(0).shuffle(shuffled)
+    key = lambda rec: (rec["problem"], rec["solver"], rec["run"])  # noqa: E731
+    a = sorted((rec for t in tasks for rec in execute_task(t)), key=key)
+    b = sorted((rec for t in shuffled for rec in execute_task(t)), key=key)
+    for ra, rb in zip(a, b, strict=True):
+        assert (ra["seed"], ra["fun"], ra["nfev"]) == (rb["seed"], rb["fun"], rb["nfev"])
+        np.testing.assert_array_equal(ra["history_best"], rb["history_best"])
+    # A stored run equals a direct solve with its seed; PSO and VPSO share seeds.
+    rec = a[0]
+    direct = VPSO(particles=10, iterations=40) if rec["solver"] == "vpso" else None
+    pso_vpso = {(r["problem"], r["run"], r["solver"]): r["seed"] for r in a}
+    assert pso_vpso[("sphere-5d", 1, "pso")] == pso_vpso[("sphere-5d", 1, "vpso")]
+    vp = next(r for r in a if r["solver"] == "vpso" and r["problem"] == "sphere-5d")
+    direct = VPSO(particles=10, iterations=40).solve(benchmark("sphere", 5), rng=vp["seed"])
+    assert direct.fun == vp["fun"]
+
+
+def test_serial_processes_and_dask_agree(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    cfg = load_study(_study(tmp_path))
+    run_study(cfg, tmp_path / "serial.db", workers=1, progress=False)
+    run_study(cfg, tmp_path / "procs.db", workers=2, batch=2, progress=False)
+    with distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        host="127.0.0.1",
+        dashboard_address=None,
+        processes=True,
+    ) as cluster:
+        run_study(cfg, tmp_path / "dask.db", scheduler=cluster.scheduler_address, progress=False)
+    serial = _comparable(read_runs(tmp_path / "serial.db"))
+    assert len(serial) == 2 * 2 * 4
+    for other in ("procs.db", "dask.db"):
+        pd.testing.assert_frame_equal(serial, _comparable(read_runs(tmp_path / other)))
+    h1, h2 = read_history(tmp_path / "serial.db"), read_history(tmp_path / "dask.db")
+    key = ["problem", "solver", "run", "iteration"]
+    pd.testing.assert_frame_equal(
+        h1.sort_values(key).reset_index(drop=True), h2.sort_values(key).reset_index(drop=True)
+    )
+
+
+def test_resume_skips_finished_runs(tmp_path):
+    cfg = load_study(_study(tmp_path))
+    db = tmp_path / "s.db"
+    first = run_study(cfg, db, workers=1, progress=False)
+    assert first.ran == 16 and first.skipped == 0
+    again = run_study(cfg, db, workers=1, progress=False)
+    assert again.ran == 0 and again.skipped == 16
+    assert len(read_runs(db)) == 16
+    meta = read_meta(db)
+    assert meta["config_hash"] == cfg.hash and meta["config"]["runs"] == 4
+
+
+def test_changed_configuration_is_refused(tmp_path):
+    db = tmp_path / "s.db"
+    run_study(load_study(_study(tmp_path)), db, workers=1, progress=False)
+    changed = load_study(_study(tmp_path, iterations=41, name="t.toml"))
+    with pytest.raises(InputError, match="configuration hash"):
+        run_study(changed, db, workers=1, progress=False)
+    argv = ["study", str(tmp_path / "t.toml"), "--db", str(db), "--quiet"]
+    assert main(argv) == 2
+
+
+_KILLABLE = textwrap.dedent(
+    """
+    import sys
+    from analysis._study import run_study
+    from analysis._studyfile import load_study
+    if __name__ == "__main__":
+        run_study(load_study(sys.argv[1]), sys.argv[2], workers=1, batch=1, progress=False)
+    """
+)
+
+
+def _count(db: Path) -> int:
+    try:
+        with sqlite3.connect(db, timeout=1) as con:
+            return con.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+    except sqlite3.Error:
+        return 0
+
+
+def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
+    study = _study(tmp_path, runs=12, iterations=1500)
+    script = tmp_path / "run.py"
+    script.write_text(_KILLABLE)
+    db = tmp_path / "killed.db"
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    proc = subprocess.Popen([sys.executable, str(script), str(study), str(db)], env=env)
+    deadline = time.monotonic() + 120
+    while _count(db) < 3 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    partial = _count(db)
+    assert 0 < partial < 48, "the kill should land mid-study"
+    out = run_study(load_study(study), db, workers=1, progress=False)
+    assert out.skipped == partial and out.ran == 48 - partial
+    run_study(load_study(study), tmp_path / "whole.db", workers=1, progress=False)
+    resumed, whole = read_runs(db), read_runs(tmp_path / "whole.db")
+    assert not resumed.duplicated(["problem", "solver", "run"]).any()
+    pd.testing.assert_frame_equal(_comparable(resumed), _comparable(whole))
+
+
+def test_cli_study_table_plot(tmp_path, capsys):
+    study, db = _study(tmp_path), tmp_path / "s.db"
+    assert main(["study", str(study), "--db", str(db), "--workers", "1", "--quiet"]) == 0
+    assert "16 runs done" in capsys.readouterr().out
+    assert main(["table", "--db", str(db)]) == 0
+    out = capsys.readouterr().out
+    assert "sphere-5d" in out and "| vpso" in out
+    assert main(["table", "--db", str(db), "--kind", "comparison", "--format", "csv"]) == 0
+    csv = capsys.readouterr().out
+    assert "verdict" in csv.splitlines()[0]
+    assert main(["table", "--db", str(db), "--format", "latex"]) == 0
+    assert "\\begin{tabular}" in capsys.readouterr().out
+    assert main(["plot", "--db", str(db), "--out", str(tmp_path / "figs")]) == 0
+    pngs = sorted(p.name for p in (tmp_path / "figs").glob("*.png"))
+    assert "convergence_sphere-5d.png" in pngs and len(pngs) == 6
+
+
+BAD_STUDIES = [
+    ("not toml [", "not valid TOML"),
+    ('name = "x"\nseed = 1\nruns = 2\n[[solvers]]\nname = "pso"', "problems: missing"),
+    (SMALL.format(runs=0, iterations=5), "runs: must be >= 1"),
+    (SMALL.format(runs="'a'", iterations=5), "runs: must be an integer"),
+    (SMALL.format(runs=2, iterations=0), "iterations must be >= 1"),
+    (SMALL.format(runs=2, iterations=5) + "bogus = 1\n", "unknown parameter 'bogus'"),
+    ("bogus = 1\n" + SMALL.format(runs=2, iterations=5), "bogus: unknown key"),
+    (SMALL.format(runs=2, iterations=5).replace('"sphere"', '"ackley"'), "unknown function"),
+    (SMALL.format(runs=2, iterations=5).replace('name = "pso"', 'name = "foo"'), "unknown solver"),
+    (SMALL.format(runs=2, iterations=5).replace("dim = 5", "dim = 5\nwidth = 3"), "width"),
+    (SMALL.format(runs=2, iterations=5).replace('name = "vpso"', 'name = "pso"'), "label"),
+]
+
+
+@pytest.mark.parametrize(("text", "needle"), BAD_STUDIES)
+def test_bad_study_files(tmp_path, capsys, text, needle):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(InputError, match=needle.replace("[", "\\[")):
+        load_study(path)
+    assert main(["study", str(path), "--db", str(tmp_path / "x.db"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(path) in err
+
+
+def test_bad_db_paths(tmp_path, capsys):
+    assert main(["table", "--db", str(tmp_path / "missing.db")]) == 2
+    (tmp_path / "junk.db").write_text("not sqlite at all" * 100)
+    assert main(["table", "--db", str(tmp_path / "junk.db")]) == 2
+    assert main(["study", "nonexistent-study", "--db", str(tmp_path / "y.db")]) == 2
+    errs = capsys.readouterr().err.strip().splitlines()
+    assert len(errs) == 3 and all("error" in e for e in errs)
+
+
+def test_shipped_studies_load():
+    from analysis._studyfile import list_studies
+
+    names = list_studies()
+    assert {"paper-functions", "functions-30d"} <= set(names)
+    for name in names:
+        cfg = load_study(name)
+        assert cfg.runs >= 1 and cfg.problems and cfg.solvers
