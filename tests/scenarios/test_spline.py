@@ -1,0 +1,335 @@
+"""Tests for the Ferguson spline geometry and its exact clearance."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.integrate import quad
+from scipy.optimize import minimize_scalar
+
+from planners._errors import InputError
+from scenarios._spline import (
+    ClearanceResult,
+    bending_energy,
+    clearance,
+    clearance_where,
+    curvature,
+    evaluate,
+    length_and_clearance,
+    max_curvature,
+    path_length,
+    sampled_clearance,
+    segment_coefficients,
+)
+
+seeds = st.integers(min_value=0, max_value=2**32 - 1)
+
+
+def random_path(rng, batch=(), S=4, spread=1.0, tangent=2.0):
+    """Knots around the diagonal of a 10 x 10 box and random tangents."""
+    K = np.linspace([0.0, 0.0], [10.0, 10.0], S + 1) + rng.normal(0.0, spread, batch + (S + 1, 2))
+    T = rng.normal(1.0, tangent, batch + (S + 1, 2))
+    return K, T
+
+
+def smooth_path(rng, S=5):
+    """A path whose speed stays within a factor ~3 on every segment (a "smooth" path)."""
+    while True:
+        K = np.linspace([0.0, 0.0], [10.0, 10.0], S + 1) + rng.normal(0.0, 0.8, (S + 1, 2))
+        ext = np.concatenate((2 * K[:1] - K[1:2], K, 2 * K[-1:] - K[-2:-1]))
+        T = (ext[2:] - ext[:-2]) / 2 * rng.uniform(0.7, 1.3, (S + 1, 1))
+        T += rng.normal(0.0, 0.2, T.shape)
+        speed = np.linalg.norm(evaluate(K, T, np.linspace(0, 1, 201), der=1), axis=-1)
+        if (speed.min(axis=-1) / speed.max(axis=-1)).min() > 0.3:
+            return K, T
+
+
+def hermite_point(K, T, i, t):
+    """NOTES.md section 3 basis functions, one segment, one parameter."""
+    f1, f2 = 2 * t**3 - 3 * t**2 + 1, -2 * t**3 + 3 * t**2
+    f3, f4 = t**3 - 2 * t**2 + t, t**3 - t**2
+    return K[i] * f1 + K[i + 1] * f2 + T[i] * f3 + T[i + 1] * f4
+
+
+def reference_clearance(K, T, centers, radii):
+    """Per-obstacle minimum by dense sampling refined with bounded scalar minimisation."""
+    C = segment_coefficients(K, T)
+    grid = np.linspace(0.0, 1.0, 401)
+    out = np.full(len(radii), np.inf)
+    for c in C:
+        for o, (center, radius) in enumerate(zip(centers, radii, strict=True)):
+
+            def f(t, c=c, center=center, radius=radius):
+                return (
+                    np.linalg.norm(c[0] + c[1] * t + c[2] * t * t + c[3] * t**3 - center) - radius
+                )
+
+            v = np.array([f(t) for t in grid])
+            out[o] = min(out[o], v.min())
+            padded = np.concatenate(([np.inf], v, [np.inf]))
+            local = np.flatnonzero((v <= padded[:-2]) & (v <= padded[2:]))  # ends included
+            for i in local:
+                lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+                res = minimize_scalar(
+                    f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-12}
+                )
+                out[o] = min(out[o], res.fun)
+    return out
+
+
+# --------------------------------------------------------------------------- geometry
+
+
+def test_straight_line_has_exact_length_and_no_curvature():
+    K = np.linspace([1.0, -2.0], [7.0, 6.0], 6)  # 5 collinear, evenly spaced segments
+    T = np.repeat((K[1:] - K[:-1])[:1], 6, axis=0)
+    assert path_length(K, T) == pytest.approx(10.0, rel=1e-14)
+    assert max_curvature(K, T) == pytest.approx(0.0, abs=1e-12)
+    assert bending_energy(K, T) == pytest.approx(0.0, abs=1e-20)
+    np.testing.assert_allclose(curvature(K, T, np.linspace(0, 1, 7)), 0.0, atol=1e-12)
+
+
+@given(seeds)
+@settings(max_examples=25, deadline=None)
+def test_interpolates_end_points_and_tangents(seed):
+    K, T = random_path(np.random.default_rng(seed), batch=(3,))
+    ends = evaluate(K, T, [0.0, 1.0])
+    slopes = evaluate(K, T, [0.0, 1.0], der=1)
+    np.testing.assert_allclose(ends[..., 0, :], K[..., :-1, :], atol=1e-12)
+    np.testing.assert_allclose(ends[..., 1, :], K[..., 1:, :], atol=1e-12)
+    np.testing.assert_allclose(slopes[..., 0, :], T[..., :-1, :], atol=1e-12)
+    np.testing.assert_allclose(slopes[..., 1, :], T[..., 1:, :], atol=1e-12)
+    # C1 joins: end of segment i equals start of segment i + 1, in position and tangent
+    np.testing.assert_allclose(ends[..., :-1, 1, :], ends[..., 1:, 0, :], atol=1e-12)
+    np.testing.assert_allclose(slopes[..., :-1, 1, :], slopes[..., 1:, 0, :], atol=1e-12)
+
+
+@given(seeds)
+@settings(max_examples=25, deadline=None)
+def test_power_form_matches_hermite_basis(seed):
+    rng = np.random.default_rng(seed)
+    K, T = random_path(rng)
+    t = rng.uniform(0.0, 1.0, 5)
+    X = evaluate(K, T, t)
+    for i in range(len(K) - 1):
+        for j, tj in enumerate(t):
+            np.testing.assert_allclose(X[i, j], hermite_point(K, T, i, tj), atol=1e-12)
+    # derivatives against central differences of the basis form
+    h = 1e-6
+    tm = np.clip(t, h, 1 - h)
+    V = evaluate(K, T, tm, der=1)
+    fd = (hermite_point(K, T, 1, tm[:, None] + h) - hermite_point(K, T, 1, tm[:, None] - h)) / (
+        2 * h
+    )
+    np.testing.assert_allclose(V[1], fd, atol=1e-6)
+
+
+def test_length_matches_quad_on_smooth_paths():
+    rng = np.random.default_rng(7)
+    for _ in range(6):
+        K, T = smooth_path(rng)
+        C = segment_coefficients(K, T)
+        ref = sum(
+            quad(
+                lambda t, c=c: np.linalg.norm(c[1] + 2 * c[2] * t + 3 * c[3] * t * t),
+                0.0,
+                1.0,
+                epsabs=0.0,
+                epsrel=1e-13,
+                limit=200,
+            )[0]
+            for c in C
+        )
+        assert path_length(K, T) == pytest.approx(ref, rel=1e-9)
+
+
+def test_curvature_of_a_circle():
+    # eight Hermite arcs with tangents R * (pi / 4) approximate a circle of radius R = 3
+    th = np.linspace(0.0, 2.0 * np.pi, 9)
+    K = np.stack((np.cos(th), np.sin(th)), axis=1) * 3.0
+    T = np.stack((-np.sin(th), np.cos(th)), axis=1) * 3.0 * (np.pi / 4)
+    t = np.linspace(0.0, 1.0, 2001)
+    k = curvature(K, T, t)
+    assert np.all(k > 0.0)  # counter-clockwise
+    np.testing.assert_allclose(k, 1.0 / 3.0, rtol=0.06)
+    assert max_curvature(K, T) == pytest.approx(np.abs(k).max(), rel=1e-6)
+    assert max_curvature(K, T) >= np.abs(k).max() - 1e-12
+    C = segment_coefficients(K, T)
+    ref = 0.0
+    for c in C:
+
+        def integrand(t, c=c):
+            d1 = c[1] + 2 * c[2] * t + 3 * c[3] * t * t
+            d2 = 2 * c[2] + 6 * c[3] * t
+            cross = d1[0] * d2[1] - d1[1] * d2[0]
+            return cross**2 / np.linalg.norm(d1) ** 5
+
+        ref += quad(integrand, 0.0, 1.0, epsabs=0.0, epsrel=1e-12)[0]
+    assert bending_energy(K, T) == pytest.approx(ref, rel=1e-9)
+    assert bending_energy(K, T) == pytest.approx(2 * np.pi / 3.0, rel=0.1)  # 2 pi / R
+
+
+def test_zero_speed_gives_no_nan():
+    K = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 0.0], [2.0, 1.0]])
+    T = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 0.0], [1.0, 1.0]])  # segment 1 is a point
+    t = np.linspace(0.0, 1.0, 11)
+    assert np.isfinite(curvature(K, T, t)).all()
+    assert curvature(K, T, t)[1] == pytest.approx(np.zeros(11))
+    assert np.isfinite(max_curvature(K, T)) and np.isfinite(bending_energy(K, T))
+    assert np.isfinite(path_length(K, T))
+    assert clearance(K, T, [[1.0, 0.0]], [0.5]) == pytest.approx(-0.5, abs=1e-15)
+
+
+# --------------------------------------------------------------------------- clearance
+
+
+@given(seeds, st.integers(1, 4), st.booleans())
+@settings(max_examples=30, deadline=None)
+def test_exact_clearance_matches_refined_dense_search(seed, n_obs, point_obstacles):
+    rng = np.random.default_rng(seed)
+    K, T = random_path(rng, S=3)
+    centers = rng.uniform(0.0, 10.0, (n_obs, 2))
+    radii = np.zeros(n_obs) if point_obstacles else rng.uniform(0.0, 1.5, n_obs)
+    ref = reference_clearance(K, T, centers, radii)
+    per = clearance(K, T, centers, radii, per_obstacle=True)
+    assert per.shape == (n_obs,)
+    assert np.all(per <= ref + 1e-12)  # a certified minimum is never above a found value
+    np.testing.assert_allclose(per, ref, atol=1e-8)
+    whole = clearance(K, T, centers, radii)
+    assert whole == pytest.approx(per.min(), abs=1e-15)
+    assert whole <= sampled_clearance(K, T, centers, radii) + 1e-15
+    # subintervals=1 sends much more work through the subdivision stage: same answer
+    np.testing.assert_allclose(
+        clearance(K, T, centers, radii, per_obstacle=True, subintervals=1), per, atol=1e-12
+    )
+
+
+@given(seeds, st.booleans())
+@settings(max_examples=30, deadline=None)
+def test_where_points_at_the_minimum(seed, per_obstacle):
+    rng = np.random.default_rng(seed)
+    K, T = random_path(rng, batch=(4,))
+    centers, radii = rng.uniform(0.0, 10.0, (5, 2)), rng.uniform(0.0, 1.0, 5)
+    res = clearance_where(K, T, centers, radii, per_obstacle=per_obstacle)
+    assert isinstance(res, ClearanceResult)
+    np.testing.assert_array_equal(
+        res.value, clearance(K, T, centers, radii, per_obstacle=per_obstacle)
+    )
+    C = segment_coefficients(K, T)
+    b = np.arange(4)[:, None] if per_obstacle else np.arange(4)
+    c = C[b, res.segment]  # (..., 4, 2)
+    t = res.t[..., None]
+    point = c[..., 0, :] + t * (c[..., 1, :] + t * (c[..., 2, :] + t * c[..., 3, :]))
+    dist = np.linalg.norm(point - centers[res.obstacle], axis=-1) - radii[res.obstacle]
+    np.testing.assert_allclose(dist, res.value, atol=1e-12)
+    assert np.all((res.t >= 0.0) & (res.t <= 1.0))
+    if per_obstacle:
+        np.testing.assert_array_equal(res.obstacle, np.broadcast_to(np.arange(5), (4, 5)))
+
+
+@given(seeds)
+@settings(max_examples=30, deadline=None)
+def test_path_through_an_obstacle_centre(seed):
+    rng = np.random.default_rng(seed)
+    K, T = random_path(rng, S=4)
+    seg, t0 = int(rng.integers(0, 4)), float(rng.uniform(0.0, 1.0))
+    on_path = evaluate(K, T, [t0])[seg, 0]
+    centers = np.vstack((on_path, rng.uniform(0.0, 10.0, (2, 2))))
+    radii = np.array([0.7, 0.1, 0.2])
+    res = clearance_where(K, T, centers, radii, per_obstacle=True)
+    assert res.value[0] == pytest.approx(-0.7, abs=1e-12)
+    assert clearance(K, T, centers, radii) <= -0.7 + 1e-12
+    speed = np.linalg.norm(evaluate(K, T, [t0], der=1)[seg, 0])
+    if speed > 1e-3:  # the closest point is the one through the centre
+        got = evaluate(K, T, [res.t[0]])[res.segment[0], 0]
+        np.testing.assert_allclose(got, on_path, atol=1e-9)
+
+
+def test_straight_line_through_centre_and_at_a_knot():
+    K = np.linspace([0.0, 0.0], [8.0, 0.0], 5)
+    T = np.repeat([[2.0, 0.0]], 5, axis=0)
+    centers = np.array([[3.3, 0.0], [4.0, 0.0], [5.0, 2.0]])  # inside a segment, at a knot, off
+    radii = np.array([0.5, 0.25, 1.0])
+    np.testing.assert_allclose(
+        clearance(K, T, centers, radii, per_obstacle=True), [-0.5, -0.25, 1.0], atol=1e-15
+    )
+
+
+def test_batch_equals_per_path_calls():
+    rng = np.random.default_rng(11)
+    K, T = random_path(rng, batch=(3, 4), S=5)
+    centers, radii = rng.uniform(0.0, 10.0, (7, 2)), rng.uniform(0.0, 0.5, 7)
+    for per_obstacle in (False, True):
+        batch = clearance(K, T, centers, radii, per_obstacle=per_obstacle)
+        assert batch.shape == ((3, 4, 7) if per_obstacle else (3, 4))
+        loop = np.array(
+            [
+                [
+                    clearance(K[i, j], T[i, j], centers, radii, per_obstacle=per_obstacle)
+                    for j in range(4)
+                ]
+                for i in range(3)
+            ]
+        )
+        np.testing.assert_allclose(batch, loop, rtol=0, atol=1e-14)
+    length, dmin = length_and_clearance(K, T, centers, radii)
+    np.testing.assert_allclose(
+        length, [[path_length(K[i, j], T[i, j]) for j in range(4)] for i in range(3)]
+    )
+    np.testing.assert_allclose(dmin, clearance(K, T, centers, radii), atol=1e-15)
+    assert path_length(K, T).shape == (3, 4) and max_curvature(K, T).shape == (3, 4)
+
+
+def test_no_obstacles_gives_infinity():
+    K, T = random_path(np.random.default_rng(0), batch=(2,))
+    empty, none = np.zeros((0, 2)), np.zeros(0)
+    np.testing.assert_array_equal(clearance(K, T, empty, none), [np.inf, np.inf])
+    assert clearance(K, T, empty, none, per_obstacle=True).shape == (2, 0)
+    assert np.isinf(sampled_clearance(K, T, empty, none)).all()
+    res = clearance_where(K, T, empty, none)
+    np.testing.assert_array_equal(res.segment, [-1, -1])
+    assert np.isinf(length_and_clearance(K, T, empty, none)[1]).all()
+
+
+def test_hard_case_circle_around_its_centre():
+    # D(t) is nearly constant with small wiggles: pieces with several roots of D'
+    th = np.linspace(0.0, 2.0 * np.pi, 9)
+    K = np.stack((np.cos(th), np.sin(th)), axis=1)
+    T = np.stack((-np.sin(th), np.cos(th)), axis=1) * (np.pi / 4)
+    ref = reference_clearance(K, T, np.zeros((1, 2)), np.zeros(1))
+    for n in (1, 2, 8):
+        got = clearance(K, T, np.zeros((1, 2)), np.zeros(1), subintervals=n)
+        assert got <= ref[0] + 1e-14
+        assert got == pytest.approx(ref[0], abs=1e-12)
+
+
+def test_bad_input_raises():
+    K, T = random_path(np.random.default_rng(0))
+    with pytest.raises(InputError, match="tangents"):
+        path_length(K, T[:-1])
+    with pytest.raises(InputError, match="knots"):
+        path_length(K[:1], T[:1])
+    with pytest.raises(InputError, match="radii"):
+        clearance(K, T, [[1.0, 2.0]], [1.0, 2.0])
+    with pytest.raises(InputError, match="radii"):
+        clearance(K, T, [[1.0, 2.0]], [-1.0])
+    with pytest.raises(InputError, match="finite"):
+        clearance(K * np.nan, T, [[1.0, 2.0]], [1.0])
+    with pytest.raises(InputError, match="der"):
+        evaluate(K, T, [0.5], der=4)
+    with pytest.raises(InputError, match="nodes"):
+        path_length(K, T, nodes=0)
+
+
+@given(seeds, st.booleans())
+@settings(max_examples=20, deadline=None)
+def test_max_curvature_is_never_below_dense_sampling(seed, smooth):
+    rng = np.random.default_rng(seed)
+    K, T = smooth_path(rng) if smooth else random_path(rng, S=3)
+    dense = np.abs(curvature(K, T, np.linspace(0.0, 1.0, 4001))).max()
+    got = max_curvature(K, T)
+    assert got >= dense * (1 - 1e-12)
+    if smooth:
+        assert got == pytest.approx(dense, rel=1e-5)
