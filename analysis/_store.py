@@ -10,7 +10,8 @@ Schema
     ``fun``, ``nfev``, ``nit``, ``wall_time_s``, ``status`` (``"ok"`` or
     ``"failed: ..."``), ``message``, ``success``, ``f_opt``, the path metrics
     ``length``, ``clearance``, ``feasible``, ``optimality_gap`` (NULL for functions),
-    and ``extra`` (JSON of any other scalars the solver reported).
+    ``extra`` (JSON of any other scalars the solver reported) and ``x`` (the best
+    position as a JSON list: for a path, its spline parameters).
 ``history``
     The convergence history of each run, same key: ``nfev`` and ``best`` as
     little-endian int64 / float64 arrays (BLOBs), one entry per iteration
@@ -57,6 +58,7 @@ RUN_COLUMNS = [
     "feasible",
     "optimality_gap",
     "extra",
+    "x",
 ]
 
 _SCHEMA = """
@@ -65,7 +67,7 @@ CREATE TABLE IF NOT EXISTS runs (
     problem TEXT NOT NULL, solver TEXT NOT NULL, run INTEGER NOT NULL, seed INTEGER NOT NULL,
     fun REAL, nfev INTEGER, nit INTEGER, wall_time_s REAL, status TEXT NOT NULL, message TEXT,
     success INTEGER, f_opt REAL, length REAL, clearance REAL, feasible INTEGER,
-    optimality_gap REAL, extra TEXT,
+    optimality_gap REAL, extra TEXT, x TEXT,
     PRIMARY KEY (problem, solver, run)
 );
 CREATE TABLE IF NOT EXISTS history (

@@ -146,6 +146,7 @@ def execute_task(task: Task) -> list[dict[str, Any]]:
             if k in extra:
                 rec[k] = extra.pop(k)
         rec["extra"] = _json_extra(extra)
+        rec["x"] = json.dumps(np.asarray(res.x, dtype=float).tolist())
         hist = np.asarray(res.history, dtype=float)
         rec["history_best"] = hist
         rec["history_nfev"] = (

@@ -63,6 +63,19 @@ def _finite(text: str) -> float:
     return value
 
 
+def _positive_float(text: str) -> float:
+    value = _finite(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def _default_track_solver() -> str:
+    from planners import solver_names
+
+    return "vpso+ipopt" if "vpso+ipopt" in solver_names() else "vpso"
+
+
 def _nonneg(text: str) -> float:
     value = _finite(text)
     if value < 0:
@@ -259,6 +272,193 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _save_figure(ax: Any, path: Path) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = ax.figure
+    FigureCanvasAgg(fig)
+    try:
+        fig.savefig(path, dpi=130)
+    except OSError as exc:
+        raise InputError(f"cannot write {path}: {exc.strerror}") from None
+
+
+def _plan_from_args(args: argparse.Namespace) -> Any:
+    from ._plan import plan
+
+    params = _swarm_params(args)
+    return plan(args.scenario, args.solver, seed=args.seed, fitness=args.fitness, **params)
+
+
+def _print_plan(out: Any) -> None:
+    m, res = out.metrics, out.result
+    gap = m["optimality_gap"]
+    print(
+        f"{res.solver} on {out.problem.name}: length {m['length']:.4f} "
+        f"(optimum {m['optimal_length']:.4f}, gap {100 * gap:.2f}%), "
+        f"clearance {m['clearance']:.4f} vs d_safe {out.problem.scenario.d_safe:g} "
+        f"({'feasible' if m['feasible'] else 'NOT feasible'}), "
+        f"{res.nfev} evaluations, {res.wall_time_s:.3f} s"
+    )
+    if "refine_accepted" in res.extra:
+        e = res.extra
+        print(
+            f"  refinement {'accepted' if e['refine_accepted'] else 'rejected'}: "
+            f"{e.get('refine_reason', '')}; seed length {e.get('seed_length', float('nan')):.4f}"
+        )
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from ._plan import plan_record
+
+    out = _plan_from_args(args)
+    _print_plan(out)
+    if args.json is not None:
+        record = plan_record(out)
+        _write_json(args.json, record)
+        print(f"wrote {args.json}")
+    if args.plot is not None:
+        from ._pathplots import plan_plot
+
+        _save_figure(plan_plot(out.problem, out.result), args.plot)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _cmd_track(args: argparse.Namespace) -> int:
+    from ._plan import load_plan, track
+
+    if args.path is not None:
+        problem, x = load_plan(args.path)
+    else:
+        out = _plan_from_args(args)
+        _print_plan(out)
+        problem, x = out.problem, out.result.x
+    points, result = track(
+        problem, x, robots=args.robots, seed=args.seed, speed=args.speed, method=args.method
+    )
+    met = result.metrics
+    print(
+        f"{result.robots} robots on {problem.scenario.name} ({result.method}, dt {result.dt:g}, "
+        f"{len(result.times) - 1} steps): centre error RMS {met.centre_rms_error:.4f} "
+        f"max {met.centre_max_error:.4f}; min spacing {met.min_pair_distance:.3f}; "
+        f"min robot clearance {met.min_clearance:.3f}; max swarm radius "
+        f"{met.max_swarm_radius:.3f}; goal reached at {met.goal_time:.2f} s"
+    )
+    verdict = []
+    verdict.append("collision-free" if met.collision_free else "COLLISION with an obstacle")
+    verdict.append("robots kept apart" if met.robots_separated else "robots came too close")
+    print("  " + ", ".join(verdict))
+    if args.json is not None:
+        row = {k: _json_scalar(v) for k, v in result.to_row().items()}
+        row["scenario"] = problem.scenario.name
+        row["path"] = points[:: max(1, len(points) // 500)].tolist()
+        _write_json(args.json, row)
+        print(f"wrote {args.json}")
+    if args.plot is not None:
+        from ._pathplots import tracking_plot
+
+        _save_figure(tracking_plot(problem.scenario, points, result), args.plot)
+        print(f"wrote {args.plot}")
+    if args.animate is not None:
+        from ._pathplots import animate_tracking
+
+        animate_tracking(problem.scenario, points, result, args.animate)
+        print(f"wrote {args.animate}")
+    return 0
+
+
+def _json_scalar(v: Any) -> Any:
+    if hasattr(v, "item"):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    from scenarios import (
+        generate_scenario,
+        list_scenarios,
+        load_scenario,
+        scenario_optimum,
+        scenario_to_toml,
+    )
+
+    if args.action == "list":
+        print(
+            f"{'name':<14}{'obstacles':>10}{'d_safe':>8}{'splines':>9}{'optimum':>10}  description"
+        )
+        for name in list_scenarios():
+            scn = load_scenario(name)
+            opt = scenario_optimum(scn).length
+            desc = " ".join(scn.description.split())
+            print(
+                f"{name:<14}{scn.n_obstacles:>10}{scn.d_safe:>8g}{scn.n_splines:>9}"
+                f"{opt:>10.4f}  {desc[:70]}"
+            )
+        return 0
+    if args.obstacles is None or args.seed is None:
+        raise InputError("scenarios generate needs --obstacles K and --seed S")
+    scn = generate_scenario(args.obstacles, args.seed, name=args.name)
+    text = scenario_to_toml(scn)
+    if args.out is None:
+        print(text, end="")
+    else:
+        try:
+            args.out.write_text(text)
+        except OSError as exc:
+            raise InputError(f"cannot write {args.out}: {exc.strerror}") from None
+        print(f"wrote {args.out} (optimum length {scenario_optimum(scn).length:.4f})")
+    return 0
+
+
+def _add_plan_options(p: argparse.ArgumentParser, *, solver_default: str | None) -> None:
+    from planners import solver_names
+    from scenarios import FITNESSES
+
+    p.add_argument("scenario", help="a shipped scenario name (see 'scenarios list') or a TOML file")
+    p.add_argument(
+        "--solver",
+        default=solver_default,
+        required=solver_default is None,
+        choices=solver_names(),
+        help="solver" + (f" (default {solver_default})" if solver_default else ""),
+    )
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="random seed (default 0)")
+    p.add_argument(
+        "--fitness",
+        choices=FITNESSES,
+        default="paper",
+        help="paper: f1*f2 as in the paper; penalty: length plus a large violation penalty",
+    )
+    _add_swarm_options(p, iterations=100)
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from ._report import build_report
+
+    argv = ["swarmpath", "report", "--out", str(args.out)] + (["--quick"] if args.quick else [])
+    try:
+        readme = build_report(
+            args.out,
+            quick=args.quick,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=not args.quiet,
+            command=" ".join(argv),
+        )
+    except KeyboardInterrupt:
+        print(
+            f"swarmpath report: interrupted; finished runs are kept in {args.out}, "
+            "run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 130
+    print(f"wrote {readme}")
+    return 0
+
+
 def _db_path(text: str) -> Path:
     return Path(text)
 
@@ -291,6 +491,66 @@ def build_parser() -> argparse.ArgumentParser:
     _add_swarm_options(p, iterations=1000)
     p.add_argument("--json", type=_output_path, default=None, help="write the result here")
     p.set_defaults(run=_cmd_optimize)
+
+    p = sub.add_parser(
+        "report",
+        help="reproduce the paper's experiments and write a report (the main job)",
+        description="Run the shipped paper studies (resuming what is stored in DIR) and write "
+        "DIR/README.md with figures, tables and a verdict on each of the paper's claims.",
+    )
+    p.add_argument(
+        "--out", type=Path, default=Path("reports/paper"), help="report folder (reports/paper)"
+    )
+    p.add_argument("--quick", action="store_true", help="few runs and iterations (~1 minute)")
+    ex = p.add_mutually_exclusive_group()
+    ex.add_argument(
+        "--workers", type=_positive_int, default=None, help="local processes (default: cores)"
+    )
+    ex.add_argument("--scheduler", default=None, help="Dask scheduler address, tcp://HOST:PORT")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(run=_cmd_report)
+
+    p = sub.add_parser(
+        "plan",
+        help="plan a path through an obstacle scenario",
+        description="Plan a string of Ferguson splines from start to goal with a swarm "
+        "solver; report its exact length, clearance, feasibility and optimality gap.",
+    )
+    _add_plan_options(p, solver_default=None)
+    p.add_argument("--json", type=_output_path, default=None, help="write the plan here")
+    p.add_argument("--plot", type=_output_path, default=None, help="write a PNG figure here")
+    p.set_defaults(run=_cmd_plan)
+
+    p = sub.add_parser(
+        "track",
+        help="plan a path (or read one) and simulate a robot swarm tracking it",
+        description="Robots under PD control with attraction/repulsion follow the planned "
+        "centre path at constant speed; prints the tracking and safety metrics.",
+    )
+    _add_plan_options(p, solver_default=_default_track_solver())
+    p.add_argument("--path", type=Path, default=None, help="a plan JSON from 'plan --json'")
+    p.add_argument("--robots", type=_positive_int, default=6, help="number of robots (default 6)")
+    p.add_argument(
+        "--speed", type=_positive_float, default=1.0, help="reference speed (default 1.0)"
+    )
+    p.add_argument("--method", choices=["rk4", "euler"], default="rk4", help="integrator")
+    p.add_argument("--json", type=_output_path, default=None, help="write the metrics here")
+    p.add_argument("--plot", type=_output_path, default=None, help="write a PNG figure here")
+    p.add_argument("--animate", type=_output_path, default=None, help="write a GIF here")
+    p.set_defaults(run=_cmd_track)
+
+    p = sub.add_parser(
+        "scenarios",
+        help="list the shipped scenarios or generate a random solvable one",
+        description="'list' shows the shipped scenarios; 'generate' writes a seeded random "
+        "scenario that is guaranteed to have a feasible path.",
+    )
+    p.add_argument("action", choices=["list", "generate"])
+    p.add_argument("--obstacles", type=_nonneg_int, default=None, help="generate: obstacles")
+    p.add_argument("--seed", type=_nonneg_int, default=None, help="generate: random seed")
+    p.add_argument("--name", default=None, help="generate: scenario name")
+    p.add_argument("--out", type=_output_path, default=None, help="generate: write TOML here")
+    p.set_defaults(run=_cmd_scenarios)
 
     p = sub.add_parser(
         "study",

@@ -13,8 +13,36 @@ from ._pso import (
 )
 from ._registry import SOLVERS, Solver, make_solver, register_solver, solver_names
 from ._result import OptimizeResult
+from ._tracking import (
+    METHODS,
+    PathReference,
+    Reference,
+    TrackingMetrics,
+    TrackingParams,
+    TrackingResult,
+    accelerations,
+    equilibrium_spacing,
+    interaction_forces,
+    pd_control,
+    simulate,
+    spawn_disc,
+    tracking_metrics,
+)
 
 __all__ = [
+    "METHODS",
+    "PathReference",
+    "Reference",
+    "TrackingMetrics",
+    "TrackingParams",
+    "TrackingResult",
+    "accelerations",
+    "equilibrium_spacing",
+    "interaction_forces",
+    "pd_control",
+    "simulate",
+    "spawn_disc",
+    "tracking_metrics",
     "BOUNDARY_MODES",
     "InputError",
     "OptimizeResult",

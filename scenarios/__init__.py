@@ -2,6 +2,7 @@
 
 from ._functions import BENCHMARKS, BenchmarkFunction, benchmark
 from ._optimum import ShortestPath, polyline_clearance, scenario_optimum, shortest_path
+from ._path_problem import FEASIBILITY_TOL, FITNESSES, SplinePathProblem, map_clearance
 from ._scenario import (
     Scenario,
     generate_scenario,
@@ -12,6 +13,10 @@ from ._scenario import (
 )
 
 __all__ = [
+    "FEASIBILITY_TOL",
+    "FITNESSES",
+    "SplinePathProblem",
+    "map_clearance",
     "BENCHMARKS",
     "BenchmarkFunction",
     "Scenario",

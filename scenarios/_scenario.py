@@ -34,6 +34,8 @@ from typing import Any
 import numpy as np
 
 from planners._errors import InputError
+from planners._validate import check_keys as _check_keys
+from planners._validate import fail as _fail
 
 from ._optimum import shortest_path
 
@@ -189,12 +191,6 @@ class Scenario:
 # ----------------------------------------------------------------------------- validation
 
 
-def _fail(where: str, key: str, problem: str, value: Any) -> None:
-    if isinstance(value, np.ndarray | np.generic):
-        value = value.tolist()
-    raise InputError(f"{where}: {key}: {problem}, got {value!r}")
-
-
 def _finite(value: Any, where: str, key: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
         _fail(where, key, "must be a number", value)
@@ -226,22 +222,6 @@ def _pair(value: Any, where: str, key: str) -> list[float]:
     if not isinstance(value, list) or len(value) != 2:
         _fail(where, key, "must be a list of 2 numbers", value)
     return [_number(v, where, f"{key}[{k}]") for k, v in enumerate(value)]
-
-
-def _check_keys(table: Any, allowed: set[str], required: tuple[str, ...], where, prefix) -> None:
-    if not isinstance(table, dict):
-        _fail(where, prefix.rstrip("."), "must be a table", table)
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        _fail(
-            where,
-            prefix + unknown[0],
-            f"unknown key (allowed: {', '.join(sorted(allowed))})",
-            table[unknown[0]],
-        )
-    for key in required:
-        if key not in table:
-            raise InputError(f"{where}: {prefix}{key}: missing required key")
 
 
 def _from_dict(data: dict[str, Any], where: str) -> Scenario:

@@ -1,0 +1,140 @@
+"""Figures of planned paths and tracked swarms (the paper's Figure 3), and an animation.
+
+Every function draws on a given ``Axes`` (or a new ``Figure`` built without pyplot, so
+no global state and no display) and returns the ``Axes``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+
+__all__ = ["scene_axes", "plan_plot", "tracking_plot", "animate_tracking"]
+
+
+def _new_axes(ax: Axes | None, size: tuple[float, float] = (6.0, 6.0)) -> Axes:
+    if ax is not None:
+        return ax
+    return Figure(figsize=size, layout="constrained").add_subplot()
+
+
+def scene_axes(scenario: Any, ax: Axes | None = None, *, optimum: Any = None) -> Axes:
+    """Draw the map: obstacles (filled), their ``d_safe`` rings (dashed), start and goal.
+
+    ``optimum`` (a :class:`scenarios.ShortestPath`) adds the exact shortest path, dotted.
+    """
+    ax = _new_axes(ax)
+    for (cx, cy), r in zip(scenario.centers, scenario.radii, strict=True):
+        if r > 0:
+            ax.add_patch(Circle((cx, cy), r, color="0.35", zorder=2))
+        else:
+            ax.plot(cx, cy, marker="o", color="0.2", ms=5, zorder=3)
+        ring = Circle((cx, cy), r + scenario.d_safe, fill=False, ls="--", lw=0.8, ec="tab:red")
+        ax.add_patch(ring)
+    if optimum is not None and optimum.points.size:
+        ax.plot(
+            *optimum.points.T, ":", color="k", lw=1.2, label=f"exact optimum {optimum.length:.3f}"
+        )
+    ax.plot(*scenario.start, marker="s", color="tab:green", ms=8, ls="", label="start", zorder=4)
+    ax.plot(*scenario.goal, marker="*", color="tab:purple", ms=12, ls="", label="goal", zorder=4)
+    ax.set_xlim(scenario.lower[0], scenario.upper[0])
+    ax.set_ylim(scenario.lower[1], scenario.upper[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    return ax
+
+
+def plan_plot(problem: Any, result: Any, ax: Axes | None = None, *, initial: bool = True) -> Axes:
+    """A planned path: the scene, the initial swarm's paths (thin), the best path (thick).
+
+    Parameters
+    ----------
+    problem : scenarios.SplinePathProblem
+    result : planners.OptimizeResult
+        Its ``initial_swarm`` gives the thin paths when present.
+    """
+    from scenarios import scenario_optimum
+
+    scn = problem.scenario
+    ax = scene_axes(scn, ax, optimum=scenario_optimum(scn))
+    if initial and result.initial_swarm is not None:
+        paths = problem.sample(result.initial_swarm, 40)
+        for k, pts in enumerate(paths):
+            ax.plot(
+                *pts.T,
+                color="tab:blue",
+                lw=0.5,
+                alpha=0.35,
+                label="initial swarm" if k == 0 else None,
+            )
+    m = problem.metrics(result.x)
+    K, _ = problem.decode(result.x)
+    best = problem.sample(result.x)
+    label = f"{result.solver}: length {m['length']:.3f}, clearance {m['clearance']:.3f}"
+    label += "" if m["feasible"] else " (unsafe)"
+    ax.plot(*best.T, color="tab:orange", lw=2.2, label=label, zorder=5)
+    ax.plot(*K[1:-1].T, "o", color="tab:orange", ms=4, zorder=6)
+    ax.set_title(f"{scn.name}: best path after {result.nit} iterations")
+    ax.legend(loc="upper left", fontsize="small", framealpha=0.85)
+    return ax
+
+
+def tracking_plot(scenario: Any, path: np.ndarray, track: Any, ax: Axes | None = None) -> Axes:
+    """Robots following the centre path: each robot's trajectory, the swarm centre, the path.
+
+    Parameters
+    ----------
+    scenario : scenarios.Scenario
+    path : ndarray, shape (K, 2)
+        Dense points of the planned centre path.
+    track : planners.TrackingResult
+    """
+    ax = scene_axes(scenario, ax)
+    ax.plot(*np.asarray(path).T, color="k", lw=1.5, label="centre path", zorder=5)
+    P = track.positions  # (N, M, 2)
+    for i in range(P.shape[1]):  # one line per robot: a plotting loop, not a hot loop
+        ax.plot(P[:, i, 0], P[:, i, 1], lw=0.9, alpha=0.85, label="robots" if i == 0 else None)
+    ax.plot(*P[-1].T, "o", color="tab:red", ms=3, zorder=6)
+    met = track.metrics
+    ax.set_title(
+        f"{scenario.name}: {P.shape[1]} robots, min clearance {met.min_clearance:.2f}, "
+        f"min spacing {met.min_pair_distance:.2f}",
+        fontsize="medium",
+    )
+    ax.legend(loc="upper left", fontsize="small", framealpha=0.85)
+    return ax
+
+
+def animate_tracking(
+    scenario: Any, path: np.ndarray, track: Any, out: str | Path, *, fps: int = 25, stride: int = 4
+) -> Path:
+    """Write a GIF of the robots moving along the path (matplotlib animation, Pillow writer)."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = Figure(figsize=(5.0, 5.0), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = scene_axes(scenario, fig.add_subplot())
+    ax.plot(*np.asarray(path).T, color="k", lw=1.0)
+    frames = np.arange(0, track.times.size, stride)
+    dots = ax.plot([], [], "o", color="tab:red", ms=4)[0]
+    centre = ax.plot([], [], "+", color="k", ms=10)[0]
+    title = ax.set_title("")
+
+    def draw(k: int):
+        X = track.positions[k]
+        dots.set_data(X[:, 0], X[:, 1])
+        centre.set_data([track.centre[k, 0]], [track.centre[k, 1]])
+        title.set_text(f"t = {track.times[k]:.2f} s")
+        return dots, centre, title
+
+    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
+    out = Path(out)
+    anim.save(out, writer=PillowWriter(fps=fps))
+    return out

@@ -1,0 +1,241 @@
+"""Path planning as a box-bounded problem: a particle is a string of Ferguson splines.
+
+Particle layout
+---------------
+The paper's Figure 2 (the layout) is not in the text; this is ours. For ``S`` splines a
+particle has ``dim = 4 S`` components::
+
+    x = [k_1x, k_1y, ..., k_{S-1}x, k_{S-1}y,  t_0x, t_0y, ..., t_Sx, t_Sy]
+
+the ``S - 1`` interior knots, then the ``S + 1`` tangents (one per knot, start and goal
+included). Start and goal are fixed knots. Knot bounds are the map; every tangent
+component lies in ``[-tau * L / S, tau * L / S]`` with ``L`` the straight start-goal
+distance and ``tau = tangent_scale`` (default 2: a segment of chord ``L / S`` is then
+free to leave its end at up to twice its natural speed in any direction).
+
+Fitness
+-------
+``"paper"`` (NOTES.md section 4): ``f = f1 * f2`` with ``f2`` the path length and
+``f1 = 1`` if ``d_min > d_safe`` else ``exp((d_safe + 1) / (d_min + 1))``, where ``d_min``
+is the exact clearance (distance to the nearest obstacle surface). The paper's obstacles
+are points, so ``d_min >= 0``; for a path inside a disk (``d_min < 0``) we continue with
+``exp(d_safe + 1) * (1 - d_min)``, continuous at 0 and growing with the depth.
+
+``"penalty"`` (stricter): ``f = length + [v > 0] * L * (1 + 10 v / d_safe)`` with the
+violation ``v = max(0, d_safe - d_min)`` (and, likewise, the depth by which the path
+leaves the map): any unsafe path costs at least ``L`` more than its length, so a
+short grazing path never beats a safe detour less than ``L`` longer.
+
+Feasibility is reported exactly, whatever the fitness said: a path is feasible when its
+exact clearance is ``>= d_safe - FEASIBILITY_TOL`` and it stays inside the map.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from planners._errors import InputError
+
+from . import _spline
+from ._optimum import scenario_optimum
+from ._scenario import Scenario
+
+__all__ = ["SplinePathProblem", "FITNESSES", "FEASIBILITY_TOL", "map_clearance"]
+
+FITNESSES = ("paper", "penalty")
+#: Slack of the feasibility test (rounding of the exact clearance).
+FEASIBILITY_TOL = 1e-9
+
+
+def map_clearance(K: np.ndarray, T: np.ndarray, lower: np.ndarray, upper: np.ndarray):
+    """Exact minimum over the path of the distance to the map's edges (negative outside).
+
+    Each coordinate of a segment is a cubic; its extrema on ``[0, 1]`` are at the ends or
+    at the real roots of the quadratic derivative, found in closed form.
+
+    Returns
+    -------
+    ndarray, shape (...)
+    """
+    C = _spline.segment_coefficients(K, T)  # (..., S, 4, 2): c0..c3
+    c1, c2, c3 = C[..., 1, :], C[..., 2, :], C[..., 3, :]
+    # r'(t) = c1 + 2 c2 t + 3 c3 t^2 = 0
+    a, b, c = 3.0 * c3, 2.0 * c2, c1
+    disc = b * b - 4.0 * a * c
+    sq = np.sqrt(np.maximum(disc, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lin = np.where(b != 0, -c / b, 0.0)  # a == 0: linear derivative
+        q = -0.5 * (b + np.copysign(sq, b))  # stable quadratic roots
+        t1 = np.where(a != 0, np.where(q != 0, q / a, 0.0), lin)
+        t2 = np.where(a != 0, np.where(q != 0, c / q, 0.0), lin)
+    ok = disc >= 0
+    ts = np.stack([np.zeros_like(t1), np.ones_like(t1), t1, t2], axis=-1)  # (..., S, 2, 4)
+    valid = np.stack([np.ones_like(ok), np.ones_like(ok), ok, ok], axis=-1)
+    valid &= np.isfinite(ts) & (ts >= 0) & (ts <= 1)
+    ts = np.where(valid, ts, 0.0)
+    powers = np.stack([np.ones_like(ts), ts, ts * ts, ts**3], axis=-2)  # (..., S, 2, 4, 4)
+    vals = np.einsum("...cpk,...pc->...ck", powers, C)  # coordinate c at candidate k
+    vals = np.where(valid, vals, np.nan)
+    lo = np.nanmin(vals, axis=-1)  # (..., S, 2)
+    hi = np.nanmax(vals, axis=-1)
+    margin = np.minimum(lo - lower, upper - hi)
+    return margin.min(axis=(-1, -2))
+
+
+def _outside_depth(K: np.ndarray, T: np.ndarray, lower: np.ndarray, upper: np.ndarray):
+    """``max(0, -map_clearance)`` per path, cheaply: a segment lies in the convex hull of
+    its Bezier control points ``P0, P0 + P0'/3, P1 - P1'/3, P1``, so a path whose control
+    points are all inside the map is inside; only the others need the exact check."""
+    B = np.concatenate(
+        [K[..., :-1, :] + T[..., :-1, :] / 3.0, K[..., 1:, :] - T[..., 1:, :] / 3.0], -2
+    )
+    hull = np.minimum(B - lower, upper - B).min(axis=(-1, -2))
+    depth = np.zeros(hull.shape)
+    out = hull < 0
+    if out.any():
+        depth[out] = np.maximum(-map_clearance(K[out], T[out], lower, upper), 0.0)
+    return depth
+
+
+@dataclass(frozen=True, eq=False)
+class SplinePathProblem:
+    """Plan a path through a :class:`Scenario` as a string of Ferguson splines.
+
+    Implements the :class:`planners.Problem` protocol, so every solver solves it
+    unchanged. See the module docstring for the particle layout and the fitnesses.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    fitness : {"paper", "penalty"}, default "paper"
+    tangent_scale : float, default 2.0
+        Tangent bounds are ``+-tangent_scale * L / n_splines`` per component.
+    """
+
+    scenario: Scenario
+    fitness: str | None = "paper"
+    tangent_scale: float = 2.0
+    lower: np.ndarray = field(init=False, repr=False)
+    upper: np.ndarray = field(init=False, repr=False)
+    optimal_length: float = field(init=False)
+    f_opt: None = field(init=False, default=None)
+
+    def __post_init__(self) -> None:
+        fitness = self.fitness or "paper"
+        if fitness not in FITNESSES:
+            raise InputError(f"unknown fitness {fitness!r}; choose from {', '.join(FITNESSES)}")
+        if not (math.isfinite(self.tangent_scale) and self.tangent_scale > 0):
+            raise InputError(f"tangent_scale must be > 0, got {self.tangent_scale}")
+        object.__setattr__(self, "fitness", fitness)
+        scn, S = self.scenario, self.scenario.n_splines
+        span = self.tangent_scale * float(np.linalg.norm(scn.goal - scn.start)) / S
+        lower = np.concatenate([np.tile(scn.lower, S - 1), np.full(2 * (S + 1), -span)])
+        upper = np.concatenate([np.tile(scn.upper, S - 1), np.full(2 * (S + 1), span)])
+        for a in (lower, upper):
+            a.setflags(write=False)
+        object.__setattr__(self, "lower", lower)
+        object.__setattr__(self, "upper", upper)
+        object.__setattr__(self, "optimal_length", float(scenario_optimum(scn).length))
+
+    @property
+    def name(self) -> str:
+        suffix = "" if self.fitness == "paper" else f"-{self.fitness}"
+        return f"{self.scenario.name}{suffix}"
+
+    @property
+    def dim(self) -> int:
+        return 4 * self.scenario.n_splines
+
+    @property
+    def n_splines(self) -> int:
+        return self.scenario.n_splines
+
+    def decode(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Knots and tangents ``(..., S + 1, 2)`` of particles ``(..., dim)``."""
+        X = np.asarray(X, dtype=float)
+        S, scn = self.n_splines, self.scenario
+        batch = X.shape[:-1]
+        inner = X[..., : 2 * (S - 1)].reshape(*batch, S - 1, 2)
+        ends = np.broadcast_to(scn.start, (*batch, 1, 2)), np.broadcast_to(scn.goal, (*batch, 1, 2))
+        K = np.concatenate([ends[0], inner, ends[1]], axis=-2)
+        T = X[..., 2 * (S - 1) :].reshape(*batch, S + 1, 2)
+        return K, T
+
+    def encode(self, K: np.ndarray, T: np.ndarray) -> np.ndarray:
+        """The particle of a path (inverse of :meth:`decode`)."""
+        K, T = np.asarray(K, dtype=float), np.asarray(T, dtype=float)
+        batch = K.shape[:-2]
+        return np.concatenate([K[..., 1:-1, :].reshape(*batch, -1), T.reshape(*batch, -1)], axis=-1)
+
+    def straight_line(self) -> np.ndarray:
+        """The particle of the straight start-goal path (even knots, chord tangents)."""
+        S, scn = self.n_splines, self.scenario
+        s = np.linspace(0.0, 1.0, S + 1)[:, None]
+        K = scn.start + s * (scn.goal - scn.start)
+        T = np.broadcast_to((scn.goal - scn.start) / S, (S + 1, 2))
+        return self.encode(K, T)
+
+    def geometry(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Length, exact obstacle clearance and exact map clearance of particles ``(..., dim)``."""
+        K, T = self.decode(X)
+        scn = self.scenario
+        length, clear = _spline.length_and_clearance(K, T, scn.centers, scn.radii)
+        inside = map_clearance(K, T, scn.lower, scn.upper)
+        return length, clear, inside
+
+    def evaluate(self, X: np.ndarray) -> np.ndarray:
+        """Fitness of a batch ``(n, dim)`` -> ``(n,)`` (see the module docstring)."""
+        K, T = self.decode(X)
+        scn = self.scenario
+        length, clear = _spline.length_and_clearance(K, T, scn.centers, scn.radii)
+        outside = _outside_depth(K, T, scn.lower, scn.upper)
+        d_safe = scn.d_safe
+        if self.fitness == "paper":
+            with np.errstate(over="ignore"):
+                f1 = np.where(
+                    clear > d_safe,
+                    1.0,
+                    np.where(
+                        clear >= 0,
+                        np.exp((d_safe + 1.0) / (np.maximum(clear, 0.0) + 1.0)),
+                        math.exp(d_safe + 1.0) * (1.0 - clear),
+                    ),
+                )
+            # Leaving the map is outside the paper's model; it costs like a violation.
+            f1 = f1 * np.where(outside > 0, math.exp(d_safe + 1.0) * (1.0 + outside), 1.0)
+            return f1 * length
+        L = float(np.linalg.norm(self.scenario.goal - self.scenario.start))
+        v = np.maximum(d_safe - clear, 0.0) + outside
+        scale = d_safe if d_safe > 0 else 1.0
+        return length + (v > 0) * L * (1.0 + 10.0 * v / scale)
+
+    def metrics(self, x: np.ndarray) -> dict[str, Any]:
+        """Exact figures of one path: length, clearance, feasibility, optimality gap, curvature."""
+        x = np.asarray(x, dtype=float)
+        K, T = self.decode(x)
+        length, clear, inside = (float(v) for v in self.geometry(x))
+        feasible = bool(clear >= self.scenario.d_safe - FEASIBILITY_TOL and inside >= -1e-12)
+        opt = self.optimal_length
+        return {
+            "length": length,
+            "clearance": clear,
+            "map_clearance": inside,
+            "feasible": feasible,
+            "fitness": float(self.evaluate(x[None, :])[0]),
+            "optimal_length": opt,
+            "optimality_gap": length / opt - 1.0 if math.isfinite(opt) else math.nan,
+            "max_curvature": float(_spline.max_curvature(K, T)),
+            "bending_energy": float(_spline.bending_energy(K, T)),
+        }
+
+    def sample(self, x: np.ndarray, points_per_segment: int = 100) -> np.ndarray:
+        """Dense points ``(..., S * points_per_segment + 1, 2)`` along path(s) (for plots)."""
+        K, T = self.decode(x)
+        t = np.linspace(0.0, 1.0, points_per_segment + 1)
+        P = _spline.evaluate(K, T, t)  # (..., S, m+1, 2)
+        body = P[..., :, :-1, :].reshape(*P.shape[:-3], -1, 2)
+        return np.concatenate([body, P[..., -1:, -1, :]], axis=-2)

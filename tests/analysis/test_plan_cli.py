@@ -1,0 +1,100 @@
+"""swarmpath plan / track / scenarios: JSON contents, figures, one-line errors."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from analysis.cli import main
+
+PLAN_KEYS = {
+    "scenario",
+    "solver",
+    "seed",
+    "knots",
+    "tangents",
+    "length",
+    "clearance",
+    "feasible",
+    "fitness",
+    "nfev",
+    "nit",
+    "wall_time_s",
+    "history",
+    "optimal_length",
+    "optimality_gap",
+}
+
+
+def test_plan_json_and_plot(tmp_path, capsys):
+    js, png = tmp_path / "p.json", tmp_path / "p.png"
+    argv = ["plan", "single-disk", "--solver", "vpso", "--seed", "2", "--iterations", "40"]
+    assert main([*argv, "--json", str(js), "--plot", str(png)]) == 0
+    assert "vpso on single-disk" in capsys.readouterr().out
+    data = json.loads(js.read_text())
+    assert PLAN_KEYS <= set(data)
+    assert len(data["knots"]) == 6 and len(data["tangents"]) == 6
+    from scenarios import load_scenario
+
+    scn = load_scenario("single-disk")
+    assert data["knots"][0] == scn.start.tolist() and data["knots"][-1] == scn.goal.tolist()
+    assert len(data["history"]) == 41 and data["nit"] == 40
+    assert data["feasible"] == (data["clearance"] >= 0.6 - 1e-9)
+    assert data["optimality_gap"] == pytest.approx(data["length"] / data["optimal_length"] - 1)
+    assert png.stat().st_size > 10_000
+
+
+def test_track_from_plan_json(tmp_path, capsys):
+    js = tmp_path / "p.json"
+    assert main(["plan", "paper", "--solver", "pso", "--iterations", "30", "--json", str(js)]) == 0
+    out = tmp_path / "t.json"
+    argv = ["track", "paper", "--path", str(js), "--robots", "4", "--json", str(out)]
+    assert main([*argv, "--plot", str(tmp_path / "t.png")]) == 0
+    text = capsys.readouterr().out
+    assert "4 robots on paper" in text
+    data = json.loads(out.read_text())
+    assert data["robots"] == 4 and data["min_pair_distance"] > 0
+    assert (tmp_path / "t.png").stat().st_size > 10_000
+
+
+def test_scenarios_list_and_generate(tmp_path, capsys):
+    assert main(["scenarios", "list"]) == 0
+    out = capsys.readouterr().out
+    for name in ("paper", "single-disk", "corridor", "cluttered"):
+        assert name in out
+    toml = tmp_path / "g.toml"
+    argv = ["scenarios", "generate", "--obstacles", "6", "--seed", "5", "--out", str(toml)]
+    assert main(argv) == 0
+    assert main(["plan", str(toml), "--solver", "vpso", "--iterations", "5"]) == 0
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["plan", "nowhere", "--solver", "vpso"], "nowhere"),
+        (["plan", "paper", "--solver", "nope"], "--solver"),
+        (["plan", "paper", "--solver", "vpso", "--fitness", "x"], "--fitness"),
+        (["plan", "paper", "--solver", "vpso", "--particles", "-3"], "--particles"),
+        (["plan", "paper", "--solver", "vpso", "--plot", "/no/such/dir/p.png"], "--plot"),
+        (["track", "paper", "--path", "/no/such/plan.json"], "plan.json"),
+        (["track", "paper", "--robots", "0"], "--robots"),
+        (["scenarios", "generate", "--seed", "1"], "--obstacles"),
+    ],
+)
+def test_bad_input(argv, needle, capsys):
+    try:
+        rc = main(argv)
+    except SystemExit as exc:
+        rc = exc.code
+    assert rc == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err
+
+
+def test_bad_scenario_file(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\nbounds = { x = [0, 10], y = [0, 10] }\nstart = [1, 1]\n')
+    assert main(["plan", str(bad), "--solver", "vpso"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "bad.toml" in err and "goal" in err and len(err.splitlines()) == 1
