@@ -11,6 +11,7 @@ from ._pso import (
     reset_velocity,
     velocity_update,
 )
+from ._refine import PSOIpopt, RefineSettings, VPSOIpopt, refine_path
 from ._registry import SOLVERS, Solver, make_solver, register_solver, solver_names
 from ._result import OptimizeResult
 from ._tracking import (
@@ -30,6 +31,10 @@ from ._tracking import (
 )
 
 __all__ = [
+    "PSOIpopt",
+    "RefineSettings",
+    "VPSOIpopt",
+    "refine_path",
     "METHODS",
     "PathReference",
     "Reference",

@@ -11,6 +11,7 @@ import numpy as np
 from ._errors import InputError
 from ._problem import Problem
 from ._pso import PSO, VPSO
+from ._refine import PSOIpopt, VPSOIpopt
 from ._result import OptimizeResult
 
 __all__ = ["Solver", "SOLVERS", "register_solver", "make_solver", "solver_names"]
@@ -33,7 +34,12 @@ class Solver(Protocol):
 
 
 #: name -> factory taking keyword parameters and returning a :class:`Solver`.
-SOLVERS: dict[str, Callable[..., Solver]] = {"pso": PSO, "vpso": VPSO}
+SOLVERS: dict[str, Callable[..., Solver]] = {
+    "pso": PSO,
+    "vpso": VPSO,
+    "pso+ipopt": PSOIpopt,
+    "vpso+ipopt": VPSOIpopt,
+}
 
 
 def register_solver(name: str, factory: Callable[..., Solver], *, overwrite: bool = False) -> None:

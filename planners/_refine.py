@@ -1,0 +1,689 @@
+"""Gradient refinement of a spline path with CasADi/IPOPT, and swarm-then-IPOPT solvers.
+
+A swarm (PSO, VPSO) finds a route, the homotopy class around the obstacles; it rarely
+finds the shortest path of that class to better than a few percent. The refiner takes the
+swarm's best particle as the starting point of a smooth nonlinear program over the same
+spline parameters and solves it with IPOPT (exact derivatives from CasADi).
+
+The nonlinear program
+---------------------
+Variables: the particle itself (interior knots and tangents, :mod:`scenarios._path_problem`),
+within the problem's box (knots in the map, tangents within their bounds).
+
+Objective::
+
+    sum over segments of  sum_q w_q sqrt(|r'(t_q)|^2 + eps)          (Gauss-Legendre length)
+    + smoothness * S * sum over segments of  integral |r'(t)|^2 dt / L
+
+with ``eps = (1e-6 L / S)^2`` (a square root of zero has no derivative; the bias is below
+1e-6 of the length) and ``L`` the start-goal distance. The second term is a convex quadratic
+in the parameters, ``>= length^2 / L`` with equality at constant speed over the whole path.
+
+Why ``smoothness`` defaults to 1, not to something small: the length alone is degenerate in
+this parametrisation. A knot slides freely along a straight stretch and a tangent can shrink
+to zero at a bend (a corner costs no length), so the minimisers form valleys and IPOPT hit its
+iteration limit on most VPSO seeds of the ``paper`` scenario with weights 0 to 1e-2. The
+speed term fixes the parametrisation (even knots, chord-sized tangents); at weight 1 IPOPT
+converged from every seed tried, in 15-40 iterations, and the paths were longer than those of
+weight 0.01 by about 3e-4 of their length (``single-disk``: 0.04 % above the exact optimum).
+
+Constraints, with ``R_o = radius_o + d_safe`` and ``m`` the margin::
+
+    |r_i(t_j) - c_o|^2 >= (R_o + m)^2       every segment i, sample t_j, obstacle o
+    |r(t_k) - c_k|^2   >= (R_k + m)^2       the certification points k (see below)
+    lower + m <= r_i(t_j) <= upper - m      the path in the map at the samples (keep_inside)
+
+The samples are ``t = 1/M, ..., M/M`` on every segment (so every interior knot), the goal
+left out: start and goal are fixed. The symbolic problem is built once per scenario and
+settings and kept in a module-level cache (:func:`path_nlp`); the certification points are NLP
+parameters (a fixed-capacity array whose unused rows get the bounds ``-inf``), so one IPOPT
+instance serves every seed and every certification round.
+
+Certification
+-------------
+Between samples a path may cut into an inflated disk (by about 2e-3 on ``paper`` with the
+default 12 samples per segment). After each IPOPT solve the exact clearance per obstacle
+(:func:`scenarios._spline.clearance_where`) is computed; every obstacle whose clearance is not
+above ``d_safe`` gets a constraint point at its closest point on the path (segment and
+parameter) and the problem is solved again, warm-started from the last primal-dual solution,
+at most ``rounds`` times (an exchange method for the semi-infinite constraint). From the
+second re-solve on (or when the path leaves the map, or the capacity is full) the margin is
+also raised by the largest violation. A refined path is certified when its exact clearance is
+strictly above ``d_safe`` (so the paper's fitness factor is 1) and it stays inside the map.
+
+Acceptance (as the polish of :func:`scipy.optimize.differential_evolution`)
+-------------------------------------------------------------------------------
+The refined path is kept only if IPOPT succeeded, the path is certified, and it is no longer
+than the seed path when the seed was feasible. Otherwise the seed is kept and the reason
+recorded; an IPOPT failure (exception, NaN, iteration limit, infeasibility) never raises.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, fields
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ._errors import InputError
+from ._pso import PSO, VPSO, _check_int, _check_real
+from ._result import OptimizeResult
+
+__all__ = [
+    "RefineSettings",
+    "Refinement",
+    "PathNLP",
+    "path_nlp",
+    "refine_path",
+    "PSOIpopt",
+    "VPSOIpopt",
+]
+
+# Hermite basis to power form, C = _HERMITE @ [P0, P1, P0', P1'] (as scenarios._spline).
+_HERMITE = np.array(
+    [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [-3.0, 3.0, -2.0, -1.0], [2.0, -2.0, 1.0, 1.0]]
+)
+_SPEED_EPS = 1e-6  # sqrt(|r'|^2 + eps) with eps = (_SPEED_EPS * L / S)^2
+
+
+@dataclass(frozen=True)
+class RefineSettings:
+    """Settings of the refiner (hashable: part of the cache key of the built NLP).
+
+    Parameters
+    ----------
+    max_iter : int, default 200
+        IPOPT iterations per solve.
+    margin : float, default 1e-3
+        Extra distance (scenario units) the sample points keep beyond ``radius + d_safe``,
+        and from the map's edges.
+    rounds : int, default 4
+        Certification re-solves at most (so at most ``rounds + 1`` IPOPT solves).
+    samples_per_segment : int, default 12
+        Constraint samples ``M`` per segment.
+    length_nodes : int, default 16
+        Gauss-Legendre nodes per segment of the length objective.
+    smoothness : float, default 1.0
+        Weight of the speed term ``S integral |r'|^2 dt / L`` in the objective (see the
+        module docstring for why it is not small).
+    capacity : int, default 32
+        Room for certification points (an NLP parameter array).
+    keep_inside : bool, default True
+        Constrain the sample points to the map.
+    tol : float, default 1e-9
+        IPOPT's convergence tolerance.
+    ipopt_options : tuple of (str, value) pairs, default ()
+        Further IPOPT options, e.g. ``(("mu_strategy", "adaptive"),)``.
+    """
+
+    max_iter: int = 200
+    margin: float = 1e-3
+    rounds: int = 4
+    samples_per_segment: int = 12
+    length_nodes: int = 16
+    smoothness: float = 1.0
+    capacity: int = 32
+    keep_inside: bool = True
+    tol: float = 1e-9
+    ipopt_options: tuple[tuple[str, Any], ...] = ()
+
+    def __post_init__(self) -> None:
+        n = "refine"
+        _check_int(n, "max_iter", self.max_iter, 1)
+        _check_real(n, "margin", self.margin, 0.0)
+        _check_int(n, "rounds", self.rounds, 0)
+        _check_int(n, "samples_per_segment", self.samples_per_segment, 1)
+        _check_int(n, "length_nodes", self.length_nodes, 1)
+        _check_real(n, "smoothness", self.smoothness, 0.0)
+        _check_int(n, "capacity", self.capacity, 1)
+        if not isinstance(self.keep_inside, bool | np.bool_):
+            raise InputError(f"{n}: keep_inside must be True or False, got {self.keep_inside!r}")
+        _check_real(n, "tol", self.tol, 0.0, strict=True)
+        for key in ("max_iter", "rounds", "samples_per_segment", "length_nodes", "capacity"):
+            object.__setattr__(self, key, int(getattr(self, key)))
+        for key in ("margin", "smoothness", "tol"):
+            object.__setattr__(self, key, float(getattr(self, key)))
+        object.__setattr__(self, "keep_inside", bool(self.keep_inside))
+        opts = self.ipopt_options
+        if isinstance(opts, dict):
+            opts = tuple(opts.items())
+        try:
+            opts = tuple((str(k), v) for k, v in opts)
+            hash(opts)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"{n}: ipopt_options must be (name, value) pairs of plain values, got {opts!r}"
+            ) from None
+        object.__setattr__(self, "ipopt_options", opts)
+
+
+# ----------------------------------------------------------------------------- the NLP
+
+
+@dataclass(frozen=True, eq=False)
+class PathNLP:
+    """The built nonlinear program of one scenario and settings (see the module docstring).
+
+    Attributes
+    ----------
+    solver, warm_solver : casadi.Function
+        The IPOPT ``nlpsol`` for a first solve and for warm-started re-solves (given the last
+        multipliers: small barrier parameter and bound pushes). Parameters
+        ``p = [Q (capacity, 4S), centers (capacity, 2)]`` row-major (:meth:`parameters`).
+    constraints : casadi.Function
+        ``(x, p) -> g``: the squared distances of the samples (sample-major, then obstacle),
+        those of the certification points, then (``keep_inside``) the sample points ``x, y``.
+    length, sq_distances, points : casadi.Function
+        ``x ->`` the quadrature length (with ``eps``), the squared distances ``(n_samples, O)``
+        of the sample points to the obstacle centres, the sample points ``(n_samples, 2)``.
+    sample_segment, sample_t : ndarray, shape (n_samples,)
+        Where the fixed samples are.
+    inflated : ndarray, shape (O,)
+        ``radius + d_safe`` per obstacle.
+    lower, upper : ndarray, shape (2,)
+        The map.
+    n_samples, n_obstacles, n_splines : int
+    settings : RefineSettings
+        The settings it was built with (``margin`` and ``rounds`` set to 0).
+    build_time_s : float
+        Time it took to build the NLP and the solver.
+    """
+
+    solver: Any
+    warm_solver: Any
+    constraints: Any
+    length: Any
+    sq_distances: Any
+    points: Any
+    sample_segment: np.ndarray
+    sample_t: np.ndarray
+    inflated: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    n_samples: int
+    n_obstacles: int
+    n_splines: int
+    settings: RefineSettings
+    build_time_s: float
+
+    def bounds_g(
+        self, margin: float, extra_obstacles: np.ndarray, extra_margin: float | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Constraint bounds ``lbg, ubg`` for a margin and the active certification points."""
+        inf = np.inf
+        cap = self.settings.capacity
+        m_extra = margin if extra_margin is None else extra_margin
+        lo_obs = np.broadcast_to((self.inflated + margin) ** 2, (self.n_samples, self.n_obstacles))
+        lo_extra = np.full(cap, -inf)
+        k = len(extra_obstacles)
+        lo_extra[:k] = (self.inflated[extra_obstacles] + m_extra) ** 2
+        lbg = [lo_obs.ravel(), lo_extra]
+        ubg = [np.full(lo_obs.size + cap, inf)]
+        if self.settings.keep_inside:
+            lbg.append(np.tile(self.lower + margin, self.n_samples))
+            ubg.append(np.tile(self.upper - margin, self.n_samples))
+        return np.concatenate(lbg), np.concatenate(ubg)
+
+    def parameters(self, segments: np.ndarray, ts: np.ndarray, obstacles: np.ndarray, centers):
+        """The parameter vector ``p`` of the certification points (unused rows zero)."""
+        cap, S = self.settings.capacity, self.n_splines
+        Q = np.zeros((cap, S, 4))
+        k = len(segments)
+        Q[np.arange(k), segments] = np.asarray(ts)[:, None] ** np.arange(4.0)
+        C = np.zeros((cap, 2))
+        C[:k] = centers[obstacles]
+        return np.concatenate([Q.ravel(), C.ravel()])
+
+
+def _fingerprint(problem: Any) -> tuple:
+    """A hashable key of everything the NLP depends on (the scenario's geometry)."""
+    scn = problem.scenario
+    arrays = (scn.start, scn.goal, scn.lower, scn.upper, scn.centers, scn.radii)
+    return (
+        tuple(tuple(np.asarray(a, dtype=float).ravel().tolist()) for a in arrays),
+        float(scn.d_safe),
+        int(scn.n_splines),
+    )
+
+
+def path_nlp(problem: Any, settings: RefineSettings | None = None) -> PathNLP:
+    """The (cached) :class:`PathNLP` of a :class:`~scenarios._path_problem.SplinePathProblem`.
+
+    Built on first use for a scenario geometry and settings, then reused (an LRU cache of 32).
+    ``margin`` and ``rounds`` only enter the bounds and the loop, not the symbolic problem, so
+    they share one build (``PathNLP.settings`` holds them as 0).
+    """
+    settings = dataclasses.replace(settings or RefineSettings(), margin=0.0, rounds=0)
+    return _build(_fingerprint(problem), settings)
+
+
+@functools.lru_cache(maxsize=32)
+def _build(key: tuple, settings: RefineSettings) -> PathNLP:
+    import casadi as ca
+
+    t0 = time.perf_counter()
+    (start, goal, lower, upper, centers, radii), d_safe, S = key
+    start, goal = np.array(start), np.array(goal)
+    centers, radii = np.array(centers).reshape(-1, 2), np.array(radii)
+    n_obs = radii.size
+    L = float(np.linalg.norm(goal - start))
+    dim = 4 * S
+
+    x = ca.SX.sym("x", dim)
+    knots = ca.reshape(x[: 2 * (S - 1)], 2, S - 1).T
+    Z = ca.vertcat(ca.DM(start).T, knots, ca.DM(goal).T, ca.reshape(x[2 * (S - 1) :], 2, S + 1).T)
+    # Rows [P0, P1, P0', P1'] of every segment, then its power coefficients (4S, 2).
+    sel = np.zeros((4 * S, 2 * (S + 1)))
+    i = np.arange(S)
+    for row, col in enumerate((i, i + 1, S + 1 + i, S + 2 + i)):
+        sel[4 * i + row, col] = 1.0
+    coef = np.kron(np.eye(S), _HERMITE) @ sel
+    C = ca.mtimes(ca.sparsify(ca.DM(coef)), Z)
+
+    def rows(seg: np.ndarray, t: np.ndarray, der: int) -> Any:
+        """Sparse matrix mapping ``C`` to the ``der``-th derivative at (segment, t) pairs."""
+        B = np.zeros((len(seg), S, 4))
+        for k in range(der, 4):
+            B[np.arange(len(seg)), seg, k] = math.perm(k, der) * t ** (k - der)
+        return ca.sparsify(ca.DM(B.reshape(len(seg), 4 * S)))
+
+    # Objective: Gauss-Legendre length plus the optional smoothness term.
+    gx, gw = np.polynomial.legendre.leggauss(settings.length_nodes)
+    gx, gw = (gx + 1.0) / 2.0, np.tile(gw / 2.0, S)
+    qseg, qt = np.repeat(np.arange(S), gx.size), np.tile(gx, S)
+    V = ca.mtimes(rows(qseg, qt, 1), C)
+    eps = (_SPEED_EPS * L / S) ** 2
+    length = ca.dot(ca.DM(gw), ca.sqrt(ca.sum2(V * V) + eps))
+    f = length
+    if settings.smoothness > 0:
+        # S * integral |r'|^2 dt / L >= length^2 / L, with equality at constant speed:
+        # a convex quadratic that fixes the parametrisation.
+        f = f + settings.smoothness * S * ca.dot(ca.DM(gw), ca.sum2(V * V)) / L
+
+    # Constraints at the fixed samples (segment-major), then at the certification points.
+    M = settings.samples_per_segment
+    sseg = np.repeat(np.arange(S), M)
+    st = np.tile(np.arange(1, M + 1) / M, S)
+    sseg, st = sseg[:-1], st[:-1]  # the goal is fixed
+    P = ca.mtimes(rows(sseg, st, 0), C)  # (n, 2)
+    dx = ca.repmat(P[:, 0], 1, n_obs) - ca.repmat(ca.DM(centers[:, 0]).T, P.shape[0], 1)
+    dy = ca.repmat(P[:, 1], 1, n_obs) - ca.repmat(ca.DM(centers[:, 1]).T, P.shape[0], 1)
+    D2 = dx * dx + dy * dy  # (n, O)
+
+    cap = settings.capacity
+    p = ca.SX.sym("p", cap * (4 * S + 2))
+    Q = ca.reshape(p[: cap * 4 * S], 4 * S, cap).T
+    Ce = ca.reshape(p[cap * 4 * S :], 2, cap).T
+    E = ca.mtimes(Q, C) - Ce
+    g = [ca.reshape(D2.T, -1, 1), ca.sum2(E * E)]
+    if settings.keep_inside:
+        g.append(ca.reshape(P.T, -1, 1))
+    g = ca.vertcat(*g)
+
+    opts = {
+        "print_time": False,
+        "error_on_fail": False,
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "ipopt.max_iter": settings.max_iter,
+        "ipopt.tol": settings.tol,
+        "ipopt.constr_viol_tol": 1e-10,
+        "ipopt.acceptable_iter": 0,  # no "solved to acceptable level": converge or fail
+    }
+    opts |= {f"ipopt.{k}": v for k, v in settings.ipopt_options}
+    nlp = {"x": x, "p": p, "f": f, "g": g}
+    solver = ca.nlpsol("refine", "ipopt", nlp, opts)
+    # Re-solves start from the last primal-dual solution, near the optimum: a small barrier
+    # parameter and small pushes off the bounds keep IPOPT there.
+    warm_opts = opts | {
+        "ipopt.warm_start_init_point": "yes",
+        "ipopt.mu_init": 1e-6,
+        "ipopt.warm_start_bound_push": 1e-9,
+        "ipopt.warm_start_bound_frac": 1e-9,
+        "ipopt.warm_start_slack_bound_push": 1e-9,
+        "ipopt.warm_start_slack_bound_frac": 1e-9,
+        "ipopt.warm_start_mult_bound_push": 1e-9,
+    }
+    warm = ca.nlpsol("refine_warm", "ipopt", nlp, warm_opts)
+    return PathNLP(
+        solver=solver,
+        warm_solver=warm,
+        constraints=ca.Function("constraints", [x, p], [g]),
+        length=ca.Function("length", [x], [length]),
+        sq_distances=ca.Function("sq_distances", [x], [D2]),
+        points=ca.Function("points", [x], [P]),
+        sample_segment=sseg,
+        sample_t=st,
+        inflated=radii + d_safe,
+        lower=np.array(lower),
+        upper=np.array(upper),
+        n_samples=int(sseg.size),
+        n_obstacles=int(n_obs),
+        n_splines=int(S),
+        settings=settings,
+        build_time_s=time.perf_counter() - t0,
+    )
+
+
+# ----------------------------------------------------------------------------- refinement
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """Outcome of :func:`refine_path`.
+
+    Attributes
+    ----------
+    x : ndarray
+        The kept path: the refined one if accepted, else the seed.
+    accepted : bool
+    reason : str
+        Why the refined path was kept or rejected.
+    status : str
+        IPOPT's return status of the last solve (``"not run"``, ``"exception: ..."``).
+    iterations : int
+        IPOPT iterations over all solves.
+    rounds : int
+        IPOPT solves performed.
+    time_s, build_time_s : float
+        Wall time of the refinement (the build included) and of building the NLP (0 when cached).
+    seed, final : dict
+        ``problem.metrics`` of the seed and of the kept path.
+    """
+
+    x: np.ndarray
+    accepted: bool
+    reason: str
+    status: str
+    iterations: int
+    rounds: int
+    time_s: float
+    build_time_s: float
+    seed: dict[str, Any]
+    final: dict[str, Any]
+
+
+def _is_path_problem(problem: Any) -> bool:
+    return hasattr(problem, "decode") and hasattr(problem, "scenario")
+
+
+def refine_path(problem: Any, x0: np.ndarray, settings: RefineSettings | None = None) -> Refinement:
+    """Refine the spline path ``x0`` of ``problem`` with IPOPT, certify it, accept or reject it.
+
+    Parameters
+    ----------
+    problem : SplinePathProblem
+        The path problem (anything with ``scenario``, ``decode``, ``metrics``, ``lower``,
+        ``upper``).
+    x0 : ndarray, shape (dim,)
+        The seed particle.
+    settings : RefineSettings, optional
+
+    Raises
+    ------
+    InputError
+        If ``problem`` is not a spline path problem or ``x0`` has the wrong shape.
+    """
+    settings = settings or RefineSettings()
+    if not _is_path_problem(problem):
+        raise InputError(f"refine: problem {getattr(problem, 'name', problem)!r} is not a path")
+    x0 = np.asarray(x0, dtype=float)
+    if x0.shape != (problem.dim,):
+        raise InputError(f"refine: x0 must have shape ({problem.dim},), got {x0.shape}")
+    t_start = time.perf_counter()
+    hits = _build.cache_info().hits
+    nlp = path_nlp(problem, settings)
+    build = 0.0 if _build.cache_info().hits > hits else nlp.build_time_s
+    seed = problem.metrics(x0)
+    x, status, iters, solves, reason = _certified_solve(problem, nlp, x0, settings)
+    if x is None:
+        accepted, final = False, seed
+    else:
+        final = problem.metrics(x)
+        if seed["feasible"] and final["length"] > seed["length"]:
+            accepted = False
+            reason = f"refined path longer than the seed ({final['length']:.6g} > "
+            reason += f"{seed['length']:.6g})"
+        else:
+            accepted = True
+    if not accepted:
+        x, final = x0.copy(), seed
+    return Refinement(
+        x=x,
+        accepted=accepted,
+        reason=reason,
+        status=status,
+        iterations=iters,
+        rounds=solves,
+        time_s=time.perf_counter() - t_start,
+        build_time_s=build,
+        seed=seed,
+        final=final,
+    )
+
+
+def _certified_solve(problem: Any, nlp: PathNLP, x0: np.ndarray, s: RefineSettings):
+    """IPOPT, then exact clearance checks and re-solves with certification points.
+
+    Returns ``(x or None, status, iterations, solves, reason)``.
+    """
+    from scenarios._path_problem import map_clearance
+    from scenarios._spline import clearance_where
+
+    scn = problem.scenario
+    lbx, ubx = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
+    seg = np.zeros(0, dtype=int)
+    ts = np.zeros(0)
+    obs = np.zeros(0, dtype=int)
+    x, margin, extra_margin = x0, s.margin, s.margin
+    status, iters, warm = "not run", 0, {}
+    for solve in range(s.rounds + 1):
+        lbg, ubg = nlp.bounds_g(margin, obs, extra_margin)
+        p = nlp.parameters(seg, ts, obs, scn.centers)
+        solver = nlp.warm_solver if warm else nlp.solver
+        try:
+            sol = solver(x0=x, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm)
+            stats = solver.stats()
+        except Exception as exc:  # CasADi raises RuntimeError, among others: never crash a run
+            status = f"exception: {type(exc).__name__}"
+            message = (str(exc).strip().splitlines() or [""])[-1]
+            return None, status, iters, solve + 1, f"ipopt raised {type(exc).__name__}: {message}"
+        status = str(stats.get("return_status", "unknown"))
+        iters += int(stats.get("iter_count", 0))
+        x_new = np.asarray(sol["x"], dtype=float).ravel()
+        if not stats.get("success", False):
+            return None, status, iters, solve + 1, f"ipopt failed: {status} (solve {solve + 1})"
+        if not np.all(np.isfinite(x_new)):
+            return None, status, iters, solve + 1, "ipopt returned a non-finite point"
+        # IPOPT relaxes bounds by ~1e-8: bring the point back into the box.
+        x = np.clip(x_new, lbx, ubx)
+        warm = {"lam_x0": sol["lam_x"], "lam_g0": sol["lam_g"]}
+        K, T = problem.decode(x)
+        cw = clearance_where(K, T, scn.centers, scn.radii, per_obstacle=True)
+        inside = float(map_clearance(K, T, scn.lower, scn.upper))
+        bad = np.flatnonzero(~(cw.value > scn.d_safe))
+        if not len(bad) and inside >= 0.0:
+            return x, status, iters, solve + 1, f"certified after {solve + 1} solve(s)"
+        if solve == s.rounds:
+            break
+        # Exchange step: constrain the closest point of every violating obstacle.
+        room = s.capacity - len(seg)
+        bad = bad[np.argsort(cw.value[bad])][:room]
+        if len(bad):
+            seg = np.concatenate([seg, cw.segment[bad]])
+            ts = np.concatenate([ts, cw.t[bad]])
+            obs = np.concatenate([obs, bad])
+        if solve >= 1 or inside < 0.0 or not len(bad):
+            worst = max(scn.d_safe - float(cw.value.min()), -inside, 0.0)
+            margin += worst + s.margin
+            extra_margin += worst
+    clear = float(cw.value.min())
+    return (
+        None,
+        status,
+        iters,
+        s.rounds + 1,
+        f"not certified after {s.rounds + 1} solves (clearance {clear:.3g} vs d_safe "
+        f"{scn.d_safe:g}, map clearance {inside:.3g})",
+    )
+
+
+# ----------------------------------------------------------------------------- solvers
+
+
+@dataclass(frozen=True)
+class PSOIpopt:
+    """Standard PSO, then :func:`refine_path` on every run's best path (``"pso+ipopt"``).
+
+    Parameters
+    ----------
+    particles, iterations, w, c1, c2, vmax, boundary, max_nfev, target
+        Those of :class:`~planners._pso.PSO` (``iterations`` defaults to 100, the paper's).
+    max_iter, margin, rounds, samples_per_segment, length_nodes, smoothness, capacity,
+    keep_inside, tol, ipopt_options
+        Those of :class:`RefineSettings`.
+
+    Notes
+    -----
+    The result's ``x`` and ``fun`` are the kept path (refined or seed) and its fitness under
+    the problem's fitness; ``nfev``, ``nit``, ``history`` and ``initial_swarm`` are the
+    swarm's, and so are ``success`` (its stopping rule) and the start of ``message`` (the
+    refinement's outcome follows it); ``wall_time_s`` is the swarm's plus the refinement's.
+    ``extra`` has both stages (``seed_*`` for the swarm's path, the final path's figures, the
+    IPOPT status and iterations, ``refine_rounds`` = IPOPT solves, timings with
+    ``refine_build_s`` the NLP build when this run paid for it, ``refine_accepted``,
+    ``refine_reason``). On a problem that is not a spline path
+    (no ``decode``/``scenario``) the refinement is skipped and ``refine_reason`` says so.
+    """
+
+    particles: int = 20
+    iterations: int = 100
+    w: float | tuple[float, float] = (0.9, 0.4)
+    c1: float = 2.0
+    c2: float = 2.0
+    vmax: float = 0.2
+    boundary: str = "clip"
+    max_nfev: int | None = None
+    target: float | None = None
+    max_iter: int = 200
+    margin: float = 1e-3
+    rounds: int = 4
+    samples_per_segment: int = 12
+    length_nodes: int = 16
+    smoothness: float = 1.0
+    capacity: int = 32
+    keep_inside: bool = True
+    tol: float = 1e-9
+    ipopt_options: tuple[tuple[str, Any], ...] = ()
+
+    name: ClassVar[str] = "pso+ipopt"
+    _swarm: ClassVar[type] = PSO
+
+    def __post_init__(self) -> None:
+        try:  # validate through the two parts, but name this solver in the message
+            swarm, settings = self.swarm(), self.settings()
+        except InputError as exc:
+            raise InputError(f"{self.name}: {str(exc).split(': ', 1)[-1]}") from None
+        for part in (swarm, settings):  # keep the normalised values (w as a tuple, ...)
+            for f in fields(part):
+                object.__setattr__(self, f.name, getattr(part, f.name))
+
+    def swarm(self) -> PSO:
+        """The swarm solver of the first stage."""
+        cls = self._swarm
+        return cls(**{f.name: getattr(self, f.name) for f in fields(cls)})
+
+    def settings(self) -> RefineSettings:
+        """The settings of the refinement stage."""
+        return RefineSettings(**{f.name: getattr(self, f.name) for f in fields(RefineSettings)})
+
+    def params(self) -> dict[str, Any]:
+        """The configuration as a plain dict (for stores and reports)."""
+        return asdict(self)
+
+    def solve(self, problem: Any, *, rng: int | np.random.Generator | None = None):
+        """Swarm, then refine its best path. The same seed gives a bit-identical result."""
+        return self.solve_many(problem, [rng])[0]
+
+    def solve_many(
+        self, problem: Any, seeds: Sequence[int | np.random.Generator | None]
+    ) -> list[OptimizeResult]:
+        """The swarm's batched runs, then one refinement per run (equal to ``solve`` per seed)."""
+        runs = self.swarm().solve_many(problem, seeds)
+        settings = self.settings()
+        return [self._refine(problem, run, settings) for run in runs]
+
+    def _refine(self, problem: Any, run: OptimizeResult, settings: RefineSettings):
+        if not _is_path_problem(problem):
+            nan = math.nan
+            extra = dict.fromkeys(_FIGURES, nan)
+            extra |= {"ipopt_status": "not run", "ipopt_iterations": 0, "refine_rounds": 0}
+            extra |= {"feasible": False, "refine_accepted": False, "swarm_time_s": run.wall_time_s}
+            extra |= {"refine_time_s": 0.0, "refine_build_s": 0.0}
+            extra["refine_reason"] = "skipped: the problem is not a spline path"
+            return _replace(run, self.name, run.x, run.fun, run.wall_time_s, run.message, extra)
+        ref = refine_path(problem, run.x, settings)
+        seed, final = ref.seed, ref.final
+        extra = {
+            "seed_length": seed["length"],
+            "seed_clearance": seed["clearance"],
+            "seed_fitness": seed["fitness"],
+            "seed_feasible": seed["feasible"],
+            "length": final["length"],
+            "clearance": final["clearance"],
+            "feasible": final["feasible"],
+            "optimality_gap": final["optimality_gap"],
+            "ipopt_status": ref.status,
+            "ipopt_iterations": ref.iterations,
+            "swarm_time_s": run.wall_time_s,
+            "refine_time_s": ref.time_s,
+            "refine_build_s": ref.build_time_s,
+            "refine_rounds": ref.rounds,
+            "refine_accepted": ref.accepted,
+            "refine_reason": ref.reason,
+        }
+        fun = final["fitness"] if ref.accepted else run.fun
+        word = "refined" if ref.accepted else "refinement rejected"
+        message = f"{run.message}; {word}: {ref.reason}"
+        wall = run.wall_time_s + ref.time_s
+        return _replace(run, self.name, ref.x, fun, wall, message, extra)
+
+
+@dataclass(frozen=True)
+class VPSOIpopt(PSOIpopt):
+    """The paper's VPSO, then :func:`refine_path` (``"vpso+ipopt"``).
+
+    All parameters of :class:`PSOIpopt`, plus ``reset_range`` of :class:`~planners._pso.VPSO`.
+    """
+
+    reset_range: tuple[float, float] = (0.25, 0.75)
+
+    name: ClassVar[str] = "vpso+ipopt"
+    _swarm: ClassVar[type] = VPSO
+
+
+_FIGURES = ("seed_length", "seed_clearance", "seed_fitness", "length", "clearance")
+_FIGURES += ("optimality_gap",)
+
+
+def _replace(run: OptimizeResult, name: str, x, fun, wall, message, extra) -> OptimizeResult:
+    return OptimizeResult(
+        x=np.asarray(x, dtype=float),
+        fun=float(fun),
+        nfev=run.nfev,
+        nit=run.nit,
+        history=run.history,
+        wall_time_s=wall,
+        solver=name,
+        problem=run.problem,
+        success=run.success,
+        message=message,
+        seed=run.seed,
+        initial_swarm=run.initial_swarm,
+        extra={**run.extra, **extra},
+    )
