@@ -14,6 +14,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from planners import InputError
+
 __all__ = ["scene_axes", "plan_plot", "tracking_plot", "animate_tracking"]
 
 
@@ -112,29 +114,48 @@ def tracking_plot(scenario: Any, path: np.ndarray, track: Any, ax: Axes | None =
 
 
 def animate_tracking(
-    scenario: Any, path: np.ndarray, track: Any, out: str | Path, *, fps: int = 25, stride: int = 4
+    scenario: Any,
+    path: np.ndarray,
+    track: Any,
+    out: str | Path,
+    *,
+    fps: int = 15,
+    max_frames: int = 120,
 ) -> Path:
-    """Write a GIF of the robots moving along the path (matplotlib animation, Pillow writer)."""
-    from matplotlib.animation import FuncAnimation, PillowWriter
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    """Write a GIF of the robots moving along the path.
 
-    fig = Figure(figsize=(5.0, 5.0), layout="constrained")
-    FigureCanvasAgg(fig)
+    Frames are rendered by matplotlib with blitting (the static scene is drawn once,
+    then only the robots per frame) and written by Pillow: at most ``max_frames``
+    frames, evenly spaced over the run, played at ``fps``.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
+
+    fig = Figure(figsize=(4.5, 4.5), dpi=80, layout="constrained")
+    canvas = FigureCanvasAgg(fig)
     ax = scene_axes(scenario, fig.add_subplot())
     ax.plot(*np.asarray(path).T, color="k", lw=1.0)
-    frames = np.arange(0, track.times.size, stride)
-    dots = ax.plot([], [], "o", color="tab:red", ms=4)[0]
-    centre = ax.plot([], [], "+", color="k", ms=10)[0]
-    title = ax.set_title("")
-
-    def draw(k: int):
+    dots = ax.plot([], [], "o", color="tab:red", ms=4, animated=True)[0]
+    centre = ax.plot([], [], "+", color="k", ms=10, animated=True)[0]
+    clock = ax.text(0.98, 0.02, "", transform=ax.transAxes, ha="right", animated=True)
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    frames = []
+    for k in np.unique(np.linspace(0, track.times.size - 1, max_frames).astype(int)):
+        canvas.restore_region(background)
         X = track.positions[k]
         dots.set_data(X[:, 0], X[:, 1])
         centre.set_data([track.centre[k, 0]], [track.centre[k, 1]])
-        title.set_text(f"t = {track.times[k]:.2f} s")
-        return dots, centre, title
-
-    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
+        clock.set_text(f"t = {track.times[k]:.1f} s")
+        for artist in (dots, centre, clock):
+            ax.draw_artist(artist)
+        rgba = np.asarray(canvas.buffer_rgba())
+        frames.append(Image.fromarray(rgba[..., :3].copy()).quantize(colors=64))
     out = Path(out)
-    anim.save(out, writer=PillowWriter(fps=fps))
+    try:
+        frames[0].save(
+            out, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0
+        )
+    except OSError as exc:
+        raise InputError(f"cannot write {out}: {exc.strerror}") from None
     return out

@@ -440,7 +440,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     argv = ["swarmpath", "report", "--out", str(args.out)] + (["--quick"] if args.quick else [])
     try:
-        readme = build_report(
+        outcome = build_report(
             args.out,
             quick=args.quick,
             workers=args.workers,
@@ -455,7 +455,11 @@ def _cmd_report(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 130
-    print(f"wrote {readme}")
+    for name, ran, skipped in outcome.studies:
+        print(f"study {name}: {ran} runs computed, {skipped} already stored")
+    for claim in outcome.claims:
+        print(f"  {claim.verdict:>13}: {claim.claim}")
+    print(f"wrote {outcome.readme}")
     return 0
 
 

@@ -98,3 +98,11 @@ def test_bad_scenario_file(tmp_path, capsys):
     assert main(["plan", str(bad), "--solver", "vpso"]) == 2
     err = capsys.readouterr().err.strip()
     assert "bad.toml" in err and "goal" in err and len(err.splitlines()) == 1
+
+
+def test_track_animation(tmp_path, capsys):
+    gif = tmp_path / "t.gif"
+    argv = ["track", "single-disk", "--solver", "vpso", "--iterations", "20", "--robots", "3"]
+    assert main([*argv, "--speed", "4", "--animate", str(gif)]) == 0
+    assert gif.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    capsys.readouterr()

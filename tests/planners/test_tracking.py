@@ -467,3 +467,21 @@ def test_diverging_run_raises():
     ref = PathReference.from_points([[0.0, 0.0], [1.0, 0.0]], speed=1.0)
     with pytest.raises(InputError, match="diverged"):
         simulate(ref, rng=0, dt=0.5, params=TrackingParams(k_p=4000.0), t_end=50.0)
+
+
+def test_default_gains_keep_robots_safe_on_every_shipped_scenario():
+    """The documented promise: on every shipped scenario with a refined path, six robots
+    tracking it with the default parameters keep apart and stay out of the obstacles."""
+    from analysis._plan import track
+    from planners import make_solver
+    from scenarios import SplinePathProblem, list_scenarios, load_scenario
+
+    solver = make_solver("vpso+ipopt")
+    for name in list_scenarios():
+        problem = SplinePathProblem(load_scenario(name))
+        res = solver.solve(problem, rng=0)
+        if not problem.metrics(res.x)["feasible"]:
+            continue
+        _, tr = track(problem, res.x, robots=6, seed=0)
+        assert tr.metrics.collision_free and tr.metrics.robots_separated, (name, tr.metrics)
+        assert tr.metrics.reached_goal

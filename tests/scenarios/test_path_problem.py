@@ -122,3 +122,19 @@ def test_outside_depth_shortcut_equals_exact():
     exact = np.maximum(-map_clearance(K, T, lo, hi), 0.0)
     assert (exact > 0).any() and (exact == 0).any()
     np.testing.assert_array_equal(_outside_depth(K, T, lo, hi), exact)
+
+
+def test_optimum_never_above_planned_paths_on_random_scenes():
+    from planners import make_solver
+    from scenarios import generate_scenario
+
+    refine = make_solver("vpso+ipopt", iterations=40)
+    checked = 0
+    for seed in range(6):
+        p = SplinePathProblem(generate_scenario(8, seed))
+        for res in [VPSO(iterations=40).solve(p, rng=seed), refine.solve(p, rng=seed)]:
+            m = p.metrics(res.x)
+            if m["feasible"]:
+                checked += 1
+                assert m["length"] >= p.optimal_length * (1 - 1e-9), (seed, m)
+    assert checked >= 6

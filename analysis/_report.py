@@ -1,0 +1,470 @@
+"""The paper report: run the shipped paper studies and write ``DIR/README.md``.
+
+The report only reads the study stores (experiment and analysis are separate): it
+runs ``paper-functions`` and ``paper-paths`` through the study harness into stores
+inside ``DIR`` (so an interrupted report resumes), then builds tables (CSV beside the
+Markdown), figures (PNG) and the claims section from those stores. Figure 3 re-solves
+run 0 of the ``paper`` scenario to draw its initial swarm; the re-solve is checked
+against the stored result.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+import platform
+import shlex
+import sys
+import time
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from planners import InputError
+
+from ._plots import convergence_plot, ecdf_plot
+from ._store import read_history, read_meta, read_runs
+from ._study import run_seed, run_study
+from ._studyfile import StudyConfig, load_study
+from ._tables import comparison_table, summary_table, to_csv, to_markdown
+
+__all__ = ["build_report", "QUICK", "Claim", "ReportOutcome"]
+
+log = logging.getLogger(__name__)
+
+#: --quick: runs per (problem, solver) and iterations for each study.
+QUICK = {"paper-functions": (5, 200), "paper-paths": (5, 40)}
+
+_MULTIMODAL = ("rastrigin", "griewank")
+_CHECKPOINTS = (0.1, 0.25, 0.5, 1.0)
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper with the measured evidence and a verdict."""
+
+    claim: str
+    evidence: str
+    verdict: str  # "supported", "not supported" or "mixed"
+
+
+@dataclass(frozen=True)
+class ReportOutcome:
+    """What :func:`build_report` wrote, and what each study computed or found stored."""
+
+    readme: Path
+    claims: tuple[Claim, ...]
+    studies: tuple[tuple[str, int, int], ...]  # (study name, runs computed, runs already stored)
+
+
+def _save(fig: Figure, path: Path) -> str:
+    FigureCanvasAgg(fig)
+    fig.savefig(path, dpi=110)
+    return path.name
+
+
+def _versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for pkg in ("swarmpath", "numpy", "scipy", "pandas", "matplotlib", "casadi"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+def _run(
+    cfg: StudyConfig,
+    out: Path,
+    quick: bool,
+    workers: int | None,
+    scheduler: str | None,
+    progress: bool,
+) -> tuple[StudyConfig, Path, Any]:
+    if quick:
+        runs, iterations = QUICK[cfg.name]
+        cfg = cfg.with_overrides(runs=runs, iterations=iterations)
+    db = out / f"{cfg.name}{'-quick' if quick else ''}.db"
+    res = run_study(cfg, db, workers=workers, scheduler=scheduler, progress=progress)
+    log.info("%s: %d runs computed, %d already stored", cfg.name, res.ran, res.skipped)
+    return cfg, db, res
+
+
+# -------------------------------------------------------------------------- functions
+def _checkpoint_values(history: pd.DataFrame, frac: float) -> pd.DataFrame:
+    """Best-so-far of every run at ``frac`` of its iterations, as a runs-like frame."""
+    h = history.copy()
+    last = h.groupby(["problem", "solver", "run"])["iteration"].transform("max")
+    at = h[h["iteration"] == np.floor(frac * last)]
+    return at.rename(columns={"best": "fun"})[["problem", "solver", "run", "fun"]].assign(
+        status="ok"
+    )
+
+
+def _function_claims(runs: pd.DataFrame, history: pd.DataFrame) -> list[Claim]:
+    cells = []
+    for frac in _CHECKPOINTS:
+        table = comparison_table(_checkpoint_values(history, frac))
+        table["checkpoint"] = frac
+        cells.append(table)
+    cmp = pd.concat(cells, ignore_index=True)
+    cmp = cmp[(cmp["solver_a"] == "pso") & (cmp["solver_b"] == "vpso")]
+    # verdict is PSO's; VPSO is better where PSO is "worse".
+    vpso_better = (cmp["verdict"] == "worse").sum()
+    vpso_worse = (cmp["verdict"] == "better").sum()
+    n = len(cmp)
+    evidence = (
+        f"PSO against VPSO on {cmp['problem'].nunique()} function problems (30-D, textbook and "
+        f"shifted), best-so-far compared at {', '.join(f'{int(100 * c)}%' for c in _CHECKPOINTS)} "
+        f"of the budget with Mann-Whitney U and Holm correction: VPSO significantly better in "
+        f"{vpso_better} of {n} comparisons, worse in {vpso_worse}, no significant difference "
+        f"in {n - vpso_better - vpso_worse}."
+    )
+    if vpso_better >= 0.75 * n and vpso_worse == 0:
+        verdict = "supported"
+    elif vpso_better <= 0.25 * n or vpso_worse > vpso_better:
+        verdict = "not supported"
+    else:
+        verdict = "mixed"
+    c1 = Claim("VPSO converges faster than PSO.", evidence, verdict)
+
+    final = cmp[cmp["checkpoint"] == 1.0].copy()
+    final["multimodal"] = final["problem"].str.split("-").str[0].isin(_MULTIMODAL)
+    # 1 - A12(pso, vpso) = probability that VPSO's value is smaller.
+    final["p_vpso_better"] = 1.0 - final["a12"]
+    multi = final[final["multimodal"]]
+    uni = final[~final["multimodal"]]
+    mb = (multi["verdict"] == "worse").sum()
+    e_multi, e_uni = multi["p_vpso_better"].mean(), uni["p_vpso_better"].mean()
+    evidence2 = (
+        f"On the multimodal functions (Rastrigin, Griewank: many local minima) VPSO's final "
+        f"value is significantly better in {mb} of {len(multi)} problems; the probability that "
+        f"a VPSO run ends below a PSO run (1 - A12) averages {e_multi:.2f} there against "
+        f"{e_uni:.2f} on the unimodal ones (Sphere, Rosenbrock)."
+    )
+    if mb == len(multi) and e_multi > e_uni:
+        v2 = "supported"
+    elif mb == 0 or e_multi <= 0.5:
+        v2 = "not supported"
+    else:
+        v2 = "mixed"
+    c2 = Claim('VPSO is better "especially for a local minimum".', evidence2, v2)
+    return [c1, c2], cmp
+
+
+def _convergence_figure(history: pd.DataFrame, runs: pd.DataFrame, out: Path) -> str:
+    problems = list(dict.fromkeys(runs["problem"]))
+    cols = 4
+    rows = math.ceil(len(problems) / cols)
+    fig = Figure(figsize=(4.2 * cols, 3.3 * rows), layout="constrained")
+    axes = np.atleast_2d(fig.subplots(rows, cols, squeeze=False))
+    f_opt = runs.groupby("problem")["f_opt"].first()
+    for ax, problem in zip(axes.flat, problems, strict=False):
+        convergence_plot(history, problem, ax=ax, f_opt=float(f_opt[problem]))
+        ax.set_title(problem, fontsize="medium")
+    for ax in list(axes.flat)[len(problems) :]:
+        ax.set_visible(False)
+    return _save(fig, out / "figure1_convergence.png")
+
+
+def _ecdf_figure(history: pd.DataFrame, runs: pd.DataFrame, out: Path) -> str:
+    problems = list(dict.fromkeys(runs["problem"]))
+    cols = 4
+    rows = math.ceil(len(problems) / cols)
+    fig = Figure(figsize=(4.2 * cols, 3.1 * rows), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False)
+    for ax, problem in zip(axes.flat, problems, strict=False):
+        start = history.loc[(history["problem"] == problem) & (history["iteration"] == 0), "best"]
+        top = float(np.median(start))
+        f_opt = float(runs.loc[runs["problem"] == problem, "f_opt"].iloc[0])
+        targets = f_opt + np.geomspace(max(top - f_opt, 1e-8), 1e-8, 21)
+        ecdf_plot(history, problem, targets, ax=ax)
+        ax.set_title(problem, fontsize="medium")
+    for ax in list(axes.flat)[len(problems) :]:
+        ax.set_visible(False)
+    return _save(fig, out / "ecdf.png")
+
+
+# -------------------------------------------------------------------------- paths
+def _figure3(cfg: StudyConfig, runs: pd.DataFrame, out: Path) -> tuple[str, dict[str, Any]]:
+    """The paper's Figure 3 on ``paper``: initial swarm, best path, robots' paths."""
+    from scenarios import SplinePathProblem, load_scenario
+
+    from ._pathplots import plan_plot, tracking_plot
+    from ._plan import track
+
+    problem = SplinePathProblem(load_scenario("paper"))
+    seed = run_seed(cfg.seed, problem.name, 0)
+    spec = {s.label: s for s in cfg.solvers}
+    vpso = spec["vpso"].build()
+    res = vpso.solve(problem, rng=seed)
+    stored = runs[(runs["problem"] == "paper") & (runs["solver"] == "vpso") & (runs["run"] == 0)]
+    if len(stored) and not math.isclose(float(stored["fun"].iloc[0]), res.fun, rel_tol=1e-12):
+        raise RuntimeError("figure 3: the re-solved run differs from the stored one")
+    refined_row = runs[
+        (runs["problem"] == "paper") & (runs["solver"] == "vpso+ipopt") & (runs["run"] == 0)
+    ]
+    x_ref = np.array(json.loads(refined_row["x"].iloc[0])) if len(refined_row) else res.x
+    fig = Figure(figsize=(14, 4.8), layout="constrained")
+    a1, a2, a3 = fig.subplots(1, 3)
+    plan_plot(problem, res, ax=a1)
+    a1.set_title("initial swarm and best VPSO path", fontsize="medium")
+    refined = dataclasses.replace(res, x=x_ref, solver="vpso+ipopt")
+    plan_plot(problem, refined, ax=a2, initial=False)
+    a2.set_title("refined by IPOPT (certified clearance)", fontsize="medium")
+    points, tr = track(problem, x_ref, robots=6, seed=seed)
+    tracking_plot(problem.scenario, points, tr, ax=a3)
+    a3.set_title("6 robots under PD control with attraction/repulsion", fontsize="medium")
+    return _save(fig, out / "figure3_paths.png"), tr.to_row()
+
+
+def _tracking_table(cfg: StudyConfig, runs: pd.DataFrame) -> pd.DataFrame:
+    from ._plan import track
+
+    rows = []
+    for spec, name in zip(cfg.problems, cfg.problem_names, strict=True):
+        problem = spec.build()
+        sel = runs[
+            (runs["problem"] == name) & (runs["solver"] == "vpso+ipopt") & (runs["status"] == "ok")
+        ]
+        if sel.empty:
+            continue
+        row = sel.sort_values("run").iloc[0]
+        x = np.array(json.loads(row["x"]))
+        _, tr = track(problem, x, robots=6, seed=int(row["seed"]))
+        m = tr.metrics
+        rows.append(
+            {
+                "scenario": name,
+                "path_feasible": bool(row["feasible"]),
+                "path_clearance": float(row["clearance"]),
+                "d_safe": problem.scenario.d_safe,
+                "robots": tr.robots,
+                "centre_rms_error": m.centre_rms_error,
+                "centre_max_error": m.centre_max_error,
+                "min_pair_distance": m.min_pair_distance,
+                "min_robot_clearance": m.min_clearance,
+                "max_swarm_radius": m.max_swarm_radius,
+                "goal_time_s": m.goal_time,
+                "collision_free": m.collision_free,
+                "robots_separated": m.robots_separated,
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _path_claims(paths: pd.DataFrame, tracking: pd.DataFrame) -> list[Claim]:
+    p = paths[paths["problem"] == "paper"].groupby("solver")["feasible"].mean()
+    rate = float(p.get("vpso", np.nan))
+    ref = float(p.get("vpso+ipopt", np.nan))
+    overall = paths.groupby("solver")["feasible"].mean()
+    ev = (
+        f"On `paper` (7 point obstacles, 100 iterations) VPSO's best path is collision-free "
+        f"(exact clearance >= d_safe) in {100 * rate:.0f}% of runs, after IPOPT refinement in "
+        f"{100 * ref:.0f}%; over all shipped scenarios: "
+        + ", ".join(f"{s} {100 * v:.0f}%" for s, v in overall.items())
+        + "."
+    )
+    v = "supported" if rate >= 0.9 else ("mixed" if rate >= 0.5 else "not supported")
+    c3 = Claim("A collision-free path is found among the obstacles.", ev, v)
+    if tracking.empty:
+        c4 = Claim("The PD-controlled swarm tracks the path.", "no refined path to track", "mixed")
+        return [c3, c4]
+    ok = tracking["collision_free"] & tracking["robots_separated"]
+    good = ok & (tracking["centre_rms_error"] < 0.25 * tracking["d_safe"])
+    ev4 = (
+        f"Six robots tracking the refined path on {len(tracking)} scenarios: swarm-centre RMS "
+        f"error {tracking['centre_rms_error'].min():.3f}-{tracking['centre_rms_error'].max():.3f}, "
+        f"collision-free and keeping apart on {int(ok.sum())} of {len(tracking)}, minimum robot "
+        f"clearance {tracking['min_robot_clearance'].min():.3f}."
+    )
+    v4 = "supported" if good.all() else ("mixed" if good.any() else "not supported")
+    return [c3, Claim("The PD-controlled swarm tracks the planned path.", ev4, v4)]
+
+
+# -------------------------------------------------------------------------- report
+def build_report(
+    out: str | Path = "reports/paper",
+    *,
+    quick: bool = False,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = True,
+    command: str | None = None,
+) -> ReportOutcome:
+    """Run the paper studies (resuming what is stored in ``out``) and write the report.
+
+    Returns the path of ``out/README.md``, the claims and what each study computed.
+    """
+    t0 = time.perf_counter()
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out {out}: cannot create ({exc.strerror})") from None
+    fcfg, fdb, fres = _run(load_study("paper-functions"), out, quick, workers, scheduler, progress)
+    pcfg, pdb, pres = _run(load_study("paper-paths"), out, quick, workers, scheduler, progress)
+
+    fruns, fhist = read_runs(fdb), read_history(fdb)
+    fsummary = summary_table(fruns, fhist)
+    if (fsummary["success_rate"] == 0).all():  # no run reached f* + 1e-8: columns say nothing
+        fsummary = fsummary.drop(columns=["target", "success_rate", "ert"])
+    fcompare = comparison_table(fruns)
+    to_csv(fsummary, out / "functions_summary.csv")
+    to_csv(fcompare, out / "functions_comparison.csv")
+    fig1 = _convergence_figure(fhist, fruns, out)
+    ecdf = _ecdf_figure(fhist, fruns, out)
+    claims, checkpoints = _function_claims(fruns, fhist)
+    to_csv(checkpoints, out / "functions_checkpoints.csv")
+
+    pruns = read_runs(pdb)
+    extra = pruns["extra"].map(lambda s: json.loads(s) if isinstance(s, str) else {})
+    pruns["refine_time_s"] = extra.map(lambda e: e.get("refine_time_s", np.nan))
+    psummary = _path_summary(pruns)
+    pcompare = comparison_table(pruns, metric="length")
+    to_csv(psummary, out / "paths_summary.csv")
+    to_csv(pcompare, out / "paths_comparison.csv")
+    fig3, paper_track = _figure3(pcfg, pruns, out)
+    tracking = _tracking_table(pcfg, pruns)
+    to_csv(tracking, out / "tracking.csv")
+    claims += _path_claims(pruns, tracking)
+
+    text = _markdown(
+        quick=quick,
+        command=command or shlex.join(["swarmpath", *sys.argv[1:]]),
+        configs=[(fcfg, fdb, fres.wall_time_s), (pcfg, pdb, pres.wall_time_s)],
+        fsummary=fsummary,
+        fcompare=fcompare,
+        psummary=psummary,
+        pcompare=pcompare,
+        tracking=tracking,
+        claims=claims,
+        figures={"fig1": fig1, "ecdf": ecdf, "fig3": fig3},
+        wall=time.perf_counter() - t0,
+    )
+    readme = out / "README.md"
+    readme.write_text(text)
+    studies = tuple((c.name, r.ran, r.skipped) for c, r in ((fcfg, fres), (pcfg, pres)))
+    return ReportOutcome(readme, tuple(claims), studies)
+
+
+def _path_summary(runs: pd.DataFrame) -> pd.DataFrame:
+    ok = runs[runs["status"] == "ok"]
+    g = ok.groupby(["problem", "solver"], sort=False)
+    table = pd.DataFrame(
+        {
+            "n_runs": g.size(),
+            "feasible_rate": g["feasible"].mean(),
+            "length_median": g["length"].median(),
+            "length_best": g["length"].min(),
+            "gap_median_pct": 100 * g["optimality_gap"].median(),
+            "gap_worst_pct": 100 * g["optimality_gap"].max(),
+            "clearance_min": g["clearance"].min(),
+            "time_median_s": g["wall_time_s"].median(),
+        }
+    ).reset_index()
+    return table
+
+
+def _markdown(**k: Any) -> str:
+    quick, claims = k["quick"], k["claims"]
+    (fcfg, _, _), (pcfg, _, _) = k["configs"]
+    fsolver = dict(fcfg.solvers[0].params)
+    psolver = dict(pcfg.solvers[0].params)
+    lines = [
+        "# Reproducing *Path Planning and Tracking for Multi-Robot System Based on Improved PSO*",
+        "",
+        (
+            "**Quick report** (few runs and iterations: a smoke test, not evidence). "
+            if quick
+            else ""
+        )
+        + f"Made by `{k['command']}` in {k['wall']:.0f} s. Everything below is read from the "
+        "study stores in this folder; tables are also saved as CSV beside this file.",
+        "",
+        "## Claims",
+        "",
+        "| claim | verdict | evidence |",
+        "| --- | --- | --- |",
+    ]
+    lines += [f"| {c.claim} | **{c.verdict}** | {c.evidence} |" for c in claims]
+    lines += [
+        "",
+        "## Benchmark functions: PSO against VPSO",
+        "",
+        f"{fcfg.runs} runs per function and solver, {fsolver.get('particles', 20)} particles, "
+        f"{fsolver.get('iterations')} iterations, inertia 0.9 -> 0.4, c1 = c2 = 2, Vmax = 0.2 of "
+        "the range; PSO and VPSO run r start from the same swarm. Instance 0 is the textbook "
+        "function (optimum at the centre for Sphere, Rastrigin, Griewank), instance 1 moves the "
+        "optimum to a seeded random point (`-i1`).",
+        "",
+        f"![Figure 1]({k['figures']['fig1']})",
+        "",
+        "*Figure 1 (the paper's Figure 1): median best-so-far minus f* over the runs against "
+        "function evaluations, with the interquartile band, log scale.*",
+        "",
+        "Final values (`functions_summary.csv`):",
+        "",
+        to_markdown(k["fsummary"]),
+        "",
+        "Pairwise comparison of the final values (`functions_comparison.csv`): two-sided "
+        "Mann-Whitney U, Holm correction over the table, Vargha-Delaney A12 (below 0.5: the "
+        "first solver tends to lower values); the verdict is the first solver's.",
+        "",
+        to_markdown(k["fcompare"]),
+        "",
+        f"![ECDF]({k['figures']['ecdf']})",
+        "",
+        "*ECDF (COCO style): share of (run, target) pairs reached against evaluations, 21 "
+        "targets log-spaced from the initial swarm's median down to f* + 1e-8.*",
+        "",
+        "## Path planning",
+        "",
+        f"{pcfg.runs} runs per scenario and solver, {psolver.get('particles', 20)} particles, "
+        f"{psolver.get('iterations')} iterations, 5 splines, the paper's fitness f1 * f2. "
+        "Feasible means exact clearance >= d_safe; the gap is length / exact optimum - 1 "
+        "(tangent visibility graph); time is per run.",
+        "",
+        to_markdown(k["psummary"]),
+        "",
+        "Path length comparison (`paths_comparison.csv`):",
+        "",
+        to_markdown(k["pcompare"]),
+        "",
+        f"![Figure 3]({k['figures']['fig3']})",
+        "",
+        "*Figure 3 (the paper's Figure 3) on `paper`, run 0: left, the initial swarm's paths "
+        "(thin) and VPSO's best path after the iterations (dotted: the exact optimum; dashed "
+        "rings: d_safe); middle, the same route refined by IPOPT; right, six robots tracking it.*",
+        "",
+        "## Tracking",
+        "",
+        "Six robots, point masses, PD control (k_p = 9, k_d = 6) with Gazi-Passino "
+        "attraction/repulsion, RK4 at dt = 0.02, reference moving along the refined path (run 0 "
+        "of `vpso+ipopt`) at speed 1 (`tracking.csv`):",
+        "",
+        to_markdown(k["tracking"]),
+        "",
+        "## Reproducibility",
+        "",
+        f"- command: `{k['command']}`",
+        "- versions: " + ", ".join(f"{a} {b}" for a, b in _versions().items()),
+        f"- machine: {platform.platform()}",
+    ]
+    for cfg, db, wall in k["configs"]:
+        meta = read_meta(db)
+        lines.append(
+            f"- study `{cfg.name}`: master seed {cfg.seed}, configuration hash "
+            f"`{meta['config_hash']}`, store `{db.name}` (not committed), run time {wall:.1f} s"
+        )
+    lines.append(f"- total wall time: {k['wall']:.1f} s")
+    lines.append("")
+    return "\n".join(lines)
