@@ -8,10 +8,10 @@ Random numbers: each run owns a :class:`numpy.random.Generator`. The initial swa
 takes ``n*d`` uniforms for the positions then ``n*d`` for the velocities, so PSO
 and VPSO given the same seed start from the same swarm. Each iteration then takes
 ``m*n*d`` uniforms, ``m = 2`` for PSO (``r1``, ``r2``) and ``m = 3`` for VPSO (the
-reset factor too), drawn for a block of iterations at a time. The block size
-depends only on ``m``, ``n`` and ``d``, never on the number of runs, which is why
+reset factor too), drawn for a block of iterations at a time. A generator fills
+an array in order, so a run's numbers do not depend on the block size: that is why
 a run of :meth:`PSO.solve_many` is bit-identical to :meth:`PSO.solve` with the same
-seed.
+seed, and why the block can shrink as the batch grows (to stay in cache).
 """
 
 from __future__ import annotations
@@ -41,8 +41,8 @@ __all__ = [
 #: How positions that leave the box are handled (see :func:`apply_bounds`).
 BOUNDARY_MODES = ("clip", "absorb", "reflect")
 
-# Uniforms drawn per run per block of iterations (about 1 MiB of doubles).
-_BLOCK_DOUBLES = 1 << 17
+# Uniforms drawn for the whole batch per block of iterations (4 MiB of doubles).
+_BLOCK_DOUBLES = 1 << 19
 
 
 def velocity_update(
@@ -84,7 +84,8 @@ def velocity_update(
     for coef, r, attractor in ((c1, r1, P), (c2, r2, G)):
         np.subtract(attractor, X, out=s)
         s *= r
-        s *= coef
+        if coef != 1.0:  # the solver folds c1, c2 into its random blocks
+            s *= coef
         out += s
     return out
 
@@ -125,14 +126,21 @@ def reset_velocity(
     out : ndarray, optional
         Where to write the result (may be ``V``).
     """
+    return _reset_scaled(V, vmax, (low + (high - low) * u) * vmax, out)
+
+
+def _reset_scaled(
+    V: np.ndarray, vmax: np.ndarray, magnitude: np.ndarray, out: np.ndarray | None
+) -> np.ndarray:
+    """:func:`reset_velocity` given the reset magnitudes ``(low + (high - low) u) vmax``,
+    which the solver computes once per block of iterations. Overwrites ``magnitude``."""
     over = np.abs(V) > vmax
+    np.copysign(magnitude, V, out=magnitude)
     if out is None:
-        out = V.copy()
-    elif out is not V:
+        return np.where(over, magnitude, V)
+    if out is not V:
         np.copyto(out, V)
-    if over.any():  # usually few components: work on those alone
-        scale = np.broadcast_to(vmax, V.shape)[over]
-        out[over] = np.copysign((low + (high - low) * u[over]) * scale, V[over])
+    np.copyto(out, magnitude, where=over)
     return out
 
 
@@ -235,8 +243,15 @@ class PSO:
             _check_real(n, "target", self.target, -math.inf)
 
     # -- the velocity rule: the only difference between PSO and VPSO ---------------
+    def prepare_uniforms(self, u: np.ndarray, vmax: np.ndarray) -> None:
+        """Transform, in place, a block of the rule's own uniforms ``(..., n, d)`` once,
+        before the iterations that use them (PSO has none)."""
+
     def limit_velocity(self, V: np.ndarray, vmax: np.ndarray, u: np.ndarray | None) -> np.ndarray:
-        """Apply this solver's velocity limit (here: :func:`clamp_velocity`, in place)."""
+        """Apply this solver's velocity limit in place (here: :func:`clamp_velocity`).
+
+        ``u`` holds this iteration's uniforms after :meth:`prepare_uniforms`.
+        """
         return clamp_velocity(V, vmax, out=V)
 
     # -- public API ---------------------------------------------------------------
@@ -307,7 +322,7 @@ class PSO:
             nit[done] = 0
 
         m = 2 + self._rule_uniforms
-        block = max(1, min(n_iter, _BLOCK_DOUBLES // (m * n * d)))
+        block = max(1, min(n_iter, _BLOCK_DOUBLES // (R * m * n * d)))
         U = np.empty((R, block, m, n, d))
         scratch = np.empty_like(X)
         t = 0
@@ -317,6 +332,13 @@ class PSO:
                 size = min(block, n_iter - t)
                 for r, g in enumerate(gens):
                     g.random(out=U[r, :size])
+                # Fold c1, c2 and the rule's scaling into the block: fewer calls per iteration.
+                if c1 != 1.0:
+                    U[:, :size, 0] *= c1
+                if c2 != 1.0:
+                    U[:, :size, 1] *= c2
+                if m > 2:
+                    self.prepare_uniforms(U[:, :size, 2], vmax)
             u = U[:, k]
             velocity_update(
                 X,
@@ -324,8 +346,8 @@ class PSO:
                 P,
                 G[:, None, :],
                 w=weights[t],
-                c1=c1,
-                c2=c2,
+                c1=1.0,  # folded into the block above
+                c2=1.0,
                 r1=u[:, 0],
                 r2=u[:, 1],
                 out=V,
@@ -414,9 +436,17 @@ class VPSO(PSO):
             raise InputError(f"vpso: reset_range low must be <= high, got ({lo}, {hi})")
         object.__setattr__(self, "reset_range", (lo, hi))
 
+    def prepare_uniforms(self, u: np.ndarray, vmax: np.ndarray) -> None:
+        """Turn uniforms into reset magnitudes ``(lo + (hi - lo) u) Vmax``."""
+        lo, hi = self.reset_range
+        u *= hi - lo
+        u += lo
+        u *= vmax
+
     def limit_velocity(self, V: np.ndarray, vmax: np.ndarray, u: np.ndarray | None) -> np.ndarray:
-        """Apply the VPSO reset (:func:`reset_velocity`, in place)."""
-        return reset_velocity(V, vmax, u, *self.reset_range, out=V)
+        """Apply the VPSO reset (:func:`reset_velocity`) in place; ``u`` holds the
+        magnitudes from :meth:`prepare_uniforms`."""
+        return _reset_scaled(V, vmax, u, out=V)
 
 
 def _evaluate(problem: Problem, X: np.ndarray, R: int, n: int) -> np.ndarray:
