@@ -62,28 +62,22 @@ def map_clearance(K: np.ndarray, T: np.ndarray, lower: np.ndarray, upper: np.nda
     ndarray, shape (...)
     """
     C = _spline.segment_coefficients(K, T)  # (..., S, 4, 2): c0..c3
-    c1, c2, c3 = C[..., 1, :], C[..., 2, :], C[..., 3, :]
-    # r'(t) = c1 + 2 c2 t + 3 c3 t^2 = 0
-    a, b, c = 3.0 * c3, 2.0 * c2, c1
-    disc = b * b - 4.0 * a * c
-    sq = np.sqrt(np.maximum(disc, 0.0))
+    c0, c1, c2, c3 = C[..., 0, :], C[..., 1, :], C[..., 2, :], C[..., 3, :]
+    # Ends: the knots themselves.
+    ends = np.minimum(K - lower, upper - K).min(axis=(-1, -2))
+    # Interior extrema: roots of r'(t) = c1 + 2 c2 t + 3 c3 t^2 (stable quadratic formula;
+    # a == 0 degenerates to the linear root c / q below).
+    a, b = 3.0 * c3, 2.0 * c2
+    sq = np.sqrt(np.maximum(b * b - 4.0 * a * c1, 0.0))
+    q = -0.5 * (b + np.copysign(sq, b))
     with np.errstate(divide="ignore", invalid="ignore"):
-        lin = np.where(b != 0, -c / b, 0.0)  # a == 0: linear derivative
-        q = -0.5 * (b + np.copysign(sq, b))  # stable quadratic roots
-        t1 = np.where(a != 0, np.where(q != 0, q / a, 0.0), lin)
-        t2 = np.where(a != 0, np.where(q != 0, c / q, 0.0), lin)
-    ok = disc >= 0
-    ts = np.stack([np.zeros_like(t1), np.ones_like(t1), t1, t2], axis=-1)  # (..., S, 2, 4)
-    valid = np.stack([np.ones_like(ok), np.ones_like(ok), ok, ok], axis=-1)
-    valid &= np.isfinite(ts) & (ts >= 0) & (ts <= 1)
-    ts = np.where(valid, ts, 0.0)
-    powers = np.stack([np.ones_like(ts), ts, ts * ts, ts**3], axis=-2)  # (..., S, 2, 4, 4)
-    vals = np.einsum("...cpk,...pc->...ck", powers, C)  # coordinate c at candidate k
-    vals = np.where(valid, vals, np.nan)
-    lo = np.nanmin(vals, axis=-1)  # (..., S, 2)
-    hi = np.nanmax(vals, axis=-1)
-    margin = np.minimum(lo - lower, upper - hi)
-    return margin.min(axis=(-1, -2))
+        roots = np.stack([q / a, c1 / q])  # (2, ..., S, 2)
+    real = b * b - 4.0 * a * c1 >= 0
+    ok = real & (roots > 0) & (roots < 1)  # NaN and inf compare False
+    t = np.where(ok, roots, 0.0)
+    v = c0 + t * (c1 + t * (c2 + t * c3))  # Horner
+    margin = np.where(ok, np.minimum(v - lower, upper - v), np.inf)
+    return np.minimum(ends, margin.min(axis=(0, -1, -2)))
 
 
 def _outside_depth(K: np.ndarray, T: np.ndarray, lower: np.ndarray, upper: np.ndarray):
@@ -179,11 +173,16 @@ class SplinePathProblem:
         T = np.broadcast_to((scn.goal - scn.start) / S, (S + 1, 2))
         return self.encode(K, T)
 
+    def length_and_clearance(self, K: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Length and exact obstacle clearance of paths ``(..., S + 1, 2)`` (the hot call)."""
+        scn = self.scenario
+        return _spline.length_and_clearance(K, T, scn.centers, scn.radii)
+
     def geometry(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Length, exact obstacle clearance and exact map clearance of particles ``(..., dim)``."""
         K, T = self.decode(X)
         scn = self.scenario
-        length, clear = _spline.length_and_clearance(K, T, scn.centers, scn.radii)
+        length, clear = self.length_and_clearance(K, T)
         inside = map_clearance(K, T, scn.lower, scn.upper)
         return length, clear, inside
 
@@ -191,7 +190,7 @@ class SplinePathProblem:
         """Fitness of a batch ``(n, dim)`` -> ``(n,)`` (see the module docstring)."""
         K, T = self.decode(X)
         scn = self.scenario
-        length, clear = _spline.length_and_clearance(K, T, scn.centers, scn.radii)
+        length, clear = self.length_and_clearance(K, T)
         outside = _outside_depth(K, T, scn.lower, scn.upper)
         d_safe = scn.d_safe
         if self.fitness == "paper":

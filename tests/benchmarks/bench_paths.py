@@ -18,18 +18,16 @@ import numpy as np
 
 from planners import PSO, VPSO
 from scenarios import SplinePathProblem, load_scenario
-from scenarios._path_problem import map_clearance
 from scenarios._spline import path_length, sampled_clearance
 
 
 class SampledPathProblem(SplinePathProblem):
     """The same problem with the clearance sampled at 50 points per segment."""
 
-    def geometry(self, X):
-        K, T = self.decode(X)
+    def length_and_clearance(self, K, T):
         scn = self.scenario
         clear = sampled_clearance(K, T, scn.centers, scn.radii, samples_per_segment=50)
-        return path_length(K, T), clear, map_clearance(K, T, scn.lower, scn.upper)
+        return path_length(K, T), clear
 
 
 def main() -> None:
