@@ -30,6 +30,7 @@ from ._result import OptimizeResult
 
 __all__ = [
     "PSO",
+    "SwarmParameters",
     "VPSO",
     "velocity_update",
     "clamp_velocity",
@@ -172,7 +173,22 @@ def apply_bounds(
 
 
 @dataclass(frozen=True)
-class PSO:
+class SwarmParameters:
+    """The parameters every swarm solver shares, declared once (documented at :class:`PSO`)."""
+
+    particles: int = 20
+    iterations: int = 1000
+    w: float | tuple[float, float] = (0.9, 0.4)
+    c1: float = 2.0
+    c2: float = 2.0
+    vmax: float = 0.2
+    boundary: str = "clip"
+    max_nfev: int | None = None
+    target: float | None = None
+
+
+@dataclass(frozen=True)
+class PSO(SwarmParameters):
     """Standard particle swarm optimisation with the velocity clamped to ``+-Vmax``.
 
     Parameters
@@ -203,16 +219,6 @@ class PSO:
     uniform in ``[-Vmax, Vmax]``. A non-finite objective value (NaN, +-inf)
     ranks worst: it never becomes a personal or global best.
     """
-
-    particles: int = 20
-    iterations: int = 1000
-    w: float | tuple[float, float] = (0.9, 0.4)
-    c1: float = 2.0
-    c2: float = 2.0
-    vmax: float = 0.2
-    boundary: str = "clip"
-    max_nfev: int | None = None
-    target: float | None = None
 
     name: ClassVar[str] = "pso"
     # Uniform arrays per iteration that the velocity rule needs beyond r1, r2.

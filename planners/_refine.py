@@ -71,7 +71,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ._errors import InputError
-from ._pso import PSO, VPSO, _check_int, _check_real
+from ._pso import PSO, VPSO, SwarmParameters, _check_int, _check_real
 from ._result import OptimizeResult
 
 __all__ = [
@@ -92,7 +92,23 @@ _SPEED_EPS = 1e-6  # sqrt(|r'|^2 + eps) with eps = (_SPEED_EPS * L / S)^2
 
 
 @dataclass(frozen=True)
-class RefineSettings:
+class RefineParameters:
+    """The refiner's parameters, declared once (documented at :class:`RefineSettings`)."""
+
+    max_iter: int = 200
+    margin: float = 1e-3
+    rounds: int = 4
+    samples_per_segment: int = 12
+    length_nodes: int = 16
+    smoothness: float = 1.0
+    capacity: int = 32
+    keep_inside: bool = True
+    tol: float = 1e-9
+    ipopt_options: tuple[tuple[str, Any], ...] = ()
+
+
+@dataclass(frozen=True)
+class RefineSettings(RefineParameters):
     """Settings of the refiner (hashable: part of the cache key of the built NLP).
 
     Parameters
@@ -120,17 +136,6 @@ class RefineSettings:
     ipopt_options : tuple of (str, value) pairs, default ()
         Further IPOPT options, e.g. ``(("mu_strategy", "adaptive"),)``.
     """
-
-    max_iter: int = 200
-    margin: float = 1e-3
-    rounds: int = 4
-    samples_per_segment: int = 12
-    length_nodes: int = 16
-    smoothness: float = 1.0
-    capacity: int = 32
-    keep_inside: bool = True
-    tol: float = 1e-9
-    ipopt_options: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         n = "refine"
@@ -537,7 +542,7 @@ def _certified_solve(problem: Any, nlp: PathNLP, x0: np.ndarray, s: RefineSettin
 
 
 @dataclass(frozen=True)
-class PSOIpopt:
+class PSOIpopt(RefineParameters, SwarmParameters):
     """Standard PSO, then :func:`refine_path` on every run's best path (``"pso+ipopt"``).
 
     Parameters
@@ -561,25 +566,7 @@ class PSOIpopt:
     (no ``decode``/``scenario``) the refinement is skipped and ``refine_reason`` says so.
     """
 
-    particles: int = 20
-    iterations: int = 100
-    w: float | tuple[float, float] = (0.9, 0.4)
-    c1: float = 2.0
-    c2: float = 2.0
-    vmax: float = 0.2
-    boundary: str = "clip"
-    max_nfev: int | None = None
-    target: float | None = None
-    max_iter: int = 200
-    margin: float = 1e-3
-    rounds: int = 4
-    samples_per_segment: int = 12
-    length_nodes: int = 16
-    smoothness: float = 1.0
-    capacity: int = 32
-    keep_inside: bool = True
-    tol: float = 1e-9
-    ipopt_options: tuple[tuple[str, Any], ...] = ()
+    iterations: int = 100  # the paper's; PSO's own default is 1000
 
     name: ClassVar[str] = "pso+ipopt"
     _swarm: ClassVar[type] = PSO
