@@ -374,6 +374,21 @@ def _path_summary(runs: pd.DataFrame) -> pd.DataFrame:
     return table
 
 
+def _instance_note(fcompare: pd.DataFrame) -> str:
+    """One sentence: the final-value verdicts on textbook against shifted instances."""
+    rows = fcompare[(fcompare["solver_a"] == "pso") & (fcompare["solver_b"] == "vpso")]
+    shifted = rows["problem"].str.contains(r"-i\d+$")
+    parts = []
+    for label, sel in (("textbook", rows[~shifted]), ("shifted", rows[shifted])):
+        better = int((sel["verdict"] == "worse").sum())  # PSO worse = VPSO better
+        worse = int((sel["verdict"] == "better").sum())
+        parts.append(
+            f"on the {label} instances VPSO ends significantly lower on {better} of "
+            f"{len(sel)} functions and higher on {worse}"
+        )
+    return "Final values: " + "; ".join(parts) + "."
+
+
 def _markdown(**k: Any) -> str:
     quick, claims = k["quick"], k["claims"]
     (fcfg, _, _), (pcfg, _, _) = k["configs"]
@@ -411,7 +426,8 @@ def _markdown(**k: Any) -> str:
         "*Figure 1 (the paper's Figure 1): median best-so-far minus f* over the runs against "
         "function evaluations, with the interquartile band, log scale.*",
         "",
-        "Final values (`functions_summary.csv`):",
+        "Final best values per function and solver (`functions_summary.csv`): runs, mean, "
+        "standard deviation, median, interquartile range, best and worst over the runs.",
         "",
         to_markdown(k["fsummary"]),
         "",
@@ -420,6 +436,8 @@ def _markdown(**k: Any) -> str:
         "first solver tends to lower values); the verdict is the first solver's.",
         "",
         to_markdown(k["fcompare"]),
+        "",
+        _instance_note(k["fcompare"]),
         "",
         f"![ECDF]({k['figures']['ecdf']})",
         "",

@@ -101,6 +101,22 @@ def _range(text: str) -> tuple[float, float]:
     return lo, hi
 
 
+def _key_value(text: str) -> tuple[str, Any]:
+    """``KEY=VALUE`` with VALUE a TOML value (``3``, ``0.5``, ``true``, ``[0.5, 1.0]``, ``"x"``)."""
+    import tomllib
+
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip().isidentifier():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    try:
+        parsed = tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        parsed = value  # a bare word: take it as a string
+    if isinstance(parsed, float) and not math.isfinite(parsed):
+        raise argparse.ArgumentTypeError(f"{key} must be finite, got {value}")
+    return key.strip(), tuple(parsed) if isinstance(parsed, list) else parsed
+
+
 def _output_path(text: str) -> Path:
     """A file path we can write to: checked before any work is done."""
     path = Path(text)
@@ -151,6 +167,16 @@ def _add_swarm_options(p: argparse.ArgumentParser, *, iterations: int) -> None:
     )
     g.add_argument("--target", type=_finite, default=None, help="stop when best <= TARGET")
     g.add_argument(
+        "--set",
+        dest="extra_params",
+        action="append",
+        default=[],
+        type=_key_value,
+        metavar="KEY=VALUE",
+        help="any other parameter of the solver, VALUE in TOML syntax (repeatable), e.g. "
+        "--set max_iter=50 --set smoothness=0.1 for vpso+ipopt",
+    )
+    g.add_argument(
         "--reset-range",
         type=_range,
         default=None,
@@ -171,6 +197,8 @@ def _swarm_params(args: argparse.Namespace) -> dict[str, Any]:
         "max_nfev": args.max_nfev,
         "target": args.target,
     }
+    for key, value in args.extra_params:
+        params[key] = value
     if args.reset_range is not None:
         if not args.solver.startswith("vpso"):
             raise InputError(f"--reset-range applies to vpso only, not to {args.solver!r}")

@@ -106,3 +106,23 @@ def test_track_animation(tmp_path, capsys):
     assert main([*argv, "--speed", "4", "--animate", str(gif)]) == 0
     assert gif.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
     capsys.readouterr()
+
+
+def test_set_passes_any_solver_parameter(tmp_path):
+    js = tmp_path / "p.json"
+    argv = ["plan", "single-disk", "--solver", "vpso+ipopt", "--iterations", "20"]
+    assert main([*argv, "--set", "max_iter=30", "--set", "smoothness=0.5", "--json", str(js)]) == 0
+    data = json.loads(js.read_text())
+    assert data["params"]["max_iter"] == 30 and data["params"]["smoothness"] == 0.5
+    assert data["refine"]["accepted"] in (True, False) and "reason" in data["refine"]
+    assert data["refine"]["ipopt_iterations"] <= 30 * 5
+
+
+@pytest.mark.parametrize("bad", ["max_iter", "=3", "smoothness=nan"])
+def test_set_rejects_malformed(bad, capsys):
+    argv = ["plan", "paper", "--solver", "vpso+ipopt", "--set", bad]
+    try:
+        rc = main(argv)
+    except SystemExit as exc:
+        rc = exc.code
+    assert rc == 2 and "--set" in capsys.readouterr().err
