@@ -60,7 +60,7 @@ def plan_record(out: PlanOutcome) -> dict[str, Any]:
     K, T = out.problem.decode(res.x)
     record: dict[str, Any] = {
         "scenario": out.problem.scenario.name,
-        "scenario_source": out.problem.scenario.source,
+        "scenario_source": _absolute_source(out.problem.scenario.source),
         "fitness_kind": out.problem.fitness,
         "solver": res.solver,
         "seed": res.seed,
@@ -92,36 +92,67 @@ def plan_record(out: PlanOutcome) -> dict[str, Any]:
     return {k: _finite_or_none(v) for k, v in record.items()}
 
 
+def _absolute_source(source: str) -> str:
+    """A scenario's source as a library name or an absolute file path (so a plan JSON can
+    be tracked from any directory)."""
+    if source.startswith("library:") or source in ("generated", "<memory>", "<string>"):
+        return source
+    return str(Path(source).resolve())
+
+
 def load_plan(path: str | Path) -> tuple[Any, np.ndarray]:
-    """Read a plan JSON written by ``swarmpath plan --json``: (problem, particle x)."""
+    """Read a plan JSON written by ``swarmpath plan --json``: (problem, particle x).
+
+    The scenario is the one the plan names (library name or file, relative paths taken
+    from the JSON file's folder); the plan's start and goal must be the scenario's.
+    """
     from scenarios import SplinePathProblem, load_scenario
 
     path = Path(path)
+    where = f"--path {path}"
     try:
         data = json.loads(path.read_text())
     except OSError as exc:
-        raise InputError(f"--path {path}: cannot read ({exc.strerror})") from None
+        raise InputError(f"{where}: cannot read ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{where}: not a text file") from None
     except json.JSONDecodeError as exc:
-        raise InputError(
-            f"--path {path}: not valid JSON ({exc.msg} at line {exc.lineno})"
-        ) from None
-    for key in ("scenario", "knots", "tangents"):
+        raise InputError(f"{where}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{where}: must hold a JSON object (a plan), got {type(data).__name__}")
+    for key in ("knots", "tangents"):
         if key not in data:
-            raise InputError(f"--path {path}: {key}: missing required key")
-    source = data.get("scenario_source", "")
-    name = (
-        source[len("library:") :] if source.startswith("library:") else source or data["scenario"]
-    )
+            raise InputError(f"{where}: {key}: missing required key")
+    source = data.get("scenario_source", data.get("scenario"))
+    if not isinstance(source, str) or not source:
+        raise InputError(
+            f"{where}: scenario_source: must be a scenario name or file, got {source!r}"
+        )
+    if source.startswith("library:"):
+        name = source[len("library:") :]
+    elif source.endswith(".toml"):
+        name = str(path.parent / source)  # absolute stays absolute
+    else:
+        name = source
     scn = load_scenario(name)
-    problem = SplinePathProblem(scn, fitness=data.get("fitness_kind", "paper"))
+    fitness = data.get("fitness_kind", "paper")
+    if not isinstance(fitness, str):
+        raise InputError(f"{where}: fitness_kind: must be a string, got {fitness!r}")
+    problem = SplinePathProblem(scn, fitness=fitness)
     try:
         K = np.asarray(data["knots"], dtype=float)
         T = np.asarray(data["tangents"], dtype=float)
     except (TypeError, ValueError):
-        raise InputError(f"--path {path}: knots/tangents: must be lists of [x, y]") from None
+        raise InputError(f"{where}: knots/tangents: must be lists of [x, y]") from None
     want = (scn.n_splines + 1, 2)
     if K.shape != want or T.shape != want or not (np.isfinite(K).all() and np.isfinite(T).all()):
-        raise InputError(f"--path {path}: knots/tangents: must be finite with shape {want}")
+        raise InputError(f"{where}: knots/tangents: must be finite with shape {want}")
+    for key, k, end in (("knots[0]", 0, scn.start), ("knots[-1]", -1, scn.goal)):
+        if not np.allclose(K[k], end, rtol=0, atol=1e-9):
+            raise InputError(
+                f"{where}: {key}: must be the scenario's {'start' if k == 0 else 'goal'} "
+                f"{end.tolist()}, got {K[k].tolist()}"
+            )
     return problem, problem.encode(K, T)
 
 

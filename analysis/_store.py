@@ -25,6 +25,7 @@ one transaction, so a killed study loses at most the runs in flight.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import sqlite3
 import time
@@ -39,6 +40,8 @@ import pandas as pd
 from planners import InputError
 
 __all__ = ["Store", "read_runs", "read_history", "read_meta", "RUN_COLUMNS"]
+
+log = logging.getLogger(__name__)
 
 RUN_COLUMNS = [
     "problem",
@@ -113,6 +116,7 @@ class Store:
             self._con.executescript(_SCHEMA)
         except sqlite3.DatabaseError as exc:
             raise InputError(f"--db {self.path}: not a study store ({exc})") from None
+        _check_schema(self._con, self.path)
 
     def close(self) -> None:
         self._con.close()
@@ -127,6 +131,15 @@ class Store:
         """Tie the store to one configuration, or refuse a different one."""
         meta = dict(self._con.execute("SELECT key, value FROM meta"))
         if "config_hash" in meta:
+            stored_version = meta.get("swarmpath_version")
+            if stored_version != version:
+                log.warning(
+                    "%s was written by swarmpath %s, this is %s: resumed runs may differ from "
+                    "the stored ones if the algorithms changed",
+                    self.path,
+                    stored_version,
+                    version,
+                )
             if meta["config_hash"] != config_hash:
                 raise InputError(
                     f"--db {self.path}: holds study {meta.get('name')!r} with configuration "
@@ -147,8 +160,10 @@ class Store:
             )
 
     def done(self) -> set[tuple[str, str, int]]:
-        """Keys ``(problem, solver, run)`` of the runs already stored."""
-        return set(self._con.execute("SELECT problem, solver, run FROM runs"))
+        """Keys ``(problem, solver, run)`` of the runs stored as finished (``status = 'ok'``).
+
+        Failed runs are not done: a resumed study runs them again (and replaces them)."""
+        return set(self._con.execute("SELECT problem, solver, run FROM runs WHERE status = 'ok'"))
 
     def write(self, records: Iterable[dict[str, Any]]) -> int:
         """Store finished runs (one transaction). Each record is a row plus
@@ -167,15 +182,34 @@ class Store:
         return len(rows)
 
 
+def _check_schema(con: sqlite3.Connection, path: Path) -> None:
+    """Refuse an SQLite file whose tables are not a study store's."""
+    want = {
+        "runs": set(RUN_COLUMNS),
+        "history": {"problem", "solver", "run", "nfev", "best"},
+        "meta": {"key", "value"},
+    }
+    for table, cols in want.items():
+        have = {row[1] for row in con.execute(f"PRAGMA table_info({table})")}
+        if not cols <= have:
+            missing = sorted(cols - have)
+            raise InputError(
+                f"--db {path}: not a study store (table {table} lacks {', '.join(missing)})"
+            )
+
+
 def _open_read(path: str | Path) -> sqlite3.Connection:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"--db {path}: no such study store")
+    if path.is_dir():
+        raise InputError(f"--db {path}: is a directory")
     try:
         con = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=30.0)
         con.execute("SELECT 1 FROM runs LIMIT 1")
     except sqlite3.DatabaseError as exc:
         raise InputError(f"--db {path}: not a study store ({exc})") from None
+    _check_schema(con, path)
     return con
 
 

@@ -29,6 +29,7 @@ import traceback
 import zlib
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -42,6 +43,7 @@ from ._store import Store
 from ._studyfile import ProblemSpec, SolverSpec, StudyConfig
 
 __all__ = ["run_seed", "Task", "plan_tasks", "execute_task", "run_study", "StudyOutcome"]
+__all__ += ["WorkerLost"]
 
 log = logging.getLogger(__name__)
 
@@ -145,6 +147,10 @@ def execute_task(task: Task) -> list[dict[str, Any]]:
         for k in _PATH_METRICS:  # a solver's own figures (refined paths) take precedence
             if k in extra:
                 rec[k] = extra.pop(k)
+        if metrics is None:  # not a path problem: no path figures, whatever a solver said
+            rec.update(dict.fromkeys(_PATH_METRICS))
+        elif rec.get("feasible") is not None:
+            rec["feasible"] = int(bool(rec["feasible"]))
         rec["extra"] = _json_extra(extra)
         rec["x"] = json.dumps(np.asarray(res.x, dtype=float).tolist())
         hist = np.asarray(res.history, dtype=float)
@@ -283,15 +289,39 @@ def _execute_processes(tasks: list[Task], workers: int) -> Iterator[list[dict]]:
 
     # spawn: no fork of a process holding threads (tqdm) or an open SQLite file.
     ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx)
+    pool = ProcessPoolExecutor(
+        max_workers=min(workers, len(tasks)),
+        mp_context=ctx,
+        initializer=_watch_parent,
+        initargs=(os.getpid(),),
+    )
     try:
         pending = {pool.submit(execute_task, t) for t in tasks}
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:
-                yield fut.result()
+                try:
+                    yield fut.result()
+                except BrokenProcessPool:
+                    raise WorkerLost("a worker process died") from None
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _watch_parent(parent: int) -> None:
+    """Worker initializer: exit when the driver dies (even by SIGKILL), not linger orphaned."""
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="swarmpath-parent-watch").start()
+
+
+class WorkerLost(RuntimeError):
+    """A worker process died; the runs finished before are stored."""
 
 
 def _execute_dask(tasks: list[Task], scheduler: str) -> Iterator[list[dict]]:
@@ -303,8 +333,9 @@ def _execute_dask(tasks: list[Task], scheduler: str) -> Iterator[list[dict]]:
         ) from None
     try:
         client = Client(scheduler, timeout="10s")
-    except (OSError, TimeoutError) as exc:
-        raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        raise InputError(f"--scheduler {scheduler}: cannot connect ({reason})") from None
     try:
         futures = client.map(execute_task, tasks, pure=False)
         for fut in as_completed(futures):

@@ -130,6 +130,28 @@ def _output_path(text: str) -> Path:
     return path
 
 
+def _figure_path(text: str) -> Path:
+    """A writable path whose extension matplotlib can save (png, pdf, svg, ...)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    path = _output_path(text)
+    formats = FigureCanvasAgg(Figure()).get_supported_filetypes()
+    suffix = path.suffix.lower().lstrip(".")
+    if suffix not in formats:
+        raise argparse.ArgumentTypeError(
+            f"{text}: unknown figure format {suffix!r}; use one of {', '.join(sorted(formats))}"
+        )
+    return path
+
+
+def _gif_path(text: str) -> Path:
+    path = _output_path(text)
+    if path.suffix.lower() != ".gif":
+        raise argparse.ArgumentTypeError(f"{text}: the animation is a GIF, name it *.gif")
+    return path
+
+
 def _add_swarm_options(p: argparse.ArgumentParser, *, iterations: int) -> None:
     """Options shared by every swarm solver (see planners.PSO for their meaning)."""
     g = p.add_argument_group("swarm parameters")
@@ -233,7 +255,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from ._study import run_study
+    from ._study import WorkerLost, run_study
     from ._studyfile import load_study
 
     config = load_study(args.study)
@@ -255,6 +277,13 @@ def _cmd_study(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 130
+    except WorkerLost as exc:
+        print(
+            f"swarmpath study: {exc}; finished runs are kept in {args.db}, "
+            "run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 1
     print(
         f"study {config.name!r} (config {out.config_hash}): {out.ran} runs done, "
         f"{out.skipped} already stored, {out.failed} failed, {out.wall_time_s:.1f} s -> {args.db}"
@@ -272,6 +301,12 @@ def _cmd_table(args: argparse.Namespace) -> int:
     if args.kind == "summary":
         table = summary_table(runs, read_history(args.db))
     else:
+        if args.metric not in runs.columns or not _numeric(runs[args.metric]):
+            numeric = [c for c in runs.columns if _numeric(runs[c]) and c not in ("run", "seed")]
+            raise InputError(
+                f"--metric {args.metric!r}: not a numeric column of runs; "
+                f"choose from {', '.join(numeric)}"
+            )
         table = comparison_table(runs, metric=args.metric)
     text = {"markdown": to_markdown, "latex": to_latex, "csv": to_csv}[args.format](table)
     if args.out is not None:
@@ -280,6 +315,12 @@ def _cmd_table(args: argparse.Namespace) -> int:
     else:
         print(text)
     return 0
+
+
+def _numeric(column: Any) -> bool:
+    import pandas as pd
+
+    return bool(pd.api.types.is_numeric_dtype(column) and not pd.api.types.is_bool_dtype(column))
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
@@ -353,10 +394,24 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
 
 def _cmd_track(args: argparse.Namespace) -> int:
+    from planners._tracking import MAX_ROBOTS
+
     from ._plan import load_plan, track
 
+    if args.robots > MAX_ROBOTS:  # before any planning work
+        raise InputError(f"--robots: at most {MAX_ROBOTS}, got {args.robots}")
     if args.path is not None:
         problem, x = load_plan(args.path)
+        if args.scenario is not None:
+            from scenarios import load_scenario
+
+            if load_scenario(args.scenario) != problem.scenario:
+                raise InputError(
+                    f"--path {args.path}: plans scenario {problem.scenario.name!r}, "
+                    f"not {args.scenario!r}; drop SCENARIO or give the matching one"
+                )
+    elif args.scenario is None:
+        raise InputError("give a SCENARIO to plan, or --path PLAN.json")
     else:
         out = _plan_from_args(args)
         _print_plan(out)
@@ -440,11 +495,18 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_plan_options(p: argparse.ArgumentParser, *, solver_default: str | None) -> None:
+def _add_plan_options(
+    p: argparse.ArgumentParser, *, solver_default: str | None, optional: bool = False
+) -> None:
     from planners import solver_names
     from scenarios import FITNESSES
 
-    p.add_argument("scenario", help="a shipped scenario name (see 'scenarios list') or a TOML file")
+    p.add_argument(
+        "scenario",
+        nargs="?" if optional else None,
+        help="a shipped scenario name (see 'scenarios list') or a TOML file"
+        + (" (optional with --path)" if optional else ""),
+    )
     p.add_argument(
         "--solver",
         default=solver_default,
@@ -464,6 +526,7 @@ def _add_plan_options(p: argparse.ArgumentParser, *, solver_default: str | None)
 
 def _cmd_report(args: argparse.Namespace) -> int:
     from ._report import build_report
+    from ._study import WorkerLost
 
     argv = ["swarmpath", "report", "--out", str(args.out)] + (["--quick"] if args.quick else [])
     try:
@@ -482,6 +545,13 @@ def _cmd_report(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 130
+    except WorkerLost as exc:
+        print(
+            f"swarmpath report: {exc}; finished runs are kept in {args.out}, "
+            "run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 1
     for name, ran, skipped in outcome.studies:
         print(f"study {name}: {ran} runs computed, {skipped} already stored")
     for claim in outcome.claims:
@@ -549,7 +619,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_plan_options(p, solver_default=None)
     p.add_argument("--json", type=_output_path, default=None, help="write the plan here")
-    p.add_argument("--plot", type=_output_path, default=None, help="write a PNG figure here")
+    p.add_argument("--plot", type=_figure_path, default=None, help="write a figure (PNG) here")
     p.set_defaults(run=_cmd_plan)
 
     p = sub.add_parser(
@@ -558,7 +628,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Robots under PD control with attraction/repulsion follow the planned "
         "centre path at constant speed; prints the tracking and safety metrics.",
     )
-    _add_plan_options(p, solver_default=_default_track_solver())
+    _add_plan_options(p, solver_default=_default_track_solver(), optional=True)
     p.add_argument("--path", type=Path, default=None, help="a plan JSON from 'plan --json'")
     p.add_argument("--robots", type=_positive_int, default=6, help="number of robots (default 6)")
     p.add_argument(
@@ -566,8 +636,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--method", choices=["rk4", "euler"], default="rk4", help="integrator")
     p.add_argument("--json", type=_output_path, default=None, help="write the metrics here")
-    p.add_argument("--plot", type=_output_path, default=None, help="write a PNG figure here")
-    p.add_argument("--animate", type=_output_path, default=None, help="write a GIF here")
+    p.add_argument("--plot", type=_figure_path, default=None, help="write a figure (PNG) here")
+    p.add_argument("--animate", type=_gif_path, default=None, help="write a GIF here")
     p.set_defaults(run=_cmd_track)
 
     p = sub.add_parser(

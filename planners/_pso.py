@@ -231,14 +231,16 @@ class PSO(SwarmParameters):
         if isinstance(self.w, tuple | list):
             if len(self.w) != 2:
                 raise InputError(f"{n}: w must be a number or a pair (start, end), got {self.w}")
-            object.__setattr__(self, "w", tuple(float(v) for v in self.w))
             for v in self.w:
                 _check_real(n, "w", v, 0.0)
+            object.__setattr__(self, "w", tuple(float(v) for v in self.w))
         else:
             _check_real(n, "w", self.w, 0.0)
         _check_real(n, "c1", self.c1, 0.0)
         _check_real(n, "c2", self.c2, 0.0)
         _check_real(n, "vmax", self.vmax, 0.0, strict=True)
+        if self.vmax > 1.0:  # a fraction of the range; more than the whole box is meaningless
+            raise InputError(f"{n}: vmax must be <= 1 (a fraction of the range), got {self.vmax}")
         if self.boundary not in BOUNDARY_MODES:
             raise InputError(
                 f"{n}: boundary must be one of {', '.join(BOUNDARY_MODES)}, got {self.boundary!r}"
@@ -435,9 +437,10 @@ class VPSO(PSO):
         rr = self.reset_range
         if not isinstance(rr, tuple | list) or len(rr) != 2:
             raise InputError(f"vpso: reset_range must be a pair (low, high), got {rr!r}")
-        lo, hi = (float(v) for v in rr)
+        lo, hi = rr
         _check_real("vpso", "reset_range low", lo, 0.0)
         _check_real("vpso", "reset_range high", hi, 0.0)
+        lo, hi = float(lo), float(hi)
         if lo > hi:
             raise InputError(f"vpso: reset_range low must be <= high, got ({lo}, {hi})")
         object.__setattr__(self, "reset_range", (lo, hi))

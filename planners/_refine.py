@@ -610,7 +610,7 @@ class PSOIpopt(RefineParameters, SwarmParameters):
             nan = math.nan
             extra = dict.fromkeys(_FIGURES, nan)
             extra |= {"ipopt_status": "not run", "ipopt_iterations": 0, "refine_rounds": 0}
-            extra |= {"feasible": False, "refine_accepted": False, "swarm_time_s": run.wall_time_s}
+            extra |= {"feasible": None, "refine_accepted": False, "swarm_time_s": run.wall_time_s}
             extra |= {"refine_time_s": 0.0, "refine_build_s": 0.0}
             extra["refine_reason"] = "skipped: the problem is not a spline path"
             return _replace(run, self.name, run.x, run.fun, run.wall_time_s, run.message, extra)

@@ -630,6 +630,10 @@ class TrackingResult:
 
 # --------------------------------------------------------------------------- simulation
 
+#: Limits that keep a run in memory: states are stored at every step, forces are pairwise.
+MAX_STEPS = 1_000_000
+MAX_ROBOTS = 2000
+
 
 def _n_steps(t_end: float, dt: float) -> int:
     """Steps to the first multiple of ``dt`` not before ``t_end`` (rounding forgiven)."""
@@ -767,6 +771,13 @@ def simulate(
     M = len(X0)
 
     n = _n_steps(t_end, dt)
+    if n > MAX_STEPS:
+        raise InputError(
+            f"simulate: {n} steps (t_end {t_end:g} / dt {dt:g}) exceed {MAX_STEPS}; "
+            "raise the speed or dt"
+        )
+    if M > MAX_ROBOTS:
+        raise InputError(f"simulate: at most {MAX_ROBOTS} robots (pairwise forces), got {M}")
     times = dt * np.arange(n + 1)
     # The reference is sampled once, at every time a stage needs: t_k, and for RK4 the
     # midpoints t_k + dt/2 too (rows 2k and 2k+1 of the half-step grid).

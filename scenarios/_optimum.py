@@ -361,6 +361,8 @@ def shortest_path(
     eu = np.concatenate([seg_u, arc_u])
     ev = np.concatenate([seg_v, arc_v])
     ew = np.concatenate([seg_w, arc_w])
+    if eu.size == 0:  # no usable edge at all: start and goal cannot be joined
+        return _no_path(int(np.count_nonzero(valid)), 0)
     lo_n, hi_n = np.minimum(eu, ev), np.maximum(eu, ev)
     key = lo_n.astype(np.int64) * N + hi_n
     order = np.lexsort((ew, key))

@@ -48,6 +48,14 @@ __all__ = [
     "generate_scenario",
 ]
 
+#: Sanity limits: the exact optimum is quadratic in the obstacles, and coordinates far
+#: beyond any map overflow squared distances.
+MAX_OBSTACLES = 500
+MAX_SPLINES = 50
+MAX_COORDINATE = 1e6
+#: generate_scenario: more obstacles on its 10 x 10 map are rarely solvable.
+MAX_GENERATED = 100
+
 _TOP_KEYS = {"name", "description", "bounds", "start", "goal", "d_safe", "n_splines", "obstacles"}
 _REQUIRED = ("name", "bounds", "start", "goal", "d_safe")
 _OBSTACLE_KEYS = {"center", "radius"}
@@ -146,6 +154,17 @@ class Scenario:
                 )
         if np.array_equal(start, goal):
             _fail(where, "goal", "must differ from start", goal)
+        if len(radii) > MAX_OBSTACLES:
+            _fail(where, "obstacles", f"at most {MAX_OBSTACLES} obstacles", len(radii))
+        if n_splines > MAX_SPLINES:
+            _fail(where, "n_splines", f"must be <= {MAX_SPLINES}", n_splines)
+        for key, arr in (
+            ("bounds", np.r_[lower, upper]),
+            ("obstacles", centers),
+            ("d_safe", d_safe),
+        ):
+            if np.any(np.abs(arr) > MAX_COORDINATE):
+                _fail(where, key, f"coordinates must lie within +-{MAX_COORDINATE:g}", arr)
         for arr in (lower, upper, start, goal, centers, radii):
             arr.setflags(write=False)
         values = {
@@ -409,6 +428,8 @@ def generate_scenario(
     where = "generate_scenario"
     if isinstance(n_obstacles, bool) or not isinstance(n_obstacles, int) or n_obstacles < 0:
         _fail(where, "n_obstacles", "must be an integer >= 0", n_obstacles)
+    if n_obstacles > MAX_GENERATED:
+        _fail(where, "n_obstacles", f"must be <= {MAX_GENERATED} on a generated map", n_obstacles)
     r_lo, r_hi = radius_range
     if not (0 <= r_lo <= r_hi) or not (0 <= point_fraction <= 1) or not size > 3:
         _fail(

@@ -126,3 +126,146 @@ def test_set_rejects_malformed(bad, capsys):
     except SystemExit as exc:
         rc = exc.code
     assert rc == 2 and "--set" in capsys.readouterr().err
+
+
+NO_PATH = """
+name = "sealed"
+bounds = { x = [0.0, 10.0], y = [0.0, 10.0] }
+start = [1.0, 1.0]
+goal = [9.0, 9.0]
+d_safe = 0.5
+[[obstacles]]
+center = [0.0, 10.0]
+radius = 7.5
+[[obstacles]]
+center = [10.0, 0.0]
+radius = 7.5
+"""
+
+
+def test_plan_on_a_scene_without_feasible_path(tmp_path, capsys):
+    scn = tmp_path / "sealed.toml"
+    scn.write_text(NO_PATH)
+    js = tmp_path / "p.json"
+    argv = ["plan", str(scn), "--solver", "vpso", "--iterations", "5", "--json", str(js)]
+    assert main(argv) == 0
+    data = json.loads(js.read_text())
+    assert data["optimal_length"] is None and data["optimality_gap"] is None
+    assert not data["feasible"]
+    capsys.readouterr()
+
+
+def _plan_json(tmp_path) -> dict:
+    js = tmp_path / "good.json"
+    assert main(["plan", "paper", "--solver", "pso", "--iterations", "3", "--json", str(js)]) == 0
+    return json.loads(js.read_text())
+
+
+@pytest.mark.parametrize(
+    ("mutate", "needle"),
+    [
+        (lambda d: 3, "JSON object"),
+        (lambda d: {**d, "scenario_source": 3}, "scenario_source"),
+        (lambda d: {k: v for k, v in d.items() if k != "knots"}, "knots"),
+        (lambda d: {**d, "knots": [[100.0, 100.0], *d["knots"][1:]]}, "knots[0]"),
+        (lambda d: {**d, "tangents": "x"}, "tangents"),
+        (lambda d: {**d, "fitness_kind": 5}, "fitness_kind"),
+    ],
+)
+def test_track_rejects_malformed_plans(tmp_path, capsys, mutate, needle):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(mutate(_plan_json(tmp_path))))
+    capsys.readouterr()
+    assert main(["track", "--path", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err, err
+
+
+def test_track_rejects_binary_plan(tmp_path, capsys):
+    bad = tmp_path / "bin.json"
+    bad.write_bytes(b"\xff\xfe\x00garbage")
+    assert main(["track", "--path", str(bad)]) == 2
+    assert "not a text file" in capsys.readouterr().err
+
+
+def test_plan_from_relative_scenario_tracks_anywhere(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert (
+        main(["scenarios", "generate", "--obstacles", "4", "--seed", "2", "--out", "g.toml"]) == 0
+    )
+    argv = ["plan", "g.toml", "--solver", "vpso", "--iterations", "10", "--json", "p.json"]
+    assert main(argv) == 0
+    elsewhere = tmp_path / "sub"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    assert main(["track", "--path", str(tmp_path / "p.json"), "--robots", "2"]) == 0
+    assert main(["track", "paper", "--path", str(tmp_path / "p.json")]) == 2
+    assert "not 'paper'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["plan", "paper", "--solver", "pso", "--plot", "x.foo"], "figure format"),
+        (["track", "paper", "--solver", "pso", "--animate", "x.mp4"], "GIF"),
+        (["track", "paper", "--solver", "pso", "--robots", "5000"], "--robots"),
+        (
+            [
+                "optimize",
+                "--function",
+                "sphere",
+                "--dim",
+                "2",
+                "--solver",
+                "pso",
+                "--seed",
+                "1",
+                "--set",
+                'w=["a", 1]',
+            ],
+            "w must be a number",
+        ),
+        (
+            [
+                "optimize",
+                "--function",
+                "sphere",
+                "--dim",
+                "2",
+                "--solver",
+                "vpso",
+                "--seed",
+                "1",
+                "--set",
+                'reset_range=["a", 1]',
+            ],
+            "reset_range",
+        ),
+        (
+            [
+                "optimize",
+                "--function",
+                "sphere",
+                "--dim",
+                "2",
+                "--solver",
+                "pso",
+                "--seed",
+                "1",
+                "--vmax",
+                "1e308",
+            ],
+            "vmax must be <= 1",
+        ),
+        (["scenarios", "generate", "--obstacles", "300", "--seed", "1"], "<= 100"),
+    ],
+)
+def test_more_bad_input(tmp_path, monkeypatch, capsys, argv, needle):
+    monkeypatch.chdir(tmp_path)
+    try:
+        rc = main(argv)
+    except SystemExit as exc:
+        rc = exc.code
+    assert rc == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err, err

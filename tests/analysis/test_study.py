@@ -235,3 +235,108 @@ def test_shipped_studies_load():
     for name in names:
         cfg = load_study(name)
         assert cfg.runs >= 1 and cfg.problems and cfg.solvers
+
+
+def test_store_refuses_foreign_sqlite_and_bad_scheduler(tmp_path, capsys):
+    foreign = tmp_path / "other.db"
+    with sqlite3.connect(foreign) as con:
+        con.execute("CREATE TABLE runs (a INTEGER)")
+    study = _study(tmp_path)
+    assert main(["study", str(study), "--db", str(foreign), "--quiet"]) == 2
+    assert main(["table", "--db", str(foreign)]) == 2
+    assert main(["plot", "--db", str(foreign), "--out", str(tmp_path / "f")]) == 2
+    argv = ["study", str(study), "--db", str(tmp_path / "n.db"), "--scheduler", "garbage"]
+    assert main([*argv, "--quiet"]) == 2
+    errs = capsys.readouterr().err.strip().splitlines()
+    assert len(errs) == 4 and "not a study store" in errs[0] and "--scheduler" in errs[3]
+
+
+def test_table_metric_must_be_numeric(tmp_path, capsys):
+    db = tmp_path / "s.db"
+    run_study(load_study(_study(tmp_path)), db, workers=1, progress=False)
+    assert main(["table", "--db", str(db), "--kind", "comparison", "--metric", "message"]) == 2
+    assert "not a numeric column" in capsys.readouterr().err
+
+
+class _Flaky:
+    """A solver that fails on its first call in this process, then works (a transient fault)."""
+
+    name = "flaky"
+    calls = 0
+
+    def solve(self, problem, *, rng=None):
+        type(self).calls += 1
+        if type(self).calls == 1:
+            raise MemoryError("transient")
+        return VPSO(particles=5, iterations=5).solve(problem, rng=rng)
+
+
+def test_failed_runs_are_retried_on_resume(tmp_path):
+    from planners import SOLVERS, register_solver
+
+    register_solver("flaky", _Flaky, overwrite=True)
+    try:
+        path = tmp_path / "f.toml"
+        path.write_text(
+            'name = "f"\nseed = 1\nruns = 2\n[[problems]]\nfunction = "sphere"\ndim = 2\n'
+            '[[solvers]]\nname = "flaky"\n'
+        )
+        db = tmp_path / "f.db"
+        out = run_study(load_study(path), db, workers=1, batch=2, progress=False)
+        assert out.failed == 2
+        assert read_runs(db)["status"].str.startswith("failed: MemoryError").all()
+        again = run_study(load_study(path), db, workers=1, batch=2, progress=False)
+        assert again.ran == 2 and again.failed == 0
+        runs = read_runs(db)
+        assert len(runs) == 2 and (runs["status"] == "ok").all()
+    finally:
+        SOLVERS.pop("flaky", None)
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    """Running (a zombie waiting for a reaper has exited)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state not in ("Z", "X")
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_workers_exit_when_the_driver_is_killed(tmp_path):
+    study = _study(tmp_path, runs=40, iterations=3000)
+    script = tmp_path / "run.py"
+    script.write_text(_KILLABLE.replace("workers=1", "workers=2"))
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    proc = subprocess.Popen(
+        [sys.executable, str(script), str(study), str(tmp_path / "k.db")], env=env
+    )
+    deadline = time.monotonic() + 60
+    kids: list[int] = []
+    while len(kids) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.1)
+        kids = [
+            k for k in _children(proc.pid) if "spawn_main" in Path(f"/proc/{k}/cmdline").read_text()
+        ]
+    assert len(kids) >= 2, "the workers should be running"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    deadline = time.monotonic() + 15
+    while time.monotonic() < deadline and any(_alive(k) for k in kids):
+        time.sleep(0.1)
+    alive = [k for k in kids if _alive(k)]
+    for k in alive:  # do not leave them behind even if the test fails
+        os.kill(k, signal.SIGKILL)
+    assert not alive

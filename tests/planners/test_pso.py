@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -212,3 +214,49 @@ def test_result_row_is_flat():
     assert row["solver"] == "pso" and row["problem"] == "sphere-2d" and row["seed"] == 4
     assert all(np.isscalar(v) or v is None for v in row.values())
     assert len(res.to_dict()["history"]) == 6
+
+
+def _reference_run(problem, rng, *, n, iters, rule, c=2.0, w=0.7, frac=0.2, lo=0.25, hi=0.75):
+    """PSO/VPSO written plainly, one particle and dimension at a time, drawing the same
+    random numbers in the documented order: X0, V0, then per iteration r1, r2 (and u)."""
+    lower, upper = problem.lower, problem.upper
+    d = lower.size
+    vmax = frac * (upper - lower)
+    X = lower + rng.random((n, d)) * (upper - lower)
+    V = (2.0 * rng.random((n, d)) - 1.0) * vmax
+    f = problem.evaluate(X)
+    P, Pf = X.copy(), f.copy()
+    g = int(np.argmin(Pf))
+    for _ in range(iters):
+        r1, r2 = rng.random((n, d)), rng.random((n, d))
+        u = rng.random((n, d)) if rule == "reset" else None
+        G = P[g].copy()
+        for i in range(n):
+            for k in range(d):
+                v = w * V[i, k] + (c * r1[i, k]) * (P[i, k] - X[i, k])
+                v += (c * r2[i, k]) * (G[k] - X[i, k])
+                if abs(v) > vmax[k]:
+                    if rule == "clamp":
+                        v = math.copysign(vmax[k], v)
+                    else:
+                        v = math.copysign((lo + (hi - lo) * u[i, k]) * vmax[k], v)
+                V[i, k] = v
+                X[i, k] = min(max(X[i, k] + v, lower[k]), upper[k])
+        f = problem.evaluate(X)
+        for i in range(n):
+            if f[i] < Pf[i]:
+                P[i], Pf[i] = X[i], f[i]
+        g = int(np.argmin(Pf))
+    return P[g], Pf[g]
+
+
+@pytest.mark.parametrize(("cls", "rule"), [(PSO, "clamp"), (VPSO, "reset")])
+@pytest.mark.parametrize("seed", [0, 7])
+def test_solver_hot_path_equals_plain_loop(cls, rule, seed):
+    """The solver's in-place loop (random blocks, folded c1 c2, in-place limits) against the
+    textbook algorithm on the same random numbers."""
+    f = benchmark("rastrigin", 4)
+    res = cls(particles=6, iterations=5, w=0.7, vmax=0.2).solve(f, rng=seed)
+    x, fun = _reference_run(f, np.random.default_rng(seed), n=6, iters=5, rule=rule)
+    np.testing.assert_allclose(res.x, x, rtol=1e-12, atol=1e-12)
+    assert res.fun == pytest.approx(fun, rel=1e-12, abs=1e-12)

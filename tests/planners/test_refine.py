@@ -114,6 +114,8 @@ def test_single_disk_reaches_the_closed_form_optimum(disk, disk_runs):
 
 def test_paper_refinement_is_certified(paper):
     runs = VPSOIpopt(**FAST).solve_many(paper, [3, 4])
+    assert any(run.extra["refine_accepted"] for run in runs)
+    assert any(run.extra["seed_feasible"] for run in runs)
     for run in runs:
         e = run.extra
         if e["refine_accepted"]:
