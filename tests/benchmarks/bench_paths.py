@@ -51,6 +51,17 @@ def main() -> None:
     print(f"  exact clearance   {1e3 * me:7.1f} ms per solve")
     print(f"  sampled (50/seg)  {1e3 * ms:7.1f} ms per solve")
     print(f"  exact / sampled   {me / ms:7.2f}")
+    seeds = list(range(30))
+    t = time.perf_counter()
+    solver.solve_many(exact, seeds)
+    batch = (time.perf_counter() - t) / len(seeds)
+    t = time.perf_counter()
+    solver.solve_many(sampled, seeds)
+    sbatch = (time.perf_counter() - t) / len(seeds)
+    print(
+        f"  per run in a 30-seed solve_many: exact {1e3 * batch:.1f} ms, "
+        f"sampled {1e3 * sbatch:.1f} ms"
+    )
     print(f"feasibility over {args.seeds} seeds (exact clearance >= d_safe):")
     for cls in (PSO, VPSO):
         res = cls(particles=20, iterations=100).solve_many(exact, list(range(args.seeds)))
