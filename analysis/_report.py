@@ -138,8 +138,8 @@ def _function_claims(runs: pd.DataFrame, history: pd.DataFrame) -> list[Claim]:
 
     final = cmp[cmp["checkpoint"] == 1.0].copy()
     final["multimodal"] = final["problem"].str.split("-").str[0].isin(_MULTIMODAL)
-    # 1 - A12(pso, vpso) = probability that VPSO's value is smaller.
-    final["p_vpso_better"] = 1.0 - final["a12"]
+    # A12(pso, vpso) = P(PSO's value > VPSO's): the probability that VPSO ends lower.
+    final["p_vpso_better"] = final["a12"]
     multi = final[final["multimodal"]]
     uni = final[~final["multimodal"]]
     mb = (multi["verdict"] == "worse").sum()
@@ -147,13 +147,14 @@ def _function_claims(runs: pd.DataFrame, history: pd.DataFrame) -> list[Claim]:
     evidence2 = (
         f"On the multimodal functions (Rastrigin, Griewank: many local minima) VPSO's final "
         f"value is significantly better in {mb} of {len(multi)} problems; the probability that "
-        f"a VPSO run ends below a PSO run (1 - A12) averages {e_multi:.2f} there against "
-        f"{e_uni:.2f} on the unimodal ones (Sphere, Rosenbrock)."
+        f"a VPSO run ends below a PSO run (A12 of PSO against VPSO) averages {e_multi:.2f} there "
+        f"against {e_uni:.2f} on the unimodal ones (Sphere, Rosenbrock)."
     )
-    if mb == len(multi) and e_multi > e_uni:
-        v2 = "supported"
-    elif mb == 0 or e_multi <= 0.5:
+    # "Especially": VPSO's advantage must be larger on the multimodal functions.
+    if mb == 0 or e_multi <= max(e_uni, 0.5):
         v2 = "not supported"
+    elif 2 * mb >= len(multi):
+        v2 = "supported"
     else:
         v2 = "mixed"
     c2 = Claim('VPSO is better "especially for a local minimum".', evidence2, v2)
