@@ -199,7 +199,7 @@ def test_exact_clearance_matches_refined_dense_search(seed, n_obs, point_obstacl
     np.testing.assert_allclose(per, ref, atol=1e-8)
     whole = clearance(K, T, centers, radii)
     assert whole == pytest.approx(per.min(), abs=1e-15)
-    assert whole <= sampled_clearance(K, T, centers, radii) + 1e-15
+    assert whole <= sampled_clearance(K, T, centers, radii) + 1e-12  # rounding at end points
     # subintervals=1 sends much more work through the subdivision stage: same answer
     np.testing.assert_allclose(
         clearance(K, T, centers, radii, per_obstacle=True, subintervals=1), per, atol=1e-12
