@@ -35,7 +35,8 @@ the quintic ``D'``. The minimum is certified by a vectorised branch-and-bound, n
    differences are, up to a positive factor, the Bernstein coefficients of ``D'``, and
    Descartes' rule of signs on them sorts the piece: signs (zeros aside) running
    ``- ... - + ... +`` mean exactly one simple root of ``D'`` inside, a local minimum;
-   monotone signs otherwise mean no interior minimum; anything else is unresolved.
+   monotone signs otherwise mean no interior minimum; anything else is unresolved. The rule
+   is applied through a table of all 3^6 sign patterns, indexed by one matrix product.
 3. Unresolved pieces (rare: several roots of ``D'`` close together) whose Bernstein lower
    bound (the smallest coefficient) may still beat the upper bound are halved by de Casteljau
    subdivision, all pending pieces at once; the midpoint distances join the candidates and
@@ -44,11 +45,12 @@ the quintic ``D'``. The minimum is certified by a vectorised branch-and-bound, n
    two or more roots of ``D'``, where ``D`` varies by O(width^3) only, so its end points give
    the minimum to rounding.
 4. Each isolated local minimum is polished by Newton on ``D'`` in the piece variable, started
-   at the zero crossing of the Bernstein control polygon of ``D'`` (4 to 5 steps typically).
+   at the zero crossing of the Bernstein control polygon of ``D'`` (4 steps typically).
    Iteration stops when the error left, estimated from the last two steps under quadratic
-   convergence, is below 1e-12; any piece that has not converged after ``_FAST_NEWTON_IT``
-   steps or left its piece is redone by safeguarded Newton (bisection whenever a step leaves
-   the bracket), so the root is always found.
+   convergence, is below 1e-12 (checked from the fourth step on: three steps nearly never
+   suffice, and more steps at a converged root change nothing); any piece that has not
+   converged after ``_FAST_NEWTON_IT`` steps or left its piece is redone by safeguarded
+   Newton (bisection whenever a step leaves the bracket), so the root is always found.
 5. The distance at each candidate (piece end points and middles, subdivision midpoints,
    Newton minimisers) is computed from the point ``r(t) - o`` itself, not from ``D``, so a
    path through an obstacle centre gives ``-radius`` to rounding.
@@ -57,12 +59,16 @@ The Bernstein coefficients carry rounding of order ``eps * |r - o|^2``; the clas
 in step 2 is therefore exact for a polynomial within that distance of ``D`` (Bernstein bases
 are a partition of unity), which moves the minimum by the same order only.
 
-Cost: the work is a fixed number of numpy calls (about 100) on arrays no larger than
-``(O, subintervals, S, n_paths)``, the batch axis last so that elementwise work runs over
-long contiguous rows. On the paper's configuration (20 paths, 5 segments, 7 obstacles) a call
-costs 0.3-0.4 of ``sampled_clearance`` with 50 samples per segment and about 1/12 of batched
+Cost: the work is a fixed number of numpy calls (about 80, per-call overhead dominates) on
+arrays no larger than ``(2, O, subintervals, S, n_paths)``, the batch axis last so that
+elementwise work runs over long contiguous rows; one gather lays the knots out and one matrix
+product gives every point the algorithm needs. Stages with nothing to do (no unresolved piece
+left after pruning, every Newton row converged inside its piece) cost a test only. On the
+paper's configuration (20 paths, 5 segments, 7 obstacles) a call costs about 1/4 of
+``sampled_clearance`` with 50 samples per segment and about 1/20 of batched
 ``numpy.linalg.eigvals`` of the 700 companion matrices; ``tests/benchmarks/bench_clearance.py``
-measures the ratios. ``length_and_clearance`` shares the set-up of the paper's fitness.
+measures the ratios. ``length_and_clearance`` checks the inputs once and takes the
+Gauss-Legendre velocities of the length from the same matrix product.
 
 Curvature
 ---------
@@ -77,6 +83,8 @@ quadrature.
 from __future__ import annotations
 
 import functools
+import itertools
+import math
 from dataclasses import dataclass
 from math import comb, perm
 
@@ -160,6 +168,13 @@ class ClearanceResult:
 # --------------------------------------------------------------------------- validation
 
 
+def _finite(A: np.ndarray, B: np.ndarray) -> bool:
+    """Whether all of ``A`` and ``B`` is finite; the sum of squares is one cheap test."""
+    if math.isfinite(np.vdot(A, A) + np.vdot(B, B)):
+        return True
+    return bool(np.isfinite(A).all() and np.isfinite(B).all())  # NaN, inf or overflow
+
+
 def _check_path(K: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     K = np.asarray(K, dtype=float)
     T = np.asarray(T, dtype=float)
@@ -167,7 +182,7 @@ def _check_path(K: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         raise InputError(f"knots K must have shape (..., S + 1, 2) with S >= 1, got {K.shape}")
     if T.shape != K.shape:
         raise InputError(f"tangents T must have the shape of the knots {K.shape}, got {T.shape}")
-    if not (np.isfinite(K).all() and np.isfinite(T).all()):
+    if not _finite(K, T):
         raise InputError("knots K and tangents T must be finite")
     return K, T
 
@@ -183,7 +198,7 @@ def _check_obstacles(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray
         raise InputError(f"obstacle centers must have shape (O, 2), got {centers.shape}")
     if radii.shape != (centers.shape[0],):
         raise InputError(f"obstacle radii must have shape ({centers.shape[0]},), got {radii.shape}")
-    if not (np.isfinite(centers).all() and np.isfinite(radii).all()) or (radii < 0).any():
+    if not _finite(centers, radii) or (radii.size and radii.min() < 0.0):
         raise InputError("obstacle centers must be finite and radii finite and >= 0")
     return centers, radii
 
@@ -275,15 +290,20 @@ def path_length(K: np.ndarray, T: np.ndarray, nodes: int = LENGTH_NODES) -> np.n
     """
     nodes = _check_nodes(nodes)
     K, T = _check_path(K, T)
-    return _length_flat(_stack_path(K, T), nodes).reshape(K.shape[:-2])
+    V = _gauss_legendre(nodes)[2] @ _layout(K, T)
+    return _length_flat(V, nodes, K.shape[-2] - 1).reshape(K.shape[:-2])
 
 
-def _length_flat(X: np.ndarray, nodes: int) -> np.ndarray:
-    """Lengths (B,) of the paths ``X`` (4, 2, S, B)."""
-    _, w, rows = _gauss_legendre(nodes)
-    V = (rows @ X.reshape(4, -1)).reshape(nodes, 2, -1)
-    speed = np.sqrt(V[:, 0] * V[:, 0] + V[:, 1] * V[:, 1])
-    return (w @ speed).reshape(X.shape[2:]).sum(axis=0)
+def _length_flat(V: np.ndarray, nodes: int, S: int) -> np.ndarray:
+    """Lengths (B,) from the velocities ``V`` (2, nodes, S * B) at the Gauss-Legendre nodes."""
+    speed = np.sqrt(np.einsum("cij,cij->ij", V, V))
+    return _length_weights(nodes, S) @ speed.reshape(nodes * S, -1)
+
+
+@functools.lru_cache(maxsize=16)
+def _length_weights(nodes: int, S: int) -> np.ndarray:
+    """Gauss-Legendre weight of node ``k`` at row ``k S + s``: weights and sum over segments."""
+    return np.repeat(_gauss_legendre(nodes)[1], S)
 
 
 def _cross_speed(C: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -441,15 +461,17 @@ _D2 = _D1[:, 1:] * np.arange(1.0, 6.0)  # Bernstein of D -> power of D''
 _DG = np.concatenate((_D1, _D2, np.zeros((7, 1))), axis=1)  # both at once, D'' padded
 _POW6 = np.arange(6.0)
 _POW4 = np.arange(4.0)
+_HALVES_T = _HALVES.T
 
 
-@functools.lru_cache(maxsize=8)
-def _tables(n: int) -> np.ndarray:
-    """Matrix ``M`` (9n, 4): ``M @ X`` maps ``X = [P0, P1, P0', P1']`` to, in order,
+@functools.lru_cache(maxsize=16)
+def _tables(n: int, nodes: int = 0) -> np.ndarray:
+    """Matrix ``M`` (nodes + 9n, 4): ``M @ X`` maps ``X = [P0, P1, P0', P1']`` to, in order,
 
-    the point at the middle of each piece (n rows), each control point of each piece minus
-    that point (4n, row ``i n + k``), and the control points themselves (4n, row ``4k + i``).
-    Piece ``k`` is ``t in [k/n, (k + 1)/n]``.
+    the velocity at each of ``nodes`` Gauss-Legendre nodes (no rows by default), the point at
+    the middle of each piece (n rows), each control point of each piece minus that point (4n,
+    row ``i n + k``), and the control points themselves (4n, row ``4k + i``). Piece ``k`` is
+    ``t in [k/n, (k + 1)/n]``.
     """
     to_bernstein = np.array(
         [[comb(i, j) / comb(3, j) if j <= i else 0.0 for j in range(4)] for i in range(4)]
@@ -469,48 +491,85 @@ def _tables(n: int) -> np.ndarray:
     pieces = np.stack(pieces)  # (n, 4 control points, 4 power coefficients)
     mids = ((np.arange(n) + 0.5) / n)[:, None] ** _POW4
     offsets = (pieces - mids[:, None]).transpose(1, 0, 2).reshape(4 * n, 4)
-    rows = np.concatenate((mids, offsets, pieces.reshape(4 * n, 4)))
-    return rows @ _HERMITE
+    rows = np.concatenate((mids, offsets, pieces.reshape(4 * n, 4))) @ _HERMITE
+    return np.concatenate((_gauss_legendre(nodes)[2], rows)) if nodes else rows
 
 
-def _stack_path(K: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """``X`` (4, 2, S, B) holding ``[P0, P1, P0', P1']`` per coordinate, segment and path.
+@functools.lru_cache(maxsize=16)
+def _segment_index(S: int) -> np.ndarray:
+    """Rows ``[P0, P1, P0', P1']`` (4, S) of every segment in ``concatenate((K, T))``."""
+    s = np.arange(S)
+    return np.stack((s, s + 1, S + 1 + s, S + 2 + s))
+
+
+def _layout(K: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """``X`` (2, 4, S * B): ``[P0, P1, P0', P1']`` per coordinate, segment and path.
 
     The batch is flattened and put last so that every later elementwise operation runs over
-    long contiguous rows (numpy is slow on short innermost axes).
+    long contiguous rows (numpy is slow on short innermost axes); one gather builds it.
     """
-    Kt = K.reshape((-1,) + K.shape[-2:]).transpose(2, 1, 0)
-    Tt = T.reshape((-1,) + T.shape[-2:]).transpose(2, 1, 0)
-    return np.stack((Kt[:, :-1], Kt[:, 1:], Tt[:, :-1], Tt[:, 1:]))
+    S = K.shape[-2] - 1
+    Y = np.concatenate((K.reshape(-1, S + 1, 2), T.reshape(-1, S + 1, 2)), axis=1)
+    return Y.ravel()[_layout_index(S, len(Y))]
+
+
+@functools.lru_cache(maxsize=16)
+def _layout_index(S: int, B: int) -> np.ndarray:
+    """Flat indices into ``concatenate((K, T))`` (B, 2S + 2, 2) giving the ``_layout`` rows."""
+    b, c = np.arange(B), np.arange(2)[:, None, None, None]
+    rows = _segment_index(S)[None, :, :, None]
+    return ((b * (2 * S + 2) + rows) * 2 + c).reshape(2, 4, S * B)
 
 
 def _bernstein_sq(P: np.ndarray) -> np.ndarray:
-    """Bernstein coefficients (m, 7) of ``|B(u)|^2`` for Bezier control points ``P`` (m, 4, 2)."""
-    return (P @ P.transpose(0, 2, 1)).reshape(len(P), 16) @ _PRODUCT_BERNSTEIN
+    """Bernstein coefficients (m, 7) of ``|B(u)|^2`` for Bezier control points ``P`` (m, 2, 4)."""
+    # a contiguous copy of the transpose makes the batched product several times faster
+    return (P.transpose(0, 2, 1).copy() @ P).reshape(len(P), 16) @ _PRODUCT_BERNSTEIN
+
+
+def _sign_tables() -> tuple[np.ndarray, np.ndarray]:
+    """Descartes classes and control-polygon crossings of all 3^6 sign patterns of ``D'``.
+
+    A pattern ``sg`` (signs -1, 0, 1 of the 6 forward differences) has code
+    ``sg @ _SIGN_WEIGHTS`` in [-364, 364], stored at ``code % 729``. Class 1 (``single``):
+    the signs, zeros aside, run ``- ... - + ... +``, exactly one simple root of ``D'``, a
+    minimum, in the open piece. Class 2 (``unresolved``): signs not monotone, possibly several
+    roots. Class 0: no interior minimum. A zero between equal signs makes a piece unresolved,
+    which is safe. The second table holds, for class 1, the last negative difference.
+    """
+    sg = np.array(list(itertools.product((-1.0, 0.0, 1.0), repeat=6)))
+    at = (sg @ _SIGN_WEIGHTS).astype(np.intp) % 729
+    jumps = sg[:, 1:] - sg[:, :-1]
+    nondecreasing = jumps.min(axis=1) >= 0.0
+    single = nondecreasing & (sg[:, 0] < 0.0) & (sg[:, -1] > 0.0)
+    unresolved = ~nondecreasing & (jumps.max(axis=1) > 0.0)
+    cls, last = np.zeros(729, dtype=np.intp), np.zeros(729, dtype=np.intp)
+    cls[at] = np.where(single, 1, np.where(unresolved, 2, 0))
+    last[at] = np.maximum(np.count_nonzero(sg < 0.0, axis=1) - 1, 0)
+    return cls, last
+
+
+_SIGN_WEIGHTS = 3.0 ** np.arange(6)
+_SIGN_CLASS, _SIGN_LAST = _sign_tables()
 
 
 def _classify(d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Descartes' rule of signs on the Bernstein coefficients ``d`` (m, 7) of ``D`` on a piece.
 
-    The forward differences of ``d`` are the Bernstein coefficients of ``D'`` up to a positive
-    factor. Returns ``single`` (their signs, zeros aside, run ``- ... - + ... +``: exactly one
-    simple root of ``D'``, a minimum, in the open piece), ``unresolved`` (signs not monotone:
-    possibly several roots) and the differences. Pieces in neither class have no interior
-    minimum. A zero between equal signs makes a piece unresolved, which is safe.
+    The forward differences ``dd`` of ``d`` are the Bernstein coefficients of ``D'`` up to a
+    positive factor. Returns the class of every piece (see ``_sign_tables``: 1 single
+    minimum, 2 unresolved, 0 no interior minimum), ``dd`` and the sign-pattern codes. A NaN
+    difference (overflow) gives code -365, the class of all-positive signs: no minimum.
     """
     dd = d[:, 1:] - d[:, :-1]
-    sg = np.sign(dd)
-    jumps = sg[:, 1:] - sg[:, :-1]
-    nondecreasing = jumps.min(axis=1) >= 0.0
-    single = nondecreasing & (sg[:, 0] < 0.0) & (sg[:, -1] > 0.0)
-    return single, ~nondecreasing & (jumps.max(axis=1) > 0.0), dd
+    code = np.fmax(np.sign(dd) @ _SIGN_WEIGHTS, -365.0).astype(np.intp)
+    return np.take(_SIGN_CLASS, code, mode="wrap"), dd, code
 
 
-def _polygon_root(dd: np.ndarray) -> np.ndarray:
-    """Zero crossing in (0, 1) of the control polygon of ``D'`` for ``single`` rows of ``dd``."""
-    j = np.count_nonzero(dd < 0.0, axis=1) - 1  # the negative ones come first
-    rows = np.arange(len(dd))
-    a, b = dd[rows, j], dd[rows, j + 1]
+def _polygon_root(dd: np.ndarray, code: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Zero crossing in (0, 1) of the control polygon of ``D'`` for the ``single`` rows ``s``."""
+    j = np.take(_SIGN_LAST, code[s], mode="wrap")  # the negative differences come first
+    a, b = dd[s, j], dd[s, j + 1]
     return (j + a / (a - b)) / 5.0
 
 
@@ -533,30 +592,34 @@ def _safeguarded_newton(G1: np.ndarray, G2: np.ndarray, u: np.ndarray) -> np.nda
     return u
 
 
-def _minimiser(d: np.ndarray, dd: np.ndarray) -> np.ndarray:
-    """The root ``u`` in (0, 1) of ``D'`` on pieces classified ``single``.
+def _minimiser(d: np.ndarray, u0: np.ndarray) -> np.ndarray:
+    """The root ``u`` in (0, 1) of ``D'`` on pieces classified ``single``, from ``u0``.
 
-    Plain Newton from the control-polygon root until the error left, estimated from the last
-    two steps under quadratic convergence, is below the tolerance (at most
-    ``_FAST_NEWTON_IT`` steps); rows that did not converge, or left the piece, are redone by
-    safeguarded Newton.
+    Plain Newton from the control-polygon root ``u0`` until the error left, estimated from
+    the last two steps under quadratic convergence, is below the tolerance (at most
+    ``_FAST_NEWTON_IT`` steps, at least 4: more steps at a converged root change nothing);
+    rows that did not converge, or left the piece, are redone by safeguarded Newton.
     """
     G = (d @ _DG).reshape(len(d), 2, 6)  # power coefficients of D' and D'' in u
-    u0 = _polygon_root(dd)
     u = u0
+    converged, left, prev2 = False, np.inf, np.inf  # prev2 is set before its first use
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        prev = None
-        for _ in range(_FAST_NEWTON_IT):
+        for it in range(_FAST_NEWTON_IT):
             g = np.einsum("mjk,mk->mj", G, u[:, None] ** _POW6)
             step = g[:, 0] / g[:, 1]
             u = u - step
+            if it < 2:  # from the polygon root, 3 to 4 steps are nearly always needed
+                continue
             size = np.abs(step)
-            # error left after this step: at most the step itself once converged, and about
-            # step^2 * (step / previous step^2) while converging quadratically
-            left = size if prev is None else np.fmin(size, size**3 / (prev * prev))
-            if left.max() <= _NEWTON_TOL:
-                break
-            prev = size
+            if it > 2:
+                # error left after this step: at most the step itself once converged, and
+                # about step^2 * (step / previous step^2) while converging quadratically
+                left = np.fmin(size, size**3 / prev2)
+                if left.max() <= _NEWTON_TOL:
+                    converged = True
+                    break
+            prev2 = size * size
+    if not (converged and u.min() > 0.0 and u.max() < 1.0):
         bad = ~((left <= _NEWTON_TOL) & (u > 0.0) & (u < 1.0))
         if bad.any():
             u[bad] = _safeguarded_newton(G[bad, 0], G[bad, 1, :5], u0[bad])
@@ -564,9 +627,9 @@ def _minimiser(d: np.ndarray, dd: np.ndarray) -> np.ndarray:
 
 
 def _bezier_norm(P: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """``|B(u)|`` for Bezier control points ``P`` (m, 4, 2) at ``u`` (m,)."""
-    p = np.einsum("mk,mkc->mc", u[:, None] ** _POW4, _B2P_CUBIC @ P)
-    return np.sqrt(np.einsum("mc,mc->m", p, p))
+    """``|B(u)|`` for Bezier control points ``P`` (m, 2, 4) at ``u`` (m,)."""
+    p = np.einsum("mck,mk->mc", P, (u[:, None] ** _POW4) @ _B2P_CUBIC)  # Bernstein basis
+    return np.hypot(p[:, 0], p[:, 1])
 
 
 class _Best:
@@ -595,33 +658,34 @@ class _Best:
 
 
 def _clearance_flat(
-    X: np.ndarray, centers: np.ndarray, radii: np.ndarray, per_obstacle: bool, n: int, where: bool
+    Z: np.ndarray, centers: np.ndarray, radii: np.ndarray, per_obstacle: bool, n: int, where: bool
 ) -> _Best:
-    """Exact clearance of the paths ``X`` (4, 2, S, B) (see the module docstring).
+    """Exact clearance (see the module docstring) of the paths with rows ``Z`` (2, 9n, S, B).
 
-    The results are flat over keys: a key is a path, or a (path, obstacle) pair
-    ``b * n_obs + o`` when ``per_obstacle``.
+    ``Z`` holds the rows of ``_tables(n)`` (without velocity rows) for both coordinates. The
+    results are flat over keys: a key is a path, or a (path, obstacle) pair ``b * n_obs + o``
+    when ``per_obstacle``.
     """
-    S, nb = X.shape[2:]
+    _, _, S, nb = Z.shape
     n_obs = radii.size
-    M = _tables(n)
-    Z = (M @ X.reshape(4, -1)).reshape(len(M), 2, S, nb)
-    rr = radii[:, None, None, None]
 
     # 1. Exact distances from the middle point of every piece: upper bounds. Squared
     # distances are minimised directly where that is monotone in the clearance (one obstacle
     # at a time, or equal radii), which saves a square root over the largest array.
-    dx, dy = Z[:n, 0] - centers[:, 0, None, None, None], Z[:n, 1] - centers[:, 1, None, None, None]
-    sq = dx * dx + dy * dy  # (n_obs, n, S, nb)
+    diff = Z[:, None, :n] - centers.T[:, :, None, None, None]
+    diff *= diff
+    sq = diff[0] + diff[1]  # (n_obs, n, S, nb)
     squared = per_obstacle or radii.min() == radii.max()
-    work = sq if squared else np.sqrt(sq) - rr
-    axis = 1 if per_obstacle else 0
-    flat = work.reshape(n_obs, n * S, nb) if per_obstacle else work.reshape(-1, nb)
+    work = sq if squared else np.sqrt(sq) - radii[:, None, None, None]
     if where:
+        axis = 1 if per_obstacle else 0
+        flat = work.reshape(n_obs, n * S, nb) if per_obstacle else work.reshape(-1, nb)
         g = flat.argmin(axis=axis)  # (n_obs, nb) or (nb,)
         low = np.take_along_axis(flat, np.expand_dims(g, axis), axis=axis).squeeze(axis)
-    else:
-        low = flat.min(axis=axis)
+    elif per_obstacle:
+        low = work.reshape(n_obs, n * S, nb).min(axis=1)
+    else:  # over obstacles first: long contiguous rows
+        low = np.minimum.reduce(work.reshape(n_obs, -1)).reshape(n * S, nb).min(axis=0)
     if squared:
         low = np.sqrt(low) - (radii[:, None] if per_obstacle else radii[0])
     if where:
@@ -637,69 +701,90 @@ def _clearance_flat(
 
     # Disc lower bounds: a piece lies within `reach` of its middle point (the disc holds its
     # control points), so it may hold the minimum only if that point is nearer than
-    # `reach + upper bound`.
-    ox, oy = Z[n : 5 * n, 0], Z[n : 5 * n, 1]
-    reach = np.sqrt((ox * ox + oy * oy).reshape(4, n, S, nb).max(axis=0))
-    lim = reach + (low + radii[:, None])[:, None, None, :]  # (n_obs, n, S, nb)
-    hit = np.flatnonzero(sq < lim * lim)
-    io, hit = np.divmod(hit, n * S * nb)
-    ip, hit = np.divmod(hit, S * nb)
-    isg, ib = np.divmod(hit, nb)
+    # `reach + upper bound`. Without per-obstacle minima and with equal radii the bound is
+    # the same for every obstacle.
+    off = Z[:, n : 5 * n] * Z[:, n : 5 * n]
+    reach = np.sqrt(np.maximum.reduce((off[0] + off[1]).reshape(4, -1))).reshape(n, S, nb)
+    if squared and not per_obstacle:
+        lim = reach + (low + radii[0])
+    else:
+        lim = reach + (low + radii[:, None])[:, None, None, :]  # (n_obs, n, S, nb)
+    io, ik, isg, ib = np.unravel_index(np.flatnonzero(sq < lim * lim), sq.shape)
+    if not len(io):
+        return best
 
     # The end points of the surviving pieces are candidates too (minima on piece boundaries,
     # path ends); pieces that cannot hold the minimum cannot hold their end points either.
     key0 = ib * n_obs + io if per_obstacle else ib
-    rows = 5 * n + 4 * ip[:, None] + np.arange(4)
-    P = Z[rows, :, isg[:, None], ib[:, None]] - centers[io, None, :]  # (m, 4, 2)
-    ends = P[:, ::3]
-    ends = np.sqrt(np.einsum("mjc,mjc->mj", ends, ends))
-    right = ends[:, 1] < ends[:, 0]
-    best.offer(key0, np.minimum(ends[:, 0], ends[:, 1]) - radii[io], isg, (ip + right) / n, io)
+    r = radii[io]
+    P = Z[:, 5 * n :].reshape(2, n, 4, S, nb)[:, ik, :, isg, ib]  # (m, 2, 4)
+    P -= centers[io][:, :, None]
+    ends = P[:, :, ::3]
+    ends = np.einsum("mcj,mcj->mj", ends, ends)
+    if where:
+        ends = np.sqrt(ends)
+        right = ends[:, 1] < ends[:, 0]
+        best.offer(key0, np.minimum(ends[:, 0], ends[:, 1]) - r, isg, (ik + right) / n, io)
+    else:  # the square root is monotone: the same value
+        np.minimum.at(best.value, key0, np.sqrt(np.minimum(ends[:, 0], ends[:, 1])) - r)
 
     # 2. Bernstein coefficients of D on the surviving pieces, Descartes classification.
     d = _bernstein_sq(P)
-    single, unresolved, dd = _classify(d)
-    s = np.flatnonzero(single)
-    src, lo, width = s, ip[s] / n, np.full(len(s), 1.0 / n)
-    Ps, ds, dds = P[s], d[s], dd[s]
-    if unresolved.any():
-        found = [(src, lo, width, Ps, ds, dds)]
-        found += _subdivide(best, P, d, unresolved, key0, radii[io], ip / n, 1.0 / n, isg, io)
-        src, lo, width, Ps, ds, dds = (np.concatenate(a) for a in zip(*found, strict=True))
+    cls, dd, code = _classify(d)
+    s = np.flatnonzero(cls == 1)
+    src, Ps, ds, u0 = s, P[s], d[s], _polygon_root(dd, code, s)
+    pending = _pending(best, d, cls == 2, key0, r) if cls.max() > 1 else s[:0]
+    if where or len(pending):
+        lo, width = ik[s] / n, np.full(len(s), 1.0 / n)
+    if len(pending):
+        found = [(src, lo, width, Ps, ds, u0)]
+        found += _subdivide(best, pending, P, d, key0, r, ik / n, 1.0 / n, isg, io)
+        src, lo, width, Ps, ds, u0 = (np.concatenate(a) for a in zip(*found, strict=True))
 
     # 4. Newton on every isolated minimum; 5. the exact distance at the minimiser.
     if len(src):
-        u = _minimiser(ds, dds)
-        value = _bezier_norm(Ps, u) - radii[io[src]]
-        best.offer(key0[src], value, isg[src], lo + width * u, io[src])
+        u = _minimiser(ds, u0)
+        value = _bezier_norm(Ps, u) - r[src]
+        if where:
+            best.offer(key0[src], value, isg[src], lo + width * u, io[src])
+        else:
+            np.minimum.at(best.value, key0[src], value)
     return best
 
 
-def _subdivide(best: _Best, P, d, unresolved, key, r, lo, width: float, isg, io) -> list:
-    """Step 3: halve unresolved pieces until they resolve, are pruned, or ``_MAX_DEPTH``.
+def _pending(best: _Best, d, unresolved, key, r) -> np.ndarray:
+    """Unresolved pieces whose Bernstein lower bound may still beat the upper bound."""
+    return np.flatnonzero(unresolved & (d.min(axis=1) < (best.value[key] + r) ** 2))
 
-    Returns the pieces found to hold one interior minimum, as ``(src, lo, width, P, d, dd)``
-    with ``src`` indexing the arrays of the caller; offers the midpoints to ``best``.
+
+def _subdivide(best: _Best, u, P, d, key, r, lo, width: float, isg, io) -> list:
+    """Step 3: halve the pending pieces ``u`` until they resolve, are pruned, or ``_MAX_DEPTH``.
+
+    Returns the pieces found to hold one interior minimum, as ``(src, lo, width, P, d, u0)``
+    with ``src`` indexing the arrays of the caller and ``u0`` the Newton start; offers the
+    midpoints to ``best``.
     """
     src = np.arange(len(P))
     found = []
     for _ in range(_MAX_DEPTH):
-        # only pieces whose Bernstein lower bound may still beat the bound
-        u = np.flatnonzero(unresolved & (d.min(axis=1) < (best.value[key] + r) ** 2))
-        if not len(u):
-            break
-        halves = _HALVES @ P[u]  # (m, 8, 2): left and right control points
+        halves = P[u] @ _HALVES_T  # (m, 2, 8): left and right control points
         width /= 2.0
-        mid = np.sqrt(np.einsum("ij,ij->i", halves[:, 3], halves[:, 3])) - r[u]
+        mid = halves[:, :, 3]
+        mid = np.sqrt(np.einsum("ij,ij->i", mid, mid)) - r[u]
         best.offer(key[u], mid, isg[src[u]], lo[u] + width, io[src[u]])
-        P = halves.reshape(-1, 4, 2)
+        P = halves.reshape(-1, 2, 2, 4).transpose(0, 2, 1, 3).reshape(-1, 2, 4)
         src, key, r = np.repeat(src[u], 2), np.repeat(key[u], 2), np.repeat(r[u], 2)
         lo = (lo[u][:, None] + np.array([0.0, width])).ravel()
         d = _bernstein_sq(P)
-        single, unresolved, dd = _classify(d)
-        s = np.flatnonzero(single)
-        found.append((src[s], lo[s], np.full(len(s), width), P[s], d[s], dd[s]))
-        if not unresolved.any():
+        cls, dd, code = _classify(d)
+        s = np.flatnonzero(cls == 1)
+        found.append(
+            (src[s], lo[s], np.full(len(s), width), P[s], d[s], _polygon_root(dd, code, s))
+        )
+        if cls.max() < 2:
+            break
+        u = _pending(best, d, cls == 2, key, r)
+        if not len(u):
             break
     return found
 
@@ -714,7 +799,7 @@ def _clearance(K, T, centers, radii, per_obstacle: bool, subintervals: int, wher
         return ClearanceResult(
             np.full(shape, np.inf), np.full(shape, -1), np.full(shape, np.nan), np.full(shape, -1)
         )
-    best = _clearance_flat(_stack_path(K, T), centers, radii, per_obstacle, n, where)
+    best = _clearance_flat(_rows(_tables(n), K, T), centers, radii, per_obstacle, n, where)
     if not where:
         return best.value.reshape(shape)
     return ClearanceResult(
@@ -723,6 +808,13 @@ def _clearance(K, T, centers, radii, per_obstacle: bool, subintervals: int, wher
         best.t.reshape(shape),
         best.obst.reshape(shape),
     )
+
+
+def _rows(M: np.ndarray, K: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """``M @ X`` for the segments of all paths: shape (2, len(M), S, B)."""
+    S = K.shape[-2] - 1
+    Z = M @ _layout(K, T)
+    return Z.reshape(2, len(M), S, Z.shape[2] // S)
 
 
 def clearance(
@@ -790,14 +882,19 @@ def length_and_clearance(
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(path_length(K, T), clearance(K, T, centers, radii))`` in one call.
 
-    The fitness of the paper needs both for every particle at every iteration; sharing the
-    input checks and the segment layout saves a noticeable part of the per-call overhead.
+    The fitness of the paper needs both for every particle at every iteration; the inputs
+    are checked once and one matrix product gives the Gauss-Legendre velocities and the
+    pieces of the clearance, which saves a noticeable part of the per-call overhead.
     """
     nodes, n = _check_nodes(nodes), _check_nodes(subintervals)
     K, T = _check_path(K, T)
     centers, radii = _check_obstacles(centers, radii)
-    X = _stack_path(K, T)
-    length = _length_flat(X, nodes).reshape(K.shape[:-2])
+    batch, S = K.shape[:-2], K.shape[-2] - 1
     if radii.size == 0:
-        return length, np.full(K.shape[:-2], np.inf)
-    return length, _clearance_flat(X, centers, radii, False, n, False).value.reshape(K.shape[:-2])
+        return path_length(K, T, nodes), np.full(batch, np.inf)
+    Z = _rows(_tables(n, nodes), K, T)
+    V = Z[:, :nodes].reshape(2, nodes, -1)
+    length = _length_flat(V, nodes, S).reshape(batch)
+    return length, _clearance_flat(Z[:, nodes:], centers, radii, False, n, False).value.reshape(
+        batch
+    )

@@ -333,3 +333,65 @@ def test_max_curvature_is_never_below_dense_sampling(seed, smooth):
     assert got >= dense * (1 - 1e-12)
     if smooth:
         assert got == pytest.approx(dense, rel=1e-5)
+
+
+def _descartes_reference(dd):
+    """The sign rule of ``scenarios._spline._classify`` written out directly."""
+    sg = np.sign(dd)
+    jumps = sg[:, 1:] - sg[:, :-1]
+    nondecreasing = jumps.min(axis=1) >= 0.0
+    single = nondecreasing & (sg[:, 0] < 0.0) & (sg[:, -1] > 0.0)
+    unresolved = ~nondecreasing & (jumps.max(axis=1) > 0.0)
+    return single, unresolved
+
+
+@given(seeds)
+@settings(max_examples=30, deadline=None)
+def test_sign_table_matches_the_direct_descartes_rule(seed):
+    from scenarios._spline import _classify, _polygon_root
+
+    rng = np.random.default_rng(seed)
+    dd = rng.integers(-2, 3, (400, 6)) * rng.uniform(0.1, 3.0, (400, 6))  # zeros included
+    dd[rng.random(dd.shape) < 0.01] = np.nan  # overflow: never a minimum
+    d = np.concatenate((np.zeros((400, 1)), np.cumsum(dd, axis=1)), axis=1)
+    cls, got_dd, code = _classify(d)
+    single, unresolved = _descartes_reference(got_dd)
+    assert np.array_equal(cls == 1, single)
+    assert np.array_equal(cls == 2, unresolved)
+    s = np.flatnonzero(single)
+    j = np.count_nonzero(got_dd[s] < 0.0, axis=1) - 1
+    a, b = got_dd[s, j], got_dd[s, j + 1]
+    assert np.array_equal(_polygon_root(got_dd, code, s), (j + a / (a - b)) / 5.0)
+
+
+@given(seeds)
+@settings(max_examples=20, deadline=None)
+def test_length_and_clearance_matches_the_separate_calls(seed):
+    rng = np.random.default_rng(seed)
+    K, T = random_path(rng, batch=(3, 4), S=5)
+    centers = rng.uniform(0.0, 10.0, (6, 2))
+    radii = rng.uniform(0.0, 1.0, 6) * rng.integers(0, 2)  # equal (zero) or distinct radii
+    length, clear = length_and_clearance(K, T, centers, radii)
+    np.testing.assert_allclose(length, path_length(K, T), rtol=1e-14)
+    np.testing.assert_allclose(clear, clearance(K, T, centers, radii), rtol=0, atol=1e-13)
+    where = clearance_where(K, T, centers, radii)
+    np.testing.assert_allclose(where.value, clear, rtol=0, atol=1e-13)
+    per = clearance(K, T, centers, radii, per_obstacle=True)
+    np.testing.assert_allclose(per.min(axis=-1), clear, rtol=0, atol=1e-13)
+
+
+def test_cheap_input_checks_keep_their_meaning():
+    K, T = random_path(np.random.default_rng(1), S=3)
+    huge = np.array([[1e200, 1e200]])  # finite, although the sum of squares overflows
+    with np.errstate(over="ignore"):
+        assert clearance(K, T, huge, [0.0]) > 1e199
+    assert path_length(K * 1e160, T) > 0.0
+    T_nan = T.copy()
+    T_nan[1, 0] = np.nan
+    with pytest.raises(InputError, match="finite"):
+        length_and_clearance(K, T_nan, [[1.0, 2.0]], [1.0])
+    for radii in ([np.inf], [np.nan], [-0.5]):
+        with pytest.raises(InputError, match="radii"):
+            length_and_clearance(K, T, [[1.0, 2.0]], radii)
+    empty = length_and_clearance(K[None][:0], T[None][:0], [[1.0, 2.0]], [0.0])
+    assert empty[0].shape == empty[1].shape == (0,)
