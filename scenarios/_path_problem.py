@@ -51,48 +51,63 @@ FITNESSES = ("paper", "penalty")
 FEASIBILITY_TOL = 1e-9
 
 
+def _interior_margin(p0, p1, t0, t1, lo, hi):
+    """Smallest margin ``min(x - lo, hi - x)`` at the interior extrema of cubic Hermite
+    coordinates ``x(t)`` on ``(0, 1)`` (``+inf`` where there is none); all arrays alike.
+
+    The extrema are the real roots of ``x'(t) = c1 + 2 c2 t + 3 c3 t^2``, by the stable
+    quadratic formula (``a == 0`` degenerates to the linear root ``c1 / q``)."""
+    c1 = t0
+    c2 = 3.0 * (p1 - p0) - 2.0 * t0 - t1
+    c3 = 2.0 * (p0 - p1) + t0 + t1
+    a, b = 3.0 * c3, 2.0 * c2
+    disc = b * b - 4.0 * a * c1
+    q = -0.5 * (b + np.copysign(np.sqrt(np.maximum(disc, 0.0)), b))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        roots = np.stack([q / a, c1 / q])
+    ok = (disc >= 0) & (roots > 0) & (roots < 1)  # NaN and inf compare False
+    t = np.where(ok, roots, 0.0)
+    x = p0 + t * (c1 + t * (c2 + t * c3))  # Horner
+    return np.where(ok, np.minimum(x - lo, hi - x), np.inf).min(axis=0)
+
+
+def _hermite_parts(K: np.ndarray, T: np.ndarray):
+    return K[..., :-1, :], K[..., 1:, :], T[..., :-1, :], T[..., 1:, :]
+
+
 def map_clearance(K: np.ndarray, T: np.ndarray, lower: np.ndarray, upper: np.ndarray):
     """Exact minimum over the path of the distance to the map's edges (negative outside).
 
-    Each coordinate of a segment is a cubic; its extrema on ``[0, 1]`` are at the ends or
-    at the real roots of the quadratic derivative, found in closed form.
+    Each coordinate of a segment is a cubic; its extrema on ``[0, 1]`` are at the knots or
+    at the real roots of its quadratic derivative, found in closed form.
 
     Returns
     -------
     ndarray, shape (...)
     """
-    C = _spline.segment_coefficients(K, T)  # (..., S, 4, 2): c0..c3
-    c0, c1, c2, c3 = C[..., 0, :], C[..., 1, :], C[..., 2, :], C[..., 3, :]
-    # Ends: the knots themselves.
+    K, T = np.asarray(K, dtype=float), np.asarray(T, dtype=float)
     ends = np.minimum(K - lower, upper - K).min(axis=(-1, -2))
-    # Interior extrema: roots of r'(t) = c1 + 2 c2 t + 3 c3 t^2 (stable quadratic formula;
-    # a == 0 degenerates to the linear root c / q below).
-    a, b = 3.0 * c3, 2.0 * c2
-    sq = np.sqrt(np.maximum(b * b - 4.0 * a * c1, 0.0))
-    q = -0.5 * (b + np.copysign(sq, b))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        roots = np.stack([q / a, c1 / q])  # (2, ..., S, 2)
-    real = b * b - 4.0 * a * c1 >= 0
-    ok = real & (roots > 0) & (roots < 1)  # NaN and inf compare False
-    t = np.where(ok, roots, 0.0)
-    v = c0 + t * (c1 + t * (c2 + t * c3))  # Horner
-    margin = np.where(ok, np.minimum(v - lower, upper - v), np.inf)
-    return np.minimum(ends, margin.min(axis=(0, -1, -2)))
+    inner = _interior_margin(*_hermite_parts(K, T), lower, upper)  # (..., S, 2)
+    return np.minimum(ends, inner.min(axis=(-1, -2)))
 
 
 def _outside_depth(K: np.ndarray, T: np.ndarray, lower: np.ndarray, upper: np.ndarray):
-    """``max(0, -map_clearance)`` per path, cheaply: a segment lies in the convex hull of
-    its Bezier control points ``P0, P0 + P0'/3, P1 - P1'/3, P1``, so a path whose control
-    points are all inside the map is inside; only the others need the exact check."""
-    B = np.concatenate(
-        [K[..., :-1, :] + T[..., :-1, :] / 3.0, K[..., 1:, :] - T[..., 1:, :] / 3.0], -2
-    )
-    hull = np.minimum(B - lower, upper - B).min(axis=(-1, -2))
-    depth = np.zeros(hull.shape)
-    out = hull < 0
-    if out.any():
-        depth[out] = np.maximum(-map_clearance(K[out], T[out], lower, upper), 0.0)
-    return depth
+    """``max(0, -map_clearance)`` per path, cheaply, for knots inside the map (the box
+    bounds of the particles): a segment lies in the convex hull of its Bezier control
+    points ``P0, P0 + P0'/3, P1 - P1'/3, P1``, so only the coordinates of segments whose
+    inner control points leave the map need the exact check."""
+    p0, p1, t0, t1 = _hermite_parts(K, T)
+    b1, b2 = p0 + t0 / 3.0, p1 - t1 / 3.0
+    hull = np.minimum(np.minimum(b1, b2) - lower, upper - np.maximum(b1, b2))  # (..., S, 2)
+    batch = K.shape[:-2]
+    depth = np.zeros(math.prod(batch))
+    bad = np.nonzero(hull.reshape(-1, *hull.shape[-2:]) < 0)  # (path, segment, coordinate)
+    if bad[0].size:
+        flat = [a.reshape(-1, *a.shape[-2:]) for a in (p0, p1, t0, t1)]
+        coord = bad[-1]
+        margin = _interior_margin(*(a[bad] for a in flat), lower[coord], upper[coord])
+        np.maximum.at(depth, bad[0], -margin)  # knots are inside: ends add nothing
+    return depth.reshape(batch)
 
 
 @dataclass(frozen=True, eq=False)

@@ -122,6 +122,12 @@ def test_outside_depth_shortcut_equals_exact():
     exact = np.maximum(-map_clearance(K, T, lo, hi), 0.0)
     assert (exact > 0).any() and (exact == 0).any()
     np.testing.assert_array_equal(_outside_depth(K, T, lo, hi), exact)
+    # any batch shape, a single path included
+    np.testing.assert_array_equal(
+        _outside_depth(K.reshape(20, 20, 4, 2), T.reshape(20, 20, 4, 2), lo, hi),
+        exact.reshape(20, 20),
+    )
+    assert _outside_depth(K[0], T[0], lo, hi) == exact[0]
 
 
 def test_optimum_never_above_planned_paths_on_random_scenes():
