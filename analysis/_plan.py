@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -12,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from planners import InputError, OptimizeResult, make_solver
+from planners._result import json_scalar
 
 __all__ = ["PlanOutcome", "plan", "plan_record", "load_plan", "track", "TRACK_SPEED"]
 
@@ -48,12 +48,6 @@ def plan(
     return PlanOutcome(problem, result, problem.metrics(result.x), full)
 
 
-def _finite_or_none(v: Any) -> Any:
-    if isinstance(v, np.generic):
-        v = v.item()
-    return v if not isinstance(v, float) or math.isfinite(v) else None
-
-
 def plan_record(out: PlanOutcome) -> dict[str, Any]:
     """The plan as JSON-ready data (the ``--json`` file of ``swarmpath plan``)."""
     res, m = out.result, out.metrics
@@ -75,7 +69,7 @@ def plan_record(out: PlanOutcome) -> dict[str, Any]:
         "nfev": res.nfev,
         "nit": res.nit,
         "wall_time_s": res.wall_time_s,
-        "history": [_finite_or_none(float(v)) for v in res.history],
+        "history": [json_scalar(float(v)) for v in res.history],
         "optimal_length": m["optimal_length"],
         "optimality_gap": m["optimality_gap"],
         "max_curvature": m["max_curvature"],
@@ -88,8 +82,8 @@ def plan_record(out: PlanOutcome) -> dict[str, Any]:
         k[len("refine_") :] if k.startswith("refine_") else k: v for k, v in res.extra.items()
     }
     if refine:
-        record["refine"] = {k: _finite_or_none(v) for k, v in refine.items()}
-    return {k: _finite_or_none(v) for k, v in record.items()}
+        record["refine"] = {k: json_scalar(v) for k, v in refine.items()}
+    return {k: json_scalar(v) for k, v in record.items()}
 
 
 def _absolute_source(source: str) -> str:

@@ -195,8 +195,12 @@ def _ecdf_figure(history: pd.DataFrame, runs: pd.DataFrame, out: Path) -> str:
 
 
 # -------------------------------------------------------------------------- paths
-def _figure3(cfg: StudyConfig, runs: pd.DataFrame, out: Path) -> tuple[str, dict[str, Any]]:
-    """The paper's Figure 3 on ``paper``: initial swarm, best path, robots' paths."""
+def _figure3(
+    cfg: StudyConfig, runs: pd.DataFrame, tracks: dict[str, tuple[Any, Any]], out: Path
+) -> str:
+    """The paper's Figure 3 on ``paper``: initial swarm, best path, robots' paths.
+
+    ``tracks`` holds the swarm runs of :func:`_tracking_table` (run 0 of ``vpso+ipopt``)."""
     from scenarios import SplinePathProblem, load_scenario
 
     from ._pathplots import plan_plot, tracking_plot
@@ -221,16 +225,20 @@ def _figure3(cfg: StudyConfig, runs: pd.DataFrame, out: Path) -> tuple[str, dict
     refined = dataclasses.replace(res, x=x_ref, solver="vpso+ipopt")
     plan_plot(problem, refined, ax=a2, initial=False)
     a2.set_title("refined by IPOPT (certified clearance)", fontsize="medium")
-    points, tr = track(problem, x_ref, robots=6, seed=seed)
+    points, tr = tracks["paper"] if "paper" in tracks else track(problem, x_ref, seed=seed)
     tracking_plot(problem.scenario, points, tr, ax=a3)
     a3.set_title("6 robots under PD control with attraction/repulsion", fontsize="medium")
-    return _save(fig, out / "figure3_paths.png"), tr.to_row()
+    return _save(fig, out / "figure3_paths.png")
 
 
-def _tracking_table(cfg: StudyConfig, runs: pd.DataFrame) -> pd.DataFrame:
+def _tracking_table(
+    cfg: StudyConfig, runs: pd.DataFrame
+) -> tuple[pd.DataFrame, dict[str, tuple[Any, Any]]]:
+    """Six robots on run 0 of ``vpso+ipopt`` per scenario: the metrics table, and the
+    (path points, tracking result) of each scenario for the figures."""
     from ._plan import track
 
-    rows = []
+    rows, tracks = [], {}
     for spec, name in zip(cfg.problems, cfg.problem_names, strict=True):
         problem = spec.build()
         sel = runs[
@@ -240,7 +248,8 @@ def _tracking_table(cfg: StudyConfig, runs: pd.DataFrame) -> pd.DataFrame:
             continue
         row = sel.sort_values("run").iloc[0]
         x = np.array(json.loads(row["x"]))
-        _, tr = track(problem, x, robots=6, seed=int(row["seed"]))
+        points, tr = track(problem, x, robots=6, seed=int(row["seed"]))
+        tracks[name] = (points, tr)
         m = tr.metrics
         rows.append(
             {
@@ -259,7 +268,7 @@ def _tracking_table(cfg: StudyConfig, runs: pd.DataFrame) -> pd.DataFrame:
                 "robots_separated": m.robots_separated,
             }
         )
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows), tracks
 
 
 def _path_claims(paths: pd.DataFrame, tracking: pd.DataFrame) -> list[Claim]:
@@ -333,8 +342,8 @@ def build_report(
     pcompare = comparison_table(pruns, metric="length")
     to_csv(psummary, out / "paths_summary.csv")
     to_csv(pcompare, out / "paths_comparison.csv")
-    fig3, paper_track = _figure3(pcfg, pruns, out)
-    tracking = _tracking_table(pcfg, pruns)
+    tracking, tracks = _tracking_table(pcfg, pruns)
+    fig3 = _figure3(pcfg, pruns, tracks, out)
     to_csv(tracking, out / "tracking.csv")
     claims += _path_claims(pruns, tracking)
 

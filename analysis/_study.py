@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from planners import InputError
+from planners._result import json_scalar
 
 from ._store import Store
 from ._studyfile import ProblemSpec, SolverSpec, StudyConfig
@@ -169,14 +170,7 @@ _ROW_KEYS |= {"message"}
 def _json_extra(extra: dict[str, Any]) -> str | None:
     if not extra:
         return None
-    clean = {}
-    for k, v in extra.items():
-        if isinstance(v, np.generic):
-            v = v.item()
-        if isinstance(v, float) and not math.isfinite(v):
-            v = None
-        clean[k] = v
-    return json.dumps(clean, sort_keys=True)
+    return json.dumps({k: json_scalar(v) for k, v in extra.items()}, sort_keys=True)
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from planners import BOUNDARY_MODES, InputError, make_solver
+from planners._result import json_scalar
 from scenarios import BENCHMARKS, benchmark
 
 __all__ = ["main", "build_parser"]
@@ -432,7 +433,7 @@ def _cmd_track(args: argparse.Namespace) -> int:
     verdict.append("robots kept apart" if met.robots_separated else "robots came too close")
     print("  " + ", ".join(verdict))
     if args.json is not None:
-        row = {k: _json_scalar(v) for k, v in result.to_row().items()}
+        row = {k: json_scalar(v) for k, v in result.to_row().items()}
         row["scenario"] = problem.scenario.name
         row["path"] = points[:: max(1, len(points) // 500)].tolist()
         _write_json(args.json, row)
@@ -448,14 +449,6 @@ def _cmd_track(args: argparse.Namespace) -> int:
         animate_tracking(problem.scenario, points, result, args.animate)
         print(f"wrote {args.animate}")
     return 0
-
-
-def _json_scalar(v: Any) -> Any:
-    if hasattr(v, "item"):
-        v = v.item()
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:

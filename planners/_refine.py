@@ -84,10 +84,6 @@ __all__ = [
     "VPSOIpopt",
 ]
 
-# Hermite basis to power form, C = _HERMITE @ [P0, P1, P0', P1'] (as scenarios._spline).
-_HERMITE = np.array(
-    [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [-3.0, 3.0, -2.0, -1.0], [2.0, -2.0, 1.0, 1.0]]
-)
 _SPEED_EPS = 1e-6  # sqrt(|r'|^2 + eps) with eps = (_SPEED_EPS * L / S)^2
 
 
@@ -287,6 +283,8 @@ def _build(key: tuple, settings: RefineSettings) -> PathNLP:
     i = np.arange(S)
     for row, col in enumerate((i, i + 1, S + 1 + i, S + 2 + i)):
         sel[4 * i + row, col] = 1.0
+    from scenarios._spline import _HERMITE  # the power-form basis, shared with numpy
+
     coef = np.kron(np.eye(S), _HERMITE) @ sel
     C = ca.mtimes(ca.sparsify(ca.DM(coef)), Z)
 

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-__all__ = ["OptimizeResult"]
+__all__ = ["OptimizeResult", "json_scalar"]
 
 
 @dataclass(frozen=True)
@@ -80,10 +81,15 @@ class OptimizeResult:
         """A JSON-serialisable dict: the row plus ``x`` and ``history`` as lists."""
         out = self.to_row()
         out["x"] = np.asarray(self.x, dtype=float).tolist()
-        out["history"] = [_json_float(v) for v in np.asarray(self.history, dtype=float)]
+        out["history"] = [json_scalar(float(v)) for v in np.asarray(self.history, dtype=float)]
         return out
 
 
-def _json_float(v: float) -> float | None:
-    # JSON has no inf or NaN; None marks a value that was not finite.
-    return float(v) if np.isfinite(v) else None
+def json_scalar(v: Any) -> Any:
+    """A value JSON can hold: numpy scalars become Python ones, and a non-finite float
+    becomes None (JSON has no inf or NaN)."""
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v

@@ -8,6 +8,15 @@ import pytest
 
 from analysis.cli import main
 
+
+def _rc(argv: list[str]) -> int:
+    """Exit status of ``swarmpath ARGV`` (argparse errors exit through SystemExit)."""
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return int(exc.code)
+
+
 PLAN_KEYS = {
     "scenario",
     "solver",
@@ -83,10 +92,7 @@ def test_scenarios_list_and_generate(tmp_path, capsys):
     ],
 )
 def test_bad_input(argv, needle, capsys):
-    try:
-        rc = main(argv)
-    except SystemExit as exc:
-        rc = exc.code
+    rc = _rc(argv)
     assert rc == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and needle in err
@@ -121,10 +127,7 @@ def test_set_passes_any_solver_parameter(tmp_path):
 @pytest.mark.parametrize("bad", ["max_iter", "=3", "smoothness=nan"])
 def test_set_rejects_malformed(bad, capsys):
     argv = ["plan", "paper", "--solver", "vpso+ipopt", "--set", bad]
-    try:
-        rc = main(argv)
-    except SystemExit as exc:
-        rc = exc.code
+    rc = _rc(argv)
     assert rc == 2 and "--set" in capsys.readouterr().err
 
 
@@ -262,10 +265,7 @@ def test_plan_from_relative_scenario_tracks_anywhere(tmp_path, monkeypatch, caps
 )
 def test_more_bad_input(tmp_path, monkeypatch, capsys, argv, needle):
     monkeypatch.chdir(tmp_path)
-    try:
-        rc = main(argv)
-    except SystemExit as exc:
-        rc = exc.code
+    rc = _rc(argv)
     assert rc == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and needle in err, err
