@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from planners import InputError, OptimizeResult, make_solver
-from planners._result import json_scalar
+from planners.validation import json_scalar
 
 __all__ = ["PlanOutcome", "plan", "plan_record", "load_plan", "track", "TRACK_SPEED"]
 

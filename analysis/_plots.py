@@ -17,7 +17,7 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from planners._errors import InputError
+from planners.validation import InputError
 
 from ._stats import RUN_KEYS
 

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from planners._errors import InputError
+from planners.validation import InputError
 
 __all__ = [
     "MannWhitney",

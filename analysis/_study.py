@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from planners import InputError
-from planners._result import json_scalar
+from planners.validation import json_scalar
 
 from ._store import Store
 from ._studyfile import ProblemSpec, SolverSpec, StudyConfig

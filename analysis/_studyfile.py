@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from planners import InputError, make_solver
-from planners._validate import check_keys, fail, integer, string
+from planners.validation import check_keys, fail, integer, string
 
 __all__ = ["StudyConfig", "ProblemSpec", "SolverSpec", "load_study", "list_studies"]
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from planners._errors import InputError
+from planners.validation import InputError
 
 from ._stats import a12, average_runtime, evals_to_target, holm, mann_whitney
 

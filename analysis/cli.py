@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from planners import BOUNDARY_MODES, InputError, make_solver
-from planners._result import json_scalar
+from planners.validation import json_scalar
 from scenarios import BENCHMARKS, benchmark
 
 __all__ = ["main", "build_parser"]

@@ -1,7 +1,21 @@
-"""Solvers and the problem interface."""
+"""Solvers and the problem interface.
 
-from ._errors import InputError
-from ._problem import Problem, check_problem
+- the problem protocol (:class:`Problem`), problem kinds (:class:`ProblemKind`,
+  :class:`Metric`) and the result type (:class:`OptimizeResult`);
+- the swarms (:class:`PSO`, :class:`VPSO`) and their kernels, the baselines
+  (random search, differential evolution, CMA-ES, Nelder-Mead), and the composite
+  :class:`Polished` (any solver, then the problem's polish: ``NAME+ipopt``);
+- registries of solvers, polish methods and problem kinds (:func:`make_solver`, ...);
+- input validation (:mod:`planners.validation`) and the robot swarm
+  (:mod:`planners.tracking`).
+
+This package imports nothing from ``scenarios`` or ``analysis``.
+"""
+
+from ._contract import Counted, check_result
+from ._kinds import Metric, ProblemKind
+from ._polish import Polish, Polishable, Polished
+from ._problem import Problem, check_problem, resolve_rng
 from ._pso import (
     BOUNDARY_MODES,
     PSO,
@@ -11,57 +25,71 @@ from ._pso import (
     reset_velocity,
     velocity_update,
 )
-from ._refine import PSOIpopt, RefineSettings, VPSOIpopt, refine_path
-from ._registry import SOLVERS, Solver, make_solver, register_solver, solver_names
-from ._result import OptimizeResult
-from ._tracking import (
-    METHODS,
-    PathReference,
-    Reference,
-    TrackingMetrics,
-    TrackingParams,
-    TrackingResult,
-    accelerations,
-    equilibrium_spacing,
-    interaction_forces,
-    pd_control,
-    simulate,
-    spawn_disc,
-    tracking_metrics,
+from ._registry import (
+    Parameter,
+    Solver,
+    compose,
+    make_solver,
+    polisher,
+    problem_kind,
+    problem_kinds,
+    register_polisher,
+    register_problem_kind,
+    register_solver,
+    solver_description,
+    solver_names,
+    solver_parameters,
 )
+from ._result import OptimizeResult
+from .validation import InputError
 
 __all__ = [
-    "PSOIpopt",
-    "RefineSettings",
-    "VPSOIpopt",
-    "refine_path",
-    "METHODS",
-    "PathReference",
-    "Reference",
-    "TrackingMetrics",
-    "TrackingParams",
-    "TrackingResult",
-    "accelerations",
-    "equilibrium_spacing",
-    "interaction_forces",
-    "pd_control",
-    "simulate",
-    "spawn_disc",
-    "tracking_metrics",
     "BOUNDARY_MODES",
+    "Counted",
     "InputError",
+    "Metric",
     "OptimizeResult",
     "PSO",
+    "Parameter",
+    "Polish",
+    "Polishable",
+    "Polished",
     "Problem",
-    "SOLVERS",
+    "ProblemKind",
     "Solver",
     "VPSO",
     "apply_bounds",
     "check_problem",
+    "check_result",
     "clamp_velocity",
+    "compose",
     "make_solver",
+    "polisher",
+    "problem_kind",
+    "problem_kinds",
+    "register_polisher",
+    "register_problem_kind",
     "register_solver",
     "reset_velocity",
+    "resolve_rng",
+    "solver_description",
     "solver_names",
+    "solver_parameters",
     "velocity_update",
 ]
+
+register_solver("pso", PSO)
+register_solver("vpso", VPSO)
+# The paper's path experiment: 100 iterations (the swarms' own default is 1000).
+register_solver(
+    "pso+ipopt",
+    compose("pso", "ipopt"),
+    description="PSO, then IPOPT on the best path with certified clearance",
+    defaults={"iterations": 100},
+)
+register_solver(
+    "vpso+ipopt",
+    compose("vpso", "ipopt"),
+    description="VPSO, then IPOPT on the best path with certified clearance",
+    defaults={"iterations": 100},
+)

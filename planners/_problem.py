@@ -6,9 +6,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ._errors import InputError
+from .validation import InputError
 
-__all__ = ["Problem", "check_problem"]
+__all__ = ["Problem", "check_problem", "resolve_rng"]
 
 
 @runtime_checkable
@@ -67,3 +67,20 @@ def check_problem(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
             f"problem {name!r}: lower[{i}] = {lower[i]} is not below upper[{i}] = {upper[i]}"
         )
     return lower, upper
+
+
+def resolve_rng(rng: int | np.random.Generator | None) -> tuple[np.random.Generator, int | None]:
+    """The generator of a run and the integer seed that replays it.
+
+    An integer seed is returned as it is; ``None`` draws fresh entropy from the operating
+    system and returns it (a 128-bit integer), so that ``default_rng(seed)`` replays the
+    run; a :class:`numpy.random.Generator` is used as it is (its seed is unknown: None).
+    """
+    if isinstance(rng, np.random.Generator):
+        return rng, None
+    if rng is None:
+        seed = int(np.random.SeedSequence().entropy)
+        return np.random.default_rng(seed), seed
+    if isinstance(rng, bool) or not isinstance(rng, int | np.integer) or rng < 0:
+        raise InputError(f"rng must be a seed (an integer >= 0), a Generator or None, got {rng!r}")
+    return np.random.default_rng(int(rng)), int(rng)

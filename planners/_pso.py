@@ -24,9 +24,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ._errors import InputError
-from ._problem import Problem, check_problem
+from ._problem import Problem, check_problem, resolve_rng
 from ._result import OptimizeResult
+from .validation import InputError, choice, integer, real, real_pair
 
 __all__ = [
     "PSO",
@@ -44,6 +44,10 @@ BOUNDARY_MODES = ("clip", "absorb", "reflect")
 
 # Uniforms drawn for the whole batch per block of iterations (4 MiB of doubles).
 _BLOCK_DOUBLES = 1 << 19
+#: Largest accepted swarm and iteration count (beyond them one run does not fit in memory
+#: or time on a workstation; checked when the solver is built).
+MAX_PARTICLES = 100_000
+MAX_ITERATIONS = 10_000_000
 
 
 def velocity_update(
@@ -226,29 +230,24 @@ class PSO(SwarmParameters):
 
     def __post_init__(self) -> None:
         n = self.name
-        _check_int(n, "particles", self.particles, 1)
-        _check_int(n, "iterations", self.iterations, 1)
+        integer(self.particles, n, "particles", minimum=1, maximum=MAX_PARTICLES)
+        integer(self.iterations, n, "iterations", minimum=1, maximum=MAX_ITERATIONS)
         if isinstance(self.w, tuple | list):
             if len(self.w) != 2:
                 raise InputError(f"{n}: w must be a number or a pair (start, end), got {self.w}")
-            for v in self.w:
-                _check_real(n, "w", v, 0.0)
-            object.__setattr__(self, "w", tuple(float(v) for v in self.w))
+            w = tuple(real(v, n, "w", minimum=0.0) for v in self.w)
+            object.__setattr__(self, "w", w)
         else:
-            _check_real(n, "w", self.w, 0.0)
-        _check_real(n, "c1", self.c1, 0.0)
-        _check_real(n, "c2", self.c2, 0.0)
-        _check_real(n, "vmax", self.vmax, 0.0, strict=True)
-        if self.vmax > 1.0:  # a fraction of the range; more than the whole box is meaningless
-            raise InputError(f"{n}: vmax must be <= 1 (a fraction of the range), got {self.vmax}")
-        if self.boundary not in BOUNDARY_MODES:
-            raise InputError(
-                f"{n}: boundary must be one of {', '.join(BOUNDARY_MODES)}, got {self.boundary!r}"
-            )
+            real(self.w, n, "w", minimum=0.0)
+        real(self.c1, n, "c1", minimum=0.0)
+        real(self.c2, n, "c2", minimum=0.0)
+        # a fraction of the range; more than the whole box is meaningless
+        real(self.vmax, n, "vmax", minimum=0.0, strict=True, maximum=1.0)
+        choice(self.boundary, BOUNDARY_MODES, n, "boundary")
         if self.max_nfev is not None:
-            _check_int(n, "max_nfev", self.max_nfev, 2 * self.particles)
+            integer(self.max_nfev, n, "max_nfev", minimum=2 * self.particles)
         if self.target is not None:
-            _check_real(n, "target", self.target, -math.inf)
+            real(self.target, n, "target")
 
     # -- the velocity rule: the only difference between PSO and VPSO ---------------
     def prepare_uniforms(self, u: np.ndarray, vmax: np.ndarray) -> None:
@@ -294,7 +293,7 @@ class PSO(SwarmParameters):
             return []
         lower, upper = check_problem(problem)
         t_start = time.perf_counter()
-        gens = [np.random.default_rng(s) for s in seeds]
+        gens, used = zip(*(resolve_rng(s) for s in seeds), strict=True)
         R, n, d = len(gens), self.particles, lower.size
         n_iter = self.iterations
         if self.max_nfev is not None:
@@ -383,7 +382,7 @@ class PSO(SwarmParameters):
 
         wall = (time.perf_counter() - t_start) / R
         results = []
-        for r, seed in enumerate(seeds):
+        for r in range(R):
             fun = float(f_stop[r])
             reached = target is not None and bool(done[r])
             if reached:
@@ -403,12 +402,13 @@ class PSO(SwarmParameters):
                     nfev=int(n * (nit[r] + 1)),
                     nit=int(nit[r]),
                     history=history[r, : nit[r] + 1].copy(),
+                    history_nfev=n * np.arange(1, nit[r] + 2),
                     wall_time_s=wall,
                     solver=self.name,
                     problem=str(problem.name),
                     success=success,
                     message=message,
-                    seed=_int_seed(seed),
+                    seed=used[r],
                     initial_swarm=initial[r],
                 )
             )
@@ -434,13 +434,7 @@ class VPSO(PSO):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        rr = self.reset_range
-        if not isinstance(rr, tuple | list) or len(rr) != 2:
-            raise InputError(f"vpso: reset_range must be a pair (low, high), got {rr!r}")
-        lo, hi = rr
-        _check_real("vpso", "reset_range low", lo, 0.0)
-        _check_real("vpso", "reset_range high", hi, 0.0)
-        lo, hi = float(lo), float(hi)
+        lo, hi = real_pair(self.reset_range, self.name, "reset_range", minimum=0.0)
         if lo > hi:
             raise InputError(f"vpso: reset_range low must be <= high, got ({lo}, {hi})")
         object.__setattr__(self, "reset_range", (lo, hi))
@@ -470,24 +464,3 @@ def _evaluate(problem: Problem, X: np.ndarray, R: int, n: int) -> np.ndarray:
     if not math.isfinite(f.sum()):
         f = np.where(np.isfinite(f), f, np.inf)
     return f
-
-
-def _int_seed(seed: Any) -> int | None:
-    return int(seed) if isinstance(seed, int | np.integer) else None
-
-
-def _check_int(solver: str, key: str, value: Any, minimum: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise InputError(f"{solver}: {key} must be an integer, got {value!r}")
-    if value < minimum:
-        raise InputError(f"{solver}: {key} must be >= {minimum}, got {value}")
-
-
-def _check_real(solver: str, key: str, value: Any, minimum: float, strict: bool = False) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise InputError(f"{solver}: {key} must be a number, got {value!r}")
-    if not math.isfinite(value):
-        raise InputError(f"{solver}: {key} must be finite, got {value}")
-    if value < minimum or (strict and value == minimum):
-        op = ">" if strict else ">="
-        raise InputError(f"{solver}: {key} must be {op} {minimum:g}, got {value}")

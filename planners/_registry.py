@@ -1,20 +1,60 @@
-"""Solvers by name, so studies, the CLI and users' own solvers meet in one place."""
+"""Solvers, polish methods and problem kinds by name: where studies, the CLI and users'
+own code meet.
+
+A solver name is resolved in this order:
+
+1. a registered name (:func:`register_solver`; the built-ins ``pso``, ``vpso``,
+   ``random-search``, ``de``, ``cmaes``, ``nelder-mead`` and ``pso+ipopt``,
+   ``vpso+ipopt``);
+2. a name published by an installed package in the entry-point group
+   ``swarmpath.solvers`` (``name = "package.module:Factory"``);
+3. ``BASE+METHOD``: the solver ``BASE`` (any of these forms) followed by the registered
+   polish ``METHOD`` (:class:`planners.Polished`); the parameters are split between the
+   two by name;
+4. ``package.module:Name``: a class or factory imported by that name and called with the
+   parameters as keywords (the current directory is tried as a last resort, so a module
+   beside the study file's working directory is found).
+
+Names, not objects, travel to worker processes and Dask workers, which resolve them the
+same way: no pickled closures. Polish methods (group ``swarmpath.polishers``) and problem
+kinds (group ``swarmpath.problems``) are registered and published alike.
+"""
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+import functools
+import importlib
+import inspect
+import os
+import sys
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from importlib import metadata
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from ._errors import InputError
+from ._polish import Polished
 from ._problem import Problem
-from ._pso import PSO, VPSO
-from ._refine import PSOIpopt, VPSOIpopt
 from ._result import OptimizeResult
+from .validation import InputError, shown
 
-__all__ = ["Solver", "SOLVERS", "register_solver", "make_solver", "solver_names"]
+__all__ = [
+    "Solver",
+    "Parameter",
+    "register_solver",
+    "make_solver",
+    "solver_names",
+    "solver_parameters",
+    "solver_description",
+    "compose",
+    "register_polisher",
+    "polisher",
+    "register_problem_kind",
+    "problem_kind",
+    "problem_kinds",
+]
 
 
 @runtime_checkable
@@ -23,7 +63,8 @@ class Solver(Protocol):
 
     A solver is configured when built and keeps no state between calls. It may
     also offer ``solve_many(problem, seeds)``, a batched equivalent of calling
-    ``solve`` once per seed; the harness uses it when present.
+    ``solve`` once per seed; the harness uses it when present, and ``params()``, its
+    configuration as a dict, which stores record.
     """
 
     name: str
@@ -33,44 +74,320 @@ class Solver(Protocol):
     ) -> OptimizeResult: ...
 
 
-#: name -> factory taking keyword parameters and returning a :class:`Solver`.
-SOLVERS: dict[str, Callable[..., Solver]] = {
-    "pso": PSO,
-    "vpso": VPSO,
-    "pso+ipopt": PSOIpopt,
-    "vpso+ipopt": VPSOIpopt,
-}
+@dataclass(frozen=True)
+class Parameter:
+    """One parameter of a solver: its name, default (``inspect.Parameter.empty`` if
+    required) and where it goes (``"base"`` or the polish method)."""
+
+    name: str
+    default: Any
+    part: str = "base"
 
 
-def register_solver(name: str, factory: Callable[..., Solver], *, overwrite: bool = False) -> None:
-    """Make ``factory(**params)`` available as ``make_solver(name, **params)``."""
-    if name in SOLVERS and not overwrite:
+@dataclass(frozen=True)
+class _Entry:
+    factory: Callable[..., Any]
+    description: str
+    defaults: dict[str, Any] = field(default_factory=dict)
+
+
+_SOLVERS: dict[str, _Entry] = {}
+_POLISHERS: dict[str, type] = {}
+_KINDS: dict[str, Any] = {}
+_LOADED: set[str] = set()
+
+
+# ----------------------------------------------------------------------------- plugins
+def _entry_points(group: str) -> Iterator[tuple[str, Callable[[], Any]]]:
+    for ep in metadata.entry_points(group=group):
+        yield ep.name, ep.load
+
+
+def _load_plugins(group: str) -> None:
+    """Register what installed packages publish in ``group`` (once per process)."""
+    if group in _LOADED:
+        return
+    _LOADED.add(group)
+    for name, load in _entry_points(group):
+        try:
+            obj = load()
+        except Exception as exc:  # a broken plugin must not break the built-ins
+            _BROKEN[(group, name)] = f"{type(exc).__name__}: {exc}"
+            continue
+        if group == "swarmpath.solvers" and name not in _SOLVERS:
+            register_solver(name, obj)
+        elif group == "swarmpath.polishers" and name not in _POLISHERS:
+            register_polisher(name, obj)
+        elif group == "swarmpath.problems" and name not in _KINDS:
+            register_problem_kind(obj)
+
+
+_BROKEN: dict[tuple[str, str], str] = {}
+
+
+# ----------------------------------------------------------------------------- solvers
+def register_solver(
+    name: str,
+    factory: Callable[..., Any],
+    *,
+    description: str | None = None,
+    defaults: dict[str, Any] | None = None,
+    overwrite: bool = False,
+) -> None:
+    """Make ``factory(**params)`` available as ``make_solver(name, **params)``.
+
+    Parameters
+    ----------
+    name : str
+        The solver's name in study files and on the command line (no ``:``; a name with
+        ``+`` takes precedence over the composition of that name).
+    factory : callable
+        A class (a frozen dataclass, typically) or a function taking the parameters as
+        keywords and returning a solver.
+    description : str, optional
+        One line for ``swarmpath solvers`` (default: the first line of its docstring).
+    defaults : dict, optional
+        Parameter defaults that differ from the factory's own.
+    overwrite : bool
+        Replace an existing registration.
+    """
+    if not isinstance(name, str) or not name or ":" in name:
+        raise ValueError(f"solver name must be a non-empty string without ':': {name!r}")
+    if name in _SOLVERS and not overwrite:
         raise ValueError(f"solver {name!r} is already registered (pass overwrite=True)")
-    SOLVERS[name] = factory
+    if description is None:
+        doc = inspect.getdoc(factory) or ""
+        description = doc.strip().splitlines()[0] if doc.strip() else ""
+    _SOLVERS[name] = _Entry(factory, description, dict(defaults or {}))
+    _resolve.cache_clear()
 
 
 def solver_names() -> list[str]:
-    """Names of the registered solvers."""
-    return list(SOLVERS)
+    """Names of the registered solvers (plugins included), in registration order."""
+    _load_plugins("swarmpath.solvers")
+    return list(_SOLVERS)
 
 
-def make_solver(name: str, **params: Any) -> Solver:
-    """Build a registered solver from keyword parameters.
+def register_polisher(method: str, settings: type) -> None:
+    """Register a polish method: ``BASE+method`` then polishes with ``settings(**params)``.
+
+    ``settings`` is a frozen dataclass with a class attribute ``method`` equal to
+    ``method``; a problem offering the capability receives an instance in ``polish``.
+    """
+    if getattr(settings, "method", None) != method or not dataclasses.is_dataclass(settings):
+        raise ValueError(f"polish settings for {method!r} must be a dataclass with method = ...")
+    _POLISHERS[method] = settings
+    _resolve.cache_clear()
+
+
+def polisher(method: str) -> type:
+    """The settings class of the polish ``method``."""
+    _load_plugins("swarmpath.polishers")
+    if method not in _POLISHERS:
+        known = ", ".join(_POLISHERS) or "none"
+        raise InputError(f"unknown polish method {method!r}; registered: {known}")
+    return _POLISHERS[method]
+
+
+def _import(name: str) -> Callable[..., Any]:
+    """The object ``package.module:Name``, trying the working directory last."""
+    module, _, attr = name.partition(":")
+    if not module or not attr.isidentifier():
+        raise InputError(f"solver {shown(name)}: expected package.module:Name")
+    try:
+        mod = _import_module(module)
+    except ModuleNotFoundError as exc:
+        raise InputError(f"solver {shown(name)}: no module {exc.name!r}") from None
+    except InputError:
+        raise
+    except Exception as exc:  # an error inside the plugin's own import
+        raise InputError(
+            f"solver {shown(name)}: importing {module} failed: {type(exc).__name__}: {exc}"
+        ) from None
+    try:
+        return getattr(mod, attr)
+    except AttributeError:
+        raise InputError(f"solver {shown(name)}: module {module} has no {attr!r}") from None
+
+
+def _import_module(module: str) -> Any:
+    try:
+        return importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        cwd = os.getcwd()
+        if exc.name is None or not module.startswith(exc.name) or cwd in sys.path:
+            raise
+        sys.path.append(cwd)  # a module beside the user's files (no install needed)
+        return importlib.import_module(module)
+
+
+@functools.lru_cache(maxsize=256)
+def _resolve(name: str) -> tuple[Callable[..., Any], dict[str, Any], str]:
+    """``(factory, defaults, description)`` of a solver name (see the module docstring)."""
+    if not isinstance(name, str) or not name:
+        raise InputError(f"solver name must be a non-empty string, got {shown(name)}")
+    if name not in _SOLVERS:
+        _load_plugins("swarmpath.solvers")
+    if name in _SOLVERS:
+        e = _SOLVERS[name]
+        return e.factory, e.defaults, e.description
+    if "+" in name:
+        base, _, method = name.rpartition("+")
+        polisher(method)  # fail early for an unknown method or base
+        _resolve(base)
+        factory = _composite(base, method)
+        return factory, {}, factory.__doc__ or ""
+    if ":" in name:
+        factory = _import(name)
+        if not callable(factory):
+            raise InputError(f"solver {shown(name)}: is not a class or factory")
+        doc = (inspect.getdoc(factory) or "").strip()
+        return factory, {}, doc.splitlines()[0] if doc else ""
+    known = ", ".join(solver_names())
+    raise InputError(
+        f"unknown solver {shown(name)}; choose from {known}, NAME+ipopt, or package.module:Name"
+    )
+
+
+def _composite(base: str, method: str) -> Callable[..., Polished]:
+    """The factory of ``base+method``: splits the parameters between the two parts (the
+    polish method is looked up when the factory is called, so registering is cheap)."""
+
+    def factory(**params: Any) -> Polished:
+        settings = polisher(method)
+        fields = {f.name for f in dataclasses.fields(settings)}
+        own = {k: v for k, v in params.items() if k in fields}
+        rest = {k: v for k, v in params.items() if k not in fields}
+        return Polished(make_solver(base, **rest), settings(**own))
+
+    factory.__doc__ = f"{base}, then the {method} polish (scipy's acceptance rule)."
+    factory._composite = (base, method)  # type: ignore[attr-defined]
+    return factory
+
+
+def compose(base: str, method: str) -> Callable[..., Polished]:
+    """A factory of solver ``base`` followed by the polish ``method``, for
+    :func:`register_solver` (e.g. with other defaults)."""
+    return _composite(base, method)
+
+
+def solver_parameters(name: str) -> list[Parameter]:
+    """The parameters of solver ``name`` with their defaults (registered defaults applied).
+
+    A factory whose signature takes ``**kwargs`` reports the parameters it names only.
+    """
+    factory, defaults, _ = _resolve(name)
+    comp = getattr(factory, "_composite", None)
+    if comp is not None:
+        base, method = comp
+        settings = polisher(method)
+        params = solver_parameters(base)
+        params += [
+            Parameter(f.name, _field_default(f), settings.method)
+            for f in dataclasses.fields(settings)
+        ]
+    elif dataclasses.is_dataclass(factory):
+        params = [
+            Parameter(f.name, _field_default(f))
+            for f in dataclasses.fields(factory)
+            if f.init and not f.name.startswith("_")
+        ]
+    else:
+        try:
+            sig = inspect.signature(factory)
+        except (TypeError, ValueError):
+            return []
+        params = [
+            Parameter(p.name, p.default)
+            for p in sig.parameters.values()
+            if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)
+        ]
+    return [dataclasses.replace(p, default=defaults.get(p.name, p.default)) for p in params]
+
+
+def _field_default(f: dataclasses.Field) -> Any:
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return inspect.Parameter.empty
+
+
+def solver_description(name: str) -> str:
+    """One line describing solver ``name``."""
+    return _resolve(name)[2]
+
+
+def _accepts_any(factory: Callable[..., Any]) -> bool:
+    try:
+        sig = inspect.signature(factory)
+    except (TypeError, ValueError):
+        return True
+    return any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values())
+
+
+def make_solver(name: str, **params: Any) -> Any:
+    """Build solver ``name`` from keyword parameters.
 
     Raises
     ------
     InputError
-        For an unknown solver name or parameter.
+        For an unknown solver, a parameter it does not take, a bad parameter value, or a
+        plugin that fails to import or build, in one line naming the solver.
     """
-    if name not in SOLVERS:
-        raise InputError(f"unknown solver {name!r}; choose from {', '.join(SOLVERS)}")
-    factory = SOLVERS[name]
-    if dataclasses.is_dataclass(factory):
-        known = {f.name for f in dataclasses.fields(factory)}
+    factory, defaults, _ = _resolve(name)
+    comp = getattr(factory, "_composite", None)
+    if comp is None and not _accepts_any(factory):
+        known = {p.name for p in solver_parameters(name)}
         unknown = sorted(set(params) - known)
         if unknown:
             raise InputError(
                 f"solver {name!r}: unknown parameter {unknown[0]!r}; "
+                f"known: {', '.join(sorted(known)) or 'none'}"
+            )
+    elif comp is not None:
+        known = {p.name for p in solver_parameters(name)}
+        base_accepts_any = _accepts_any(_resolve(comp[0])[0])
+        unknown = sorted(set(params) - known)
+        if unknown and not base_accepts_any:
+            raise InputError(
+                f"solver {name!r}: unknown parameter {unknown[0]!r}; "
                 f"known: {', '.join(sorted(known))}"
             )
-    return factory(**params)
+    try:
+        solver = factory(**{**defaults, **params})
+    except InputError as exc:
+        text = str(exc)
+        raise InputError(text if text.startswith(name) else f"solver {name!r}: {text}") from None
+    except TypeError as exc:  # a factory rejecting a keyword or a value
+        raise InputError(f"solver {name!r}: {exc}") from None
+    if not callable(getattr(solver, "solve", None)):
+        raise InputError(f"solver {name!r}: the factory returned an object without solve()")
+    return solver
+
+
+# ----------------------------------------------------------------------------- problem kinds
+def register_problem_kind(kind: Any, *, overwrite: bool = False) -> None:
+    """Register a problem kind (an object with ``name``; see :class:`planners.ProblemKind`)."""
+    name = getattr(kind, "name", None)
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"a problem kind needs a name, got {kind!r}")
+    if name in _KINDS and not overwrite and _KINDS[name] is not kind:
+        raise ValueError(f"problem kind {name!r} is already registered (pass overwrite=True)")
+    _KINDS[name] = kind
+
+
+def problem_kinds() -> dict[str, Any]:
+    """The registered problem kinds by name (plugins included)."""
+    _load_plugins("swarmpath.problems")
+    return dict(_KINDS)
+
+
+def problem_kind(name: str) -> Any:
+    """The problem kind ``name``."""
+    kinds = problem_kinds()
+    if name not in kinds:
+        raise InputError(
+            f"unknown problem kind {shown(name)}; registered: {', '.join(kinds) or 'none'}"
+        )
+    return kinds[name]

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-__all__ = ["OptimizeResult", "json_scalar"]
+from .validation import InputError, json_scalar
+
+__all__ = ["OptimizeResult"]
 
 
 @dataclass(frozen=True)
@@ -26,9 +27,9 @@ class OptimizeResult:
         the initial swarm included).
     nit : int
         Number of iterations (velocity and position updates) performed.
-    history : ndarray, shape (nit + 1,)
-        Best value so far: ``history[0]`` after the initial swarm, ``history[t]``
-        after iteration ``t``.
+    history : ndarray, shape (k,)
+        Best value so far at ``k`` points of the run (for the swarms: ``history[0]``
+        after the initial swarm, ``history[t]`` after iteration ``t``).
     wall_time_s : float
         Wall-clock time of the run. For a batch run (``solve_many``) it is the
         batch's time divided by the number of runs.
@@ -40,11 +41,16 @@ class OptimizeResult:
     message : str
         Why the run stopped.
     seed : int or None
-        The integer seed the run was given, if it was given one.
+        The integer seed the run used: the one it was given, or the entropy drawn for
+        ``rng=None`` (so every run can be replayed); None for a Generator.
     initial_swarm : ndarray, shape (n_particles, dim), optional
         Positions of the initial swarm (for plots of the starting paths).
     extra : dict
         Solver-specific scalars (flattened into ``to_row``).
+    history_nfev : ndarray of int, shape (k,)
+        Evaluations spent when each ``history`` value was reached: increasing, ending at
+        ``nfev``. Convergence figures, ECDFs and ERTs use it as their x-axis. It may be left
+        out only when the history has one point (it is then ``[nfev]``).
     """
 
     x: np.ndarray
@@ -60,6 +66,22 @@ class OptimizeResult:
     seed: int | None = None
     initial_swarm: np.ndarray | None = field(default=None, repr=False)
     extra: dict[str, Any] = field(default_factory=dict)
+    history_nfev: np.ndarray | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        history = np.asarray(self.history, dtype=float).reshape(-1)
+        object.__setattr__(self, "history", history)
+        axis = self.history_nfev
+        if axis is None:
+            if history.size != 1:
+                return  # the harness refuses it (see planners.check_result)
+            axis = [self.nfev]
+        axis = np.asarray(axis, dtype=np.int64).reshape(-1)
+        if axis.shape != history.shape:
+            raise InputError(
+                f"{self.solver}: history_nfev has {axis.size} points but history has {history.size}"
+            )
+        object.__setattr__(self, "history_nfev", axis)
 
     def to_row(self) -> dict[str, Any]:
         """A flat dict of the scalar fields, one row of a pandas table."""
@@ -81,15 +103,7 @@ class OptimizeResult:
         """A JSON-serialisable dict: the row plus ``x`` and ``history`` as lists."""
         out = self.to_row()
         out["x"] = np.asarray(self.x, dtype=float).tolist()
-        out["history"] = [json_scalar(float(v)) for v in np.asarray(self.history, dtype=float)]
+        out["history"] = [json_scalar(float(v)) for v in self.history]
+        if self.history_nfev is not None:
+            out["history_nfev"] = self.history_nfev.tolist()
         return out
-
-
-def json_scalar(v: Any) -> Any:
-    """A value JSON can hold: numpy scalars become Python ones, and a non-finite float
-    becomes None (JSON has no inf or NaN)."""
-    if isinstance(v, np.generic):
-        v = v.item()
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v

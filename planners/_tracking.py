@@ -33,7 +33,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from ._errors import InputError
+from .validation import InputError
 
 __all__ = [
     "METHODS",

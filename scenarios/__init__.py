@@ -1,33 +1,84 @@
-"""Concrete problems: the benchmark functions and the obstacle scenarios."""
+"""Concrete problems: the benchmark functions and the obstacle scenarios.
 
+- benchmark functions (:func:`benchmark`) and spline paths through obstacle scenarios
+  (:class:`SplinePathProblem`, :func:`load_scenario`), with their geometry: Ferguson
+  splines, exact clearance, the exact shortest path;
+- the path problem's polish capability (IPOPT with certified clearance, settings
+  :class:`IpoptSettings`), which ``planners.Polished`` composes with any solver;
+- the problem kinds ``function`` and ``scenario`` for study files (:data:`FUNCTION`,
+  :data:`SCENARIO`), registered with ``planners`` on import.
+"""
+
+from planners import register_polisher, register_problem_kind
+
+from ._clearance import ClearanceResult, clearance, clearance_where, sampled_clearance
 from ._functions import BENCHMARKS, BenchmarkFunction, benchmark
+from ._kinds import FUNCTION, SCENARIO, FunctionKind, ScenarioKind
 from ._optimum import ShortestPath, polyline_clearance, scenario_optimum, shortest_path
-from ._path_problem import FEASIBILITY_TOL, FITNESSES, SplinePathProblem, map_clearance
+from ._path_nlp import IpoptSettings, PathNLP, path_nlp, polish_path
+from ._path_problem import FEASIBILITY_TOL, FITNESSES, SplinePathProblem
 from ._scenario import (
     Scenario,
     generate_scenario,
     list_scenarios,
     load_scenario,
+    read_scenario_text,
     scenario_from_toml,
     scenario_to_toml,
 )
+from ._spline import (
+    HERMITE,
+    LENGTH_NODES,
+    bending_energy,
+    curvature,
+    evaluate,
+    map_clearance,
+    max_curvature,
+    path_length,
+    segment_coefficients,
+)
 
 __all__ = [
+    "BENCHMARKS",
     "FEASIBILITY_TOL",
     "FITNESSES",
-    "SplinePathProblem",
-    "map_clearance",
-    "BENCHMARKS",
+    "FUNCTION",
+    "HERMITE",
+    "LENGTH_NODES",
+    "SCENARIO",
     "BenchmarkFunction",
+    "ClearanceResult",
+    "FunctionKind",
+    "IpoptSettings",
+    "PathNLP",
     "Scenario",
+    "ScenarioKind",
     "ShortestPath",
+    "SplinePathProblem",
+    "bending_energy",
     "benchmark",
+    "clearance",
+    "clearance_where",
+    "curvature",
+    "evaluate",
     "generate_scenario",
     "list_scenarios",
     "load_scenario",
+    "map_clearance",
+    "max_curvature",
+    "path_length",
+    "path_nlp",
+    "polish_path",
     "polyline_clearance",
+    "read_scenario_text",
+    "sampled_clearance",
     "scenario_from_toml",
     "scenario_optimum",
     "scenario_to_toml",
+    "segment_coefficients",
     "shortest_path",
 ]
+
+register_problem_kind(FUNCTION)
+register_problem_kind(SCENARIO)
+register_polisher("ipopt", IpoptSettings)

@@ -1,4 +1,4 @@
-"""The paper's four benchmark functions (NOTES.md section 2), vectorised.
+"""The paper's four benchmark functions (``docs/model.md``, section 2), vectorised.
 
 Instance 0 is the textbook function. Instance ``k >= 1`` moves the optimum to a
 point drawn uniformly from the central 80% of the box, seeded by the function's
@@ -15,13 +15,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from planners._errors import InputError
+from planners.validation import InputError, integer, shown
 
 __all__ = ["BenchmarkFunction", "benchmark", "BENCHMARKS", "sphere", "rosenbrock"]
 __all__ += ["rastrigin", "griewank"]
 
 # Fixed entropy so that shifts are the same on every machine and in every version.
 _SHIFT_ENTROPY = 20260101
+#: Largest accepted dimension (a 20-particle swarm then still fits in a few MiB per array).
+MAX_DIM = 100_000
 
 
 def sphere(Z: np.ndarray) -> np.ndarray:
@@ -127,16 +129,10 @@ def benchmark(name: str, dim: int, instance: int = 0) -> BenchmarkFunction:
     """
     key = str(name).lower()
     if key not in BENCHMARKS:
-        raise InputError(f"unknown function {name!r}; choose from {', '.join(BENCHMARKS)}")
+        raise InputError(f"unknown function {shown(name)}; choose from {', '.join(BENCHMARKS)}")
     spec = BENCHMARKS[key]
-    for label, value in (("dim", dim), ("instance", instance)):
-        if isinstance(value, bool) or not isinstance(value, int | np.integer):
-            raise InputError(f"{key}: {label} must be an integer, got {value!r}")
-    if dim < spec.min_dim:
-        raise InputError(f"{key}: dim must be >= {spec.min_dim}, got {dim}")
-    if instance < 0:
-        raise InputError(f"{key}: instance must be >= 0, got {instance}")
-    dim, instance = int(dim), int(instance)
+    dim = integer(dim, key, "dim", minimum=spec.min_dim, maximum=MAX_DIM)
+    instance = integer(instance, key, "instance", minimum=0)
     lower = np.full(dim, -spec.bound)
     upper = np.full(dim, spec.bound)
     if instance == 0:

@@ -31,7 +31,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
-from planners._errors import InputError
+from planners.validation import InputError
 
 __all__ = ["ShortestPath", "shortest_path", "scenario_optimum", "polyline_clearance"]
 

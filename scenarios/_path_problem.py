@@ -15,7 +15,7 @@ free to leave its end at up to twice its natural speed in any direction).
 
 Fitness
 -------
-``"paper"`` (NOTES.md section 4): ``f = f1 * f2`` with ``f2`` the path length and
+``"paper"`` (``docs/model.md``, section 4): ``f = f1 * f2`` with ``f2`` the path length and
 ``f1 = 1`` if ``d_min > d_safe`` else ``exp((d_safe + 1) / (d_min + 1))``, where ``d_min``
 is the exact clearance (distance to the nearest obstacle surface). The paper's obstacles
 are points, so ``d_min >= 0``; for a path inside a disk (``d_min < 0``) we continue with
@@ -28,6 +28,12 @@ short grazing path never beats a safe detour less than ``L`` longer.
 
 Feasibility is reported exactly, whatever the fitness said: a path is feasible when its
 exact clearance is ``>= d_safe - FEASIBILITY_TOL`` and it stays inside the map.
+
+Polish
+------
+The problem offers the ``polish`` capability (:class:`planners.Polishable`): an IPOPT
+solve of a smooth model of the path with certified clearance (``_path_nlp``), which
+:class:`planners.Polished` composes with any solver (``NAME+ipopt``).
 """
 
 from __future__ import annotations
@@ -38,76 +44,21 @@ from typing import Any
 
 import numpy as np
 
-from planners._errors import InputError
+from planners.validation import InputError
 
-from . import _spline
+from planners import Polish
+
+from . import _clearance, _spline
 from ._optimum import scenario_optimum
+from ._path_nlp import IpoptSettings, polish_path
 from ._scenario import Scenario
+from ._spline import _outside_depth, map_clearance
 
 __all__ = ["SplinePathProblem", "FITNESSES", "FEASIBILITY_TOL", "map_clearance"]
 
 FITNESSES = ("paper", "penalty")
 #: Slack of the feasibility test (rounding of the exact clearance).
 FEASIBILITY_TOL = 1e-9
-
-
-def _interior_margin(p0, p1, t0, t1, lo, hi):
-    """Smallest margin ``min(x - lo, hi - x)`` at the interior extrema of cubic Hermite
-    coordinates ``x(t)`` on ``(0, 1)`` (``+inf`` where there is none); all arrays alike.
-
-    The extrema are the real roots of ``x'(t) = c1 + 2 c2 t + 3 c3 t^2``, by the stable
-    quadratic formula (``a == 0`` degenerates to the linear root ``c1 / q``)."""
-    c1 = t0
-    c2 = 3.0 * (p1 - p0) - 2.0 * t0 - t1
-    c3 = 2.0 * (p0 - p1) + t0 + t1
-    a, b = 3.0 * c3, 2.0 * c2
-    disc = b * b - 4.0 * a * c1
-    q = -0.5 * (b + np.copysign(np.sqrt(np.maximum(disc, 0.0)), b))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        roots = np.stack([q / a, c1 / q])
-    ok = (disc >= 0) & (roots > 0) & (roots < 1)  # NaN and inf compare False
-    t = np.where(ok, roots, 0.0)
-    x = p0 + t * (c1 + t * (c2 + t * c3))  # Horner
-    return np.where(ok, np.minimum(x - lo, hi - x), np.inf).min(axis=0)
-
-
-def _hermite_parts(K: np.ndarray, T: np.ndarray):
-    return K[..., :-1, :], K[..., 1:, :], T[..., :-1, :], T[..., 1:, :]
-
-
-def map_clearance(K: np.ndarray, T: np.ndarray, lower: np.ndarray, upper: np.ndarray):
-    """Exact minimum over the path of the distance to the map's edges (negative outside).
-
-    Each coordinate of a segment is a cubic; its extrema on ``[0, 1]`` are at the knots or
-    at the real roots of its quadratic derivative, found in closed form.
-
-    Returns
-    -------
-    ndarray, shape (...)
-    """
-    K, T = np.asarray(K, dtype=float), np.asarray(T, dtype=float)
-    ends = np.minimum(K - lower, upper - K).min(axis=(-1, -2))
-    inner = _interior_margin(*_hermite_parts(K, T), lower, upper)  # (..., S, 2)
-    return np.minimum(ends, inner.min(axis=(-1, -2)))
-
-
-def _outside_depth(K: np.ndarray, T: np.ndarray, lower: np.ndarray, upper: np.ndarray):
-    """``max(0, -map_clearance)`` per path, cheaply, for knots inside the map (the box
-    bounds of the particles): a segment lies in the convex hull of its Bezier control
-    points ``P0, P0 + P0'/3, P1 - P1'/3, P1``, so only the coordinates of segments whose
-    inner control points leave the map need the exact check."""
-    p0, p1, t0, t1 = _hermite_parts(K, T)
-    b1, b2 = p0 + t0 / 3.0, p1 - t1 / 3.0
-    hull = np.minimum(np.minimum(b1, b2) - lower, upper - np.maximum(b1, b2))  # (..., S, 2)
-    batch = K.shape[:-2]
-    depth = np.zeros(math.prod(batch))
-    bad = np.nonzero(hull.reshape(-1, *hull.shape[-2:]) < 0)  # (path, segment, coordinate)
-    if bad[0].size:
-        flat = [a.reshape(-1, *a.shape[-2:]) for a in (p0, p1, t0, t1)]
-        coord = bad[-1]
-        margin = _interior_margin(*(a[bad] for a in flat), lower[coord], upper[coord])
-        np.maximum.at(depth, bad[0], -margin)  # knots are inside: ends add nothing
-    return depth.reshape(batch)
 
 
 @dataclass(frozen=True, eq=False)
@@ -191,7 +142,7 @@ class SplinePathProblem:
     def length_and_clearance(self, K: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Length and exact obstacle clearance of paths ``(..., S + 1, 2)`` (the hot call)."""
         scn = self.scenario
-        return _spline.length_and_clearance(K, T, scn.centers, scn.radii)
+        return _clearance.length_and_clearance(K, T, scn.centers, scn.radii)
 
     def geometry(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Length, exact obstacle clearance and exact map clearance of particles ``(..., dim)``."""
@@ -226,6 +177,17 @@ class SplinePathProblem:
         v = np.maximum(d_safe - clear, 0.0) + outside
         scale = d_safe if d_safe > 0 else 1.0
         return length + (v > 0) * L * (1.0 + 10.0 * v / scale)
+
+    def polish(self, x0: np.ndarray, settings: IpoptSettings | None = None) -> Polish:
+        """Polish the path ``x0`` with IPOPT and certify its clearance (see ``_path_nlp``).
+
+        ``settings`` are :class:`IpoptSettings` (the settings of the ``ipopt`` method).
+        """
+        settings = settings or IpoptSettings()
+        if getattr(settings, "method", None) != "ipopt":
+            method = getattr(settings, "method", type(settings).__name__)
+            raise InputError(f"{self.name}: no polish method {method!r} (only 'ipopt')")
+        return polish_path(self, x0, settings)
 
     def metrics(self, x: np.ndarray) -> dict[str, Any]:
         """Exact figures of one path: length, clearance, feasibility, optimality gap, curvature."""

@@ -33,9 +33,10 @@ from typing import Any
 
 import numpy as np
 
-from planners._errors import InputError
-from planners._validate import check_keys as _check_keys
-from planners._validate import fail as _fail
+from planners.validation import InputError
+from planners.validation import check_keys as _check_keys
+from planners.validation import fail as _fail
+from planners.validation import real
 
 from ._optimum import shortest_path
 
@@ -115,7 +116,7 @@ class Scenario:
             _fail(where, "n_splines", "must be an integer", n_splines)
         if n_splines < 1:
             _fail(where, "n_splines", "must be >= 1", n_splines)
-        d_safe = _finite(self.d_safe, where, "d_safe")
+        d_safe = real(self.d_safe, where, "d_safe")
         if d_safe < 0:
             _fail(where, "d_safe", "must be >= 0", d_safe)
         lower = _array(self.lower, (2,), where, "bounds", finite=False)
@@ -210,15 +211,6 @@ class Scenario:
 # ----------------------------------------------------------------------------- validation
 
 
-def _finite(value: Any, where: str, key: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        _fail(where, key, "must be a number", value)
-    x = float(value)
-    if not math.isfinite(x):
-        _fail(where, key, "must be finite", x)
-    return x
-
-
 def _array(
     value: Any, shape: tuple[int, ...], where: str, key: str, finite: bool = True
 ) -> np.ndarray:
@@ -230,17 +222,20 @@ def _array(
     return arr
 
 
-def _number(value: Any, where: str, key: str) -> float:
-    """A TOML number: int or float, not bool (NaN and inf are caught by Scenario)."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        _fail(where, key, "must be a number", value)
-    return float(value)
-
-
 def _pair(value: Any, where: str, key: str) -> list[float]:
+    """Two numbers (NaN and inf are reported by :class:`Scenario` with the key's name)."""
     if not isinstance(value, list) or len(value) != 2:
         _fail(where, key, "must be a list of 2 numbers", value)
     return [_number(v, where, f"{key}[{k}]") for k, v in enumerate(value)]
+
+
+def _number(value: Any, where: str, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        _fail(where, key, "must be a number", value)
+    try:
+        return float(value)
+    except OverflowError:
+        _fail(where, key, "must be finite", value)
 
 
 def _from_dict(data: dict[str, Any], where: str) -> Scenario:
@@ -313,6 +308,29 @@ def list_scenarios() -> list[str]:
     )
 
 
+def read_scenario_text(source: str) -> str:
+    """The TOML text of a scenario source: ``library:NAME`` or a file path.
+
+    Raises
+    ------
+    InputError
+        An unknown library name, or a file that cannot be read or is not UTF-8 text
+        (a UTF-8 byte-order mark is accepted).
+    """
+    if source.startswith("library:"):
+        name = source.removeprefix("library:")
+        if name not in list_scenarios():
+            raise InputError(
+                f"unknown scenario {name!r}; the library has {', '.join(list_scenarios())}"
+            )
+        return _library().joinpath(f"{name}.toml").read_text(encoding="utf-8")
+    try:
+        return Path(source).read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) else "not UTF-8 text"
+        raise InputError(f"{source}: cannot read scenario file: {reason}") from None
+
+
 def load_scenario(name_or_path: str | os.PathLike[str]) -> Scenario:
     """Load a scenario from the library by name, or from a ``.toml`` file.
 
@@ -335,20 +353,15 @@ def load_scenario(name_or_path: str | os.PathLike[str]) -> Scenario:
         or os.sep in text_name
     )
     if is_path:
-        try:
-            text = Path(text_name).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            reason = exc.strerror if isinstance(exc, OSError) else "not UTF-8 text"
-            raise InputError(f"{text_name}: cannot read scenario file: {reason}") from None
-        return scenario_from_toml(text, source=text_name)
+        return scenario_from_toml(read_scenario_text(text_name), source=text_name)
     names = list_scenarios()
     if text_name not in names:
         raise InputError(
             f"unknown scenario {text_name!r}; the library has {', '.join(names)} "
             "(or give a path to a .toml file)"
         )
-    text = _library().joinpath(f"{text_name}.toml").read_text(encoding="utf-8")
-    return scenario_from_toml(text, source=f"library:{text_name}")
+    source = f"library:{text_name}"
+    return scenario_from_toml(read_scenario_text(source), source=source)
 
 
 def _toml_str(s: str) -> str:

@@ -19,7 +19,7 @@ from analysis._plots import (  # noqa: E402
     ecdf_plot,
     save_figures,
 )
-from planners._errors import InputError  # noqa: E402
+from planners.validation import InputError  # noqa: E402
 
 COLUMNS = ["problem", "solver", "run", "iteration", "nfev", "best"]
 

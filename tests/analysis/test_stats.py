@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from scipy import stats
 
 from analysis._stats import a12, average_runtime, evals_to_target, holm, mann_whitney
-from planners._errors import InputError
+from planners.validation import InputError
 
 # Small integers give plenty of ties, which is where rank-based code goes wrong.
 samples = st.lists(st.integers(-5, 5), min_size=1, max_size=15)

@@ -19,7 +19,7 @@ from analysis._tables import (
     to_latex,
     to_markdown,
 )
-from planners._errors import InputError
+from planners.validation import InputError
 
 NAN = math.nan
 

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planners._errors import InputError
+from planners.validation import InputError
 from planners._refine import PSOIpopt, RefineSettings, VPSOIpopt, path_nlp, refine_path
 from planners._registry import SOLVERS, make_solver
 from scenarios._functions import benchmark

@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from planners._errors import InputError
+from planners.validation import InputError
 from planners._tracking import (
     PathReference,
     Reference,

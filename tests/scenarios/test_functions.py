@@ -67,9 +67,9 @@ def test_shift_is_seeded_by_instance():
 def test_lookup_errors():
     with pytest.raises(InputError, match="unknown function 'ackley'"):
         benchmark("ackley", 3)
-    with pytest.raises(InputError, match="dim must be >= 2"):
+    with pytest.raises(InputError, match="dim: must be >= 2"):
         benchmark("rosenbrock", 1)
-    with pytest.raises(InputError, match="dim must be >= 1"):
+    with pytest.raises(InputError, match="dim: must be >= 1"):
         benchmark("sphere", 0)
     with pytest.raises(InputError, match="instance must be >= 0"):
         benchmark("sphere", 3, -1)

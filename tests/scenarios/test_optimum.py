@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.sparse.csgraph import dijkstra
 
-from planners._errors import InputError
+from planners.validation import InputError
 from scenarios._optimum import polyline_clearance, scenario_optimum, shortest_path
 from scenarios._scenario import list_scenarios, load_scenario
 

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planners._errors import InputError
+from planners.validation import InputError
 from scenarios._optimum import polyline_clearance, scenario_optimum
 from scenarios._scenario import (
     Scenario,

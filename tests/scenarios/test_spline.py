@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from scipy.integrate import quad
 from scipy.optimize import minimize_scalar
 
-from planners._errors import InputError
+from planners.validation import InputError
 from scenarios._spline import (
     ClearanceResult,
     bending_energy,

@@ -1,9 +1,13 @@
-"""Gradient refinement of a spline path with CasADi/IPOPT, and swarm-then-IPOPT solvers.
+"""The IPOPT polish of a spline path: a smooth NLP with CasADi, and certified clearance.
 
-A swarm (PSO, VPSO) finds a route, the homotopy class around the obstacles; it rarely
-finds the shortest path of that class to better than a few percent. The refiner takes the
-swarm's best particle as the starting point of a smooth nonlinear program over the same
-spline parameters and solves it with IPOPT (exact derivatives from CasADi).
+This is the ``polish`` capability of :class:`scenarios.SplinePathProblem` (the method
+``"ipopt"``, settings :class:`IpoptSettings`), which :class:`planners.Polished` composes
+with any solver: ``pso+ipopt``, ``vpso+ipopt``, ``de+ipopt``, ``NAME+ipopt``.
+
+A global search (PSO, VPSO, ...) finds a route, the homotopy class around the obstacles;
+it rarely finds the shortest path of that class to better than a few percent. The polish
+takes the search's best particle as the starting point of a smooth nonlinear program over
+the same spline parameters and solves it with IPOPT (exact derivatives from CasADi).
 
 The nonlinear program
 ---------------------
@@ -51,11 +55,13 @@ second re-solve on (or when the path leaves the map, or the capacity is full) th
 also raised by the largest violation. A refined path is certified when its exact clearance is
 strictly above ``d_safe`` (so the paper's fitness factor is 1) and it stays inside the map.
 
-Acceptance (as the polish of :func:`scipy.optimize.differential_evolution`)
--------------------------------------------------------------------------------
-The refined path is kept only if IPOPT succeeded, the path is certified, and it is no longer
-than the seed path when the seed was feasible. Otherwise the seed is kept and the reason
-recorded; an IPOPT failure (exception, NaN, iteration limit, infeasibility) never raises.
+Acceptance
+----------
+The polish succeeds only if IPOPT converged and the path is certified; an IPOPT failure
+(exception, NaN, iteration limit, infeasibility) never raises, it is a failed polish with
+the reason. :class:`planners.Polished` then keeps the polished path only if its fitness is
+no worse than the seed's (scipy's polish rule; a certified path's fitness is its length).
+The polish's evaluations are IPOPT's evaluations of the NLP objective.
 """
 
 from __future__ import annotations
@@ -64,48 +70,26 @@ import dataclasses
 import functools
 import math
 import time
-from collections.abc import Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
-from ._errors import InputError
-from ._pso import PSO, VPSO, SwarmParameters, _check_int, _check_real
-from ._result import OptimizeResult
+from planners import Polish
+from planners.validation import InputError, boolean, integer, real
 
-__all__ = [
-    "RefineSettings",
-    "Refinement",
-    "PathNLP",
-    "path_nlp",
-    "refine_path",
-    "PSOIpopt",
-    "VPSOIpopt",
-]
+from ._clearance import clearance_where
+from ._spline import HERMITE, map_clearance
+
+__all__ = ["IpoptSettings", "PathNLP", "path_nlp", "polish_path"]
+
 
 _SPEED_EPS = 1e-6  # sqrt(|r'|^2 + eps) with eps = (_SPEED_EPS * L / S)^2
 
 
 @dataclass(frozen=True)
-class RefineParameters:
-    """The refiner's parameters, declared once (documented at :class:`RefineSettings`)."""
-
-    max_iter: int = 200
-    margin: float = 1e-3
-    rounds: int = 4
-    samples_per_segment: int = 12
-    length_nodes: int = 16
-    smoothness: float = 1.0
-    capacity: int = 32
-    keep_inside: bool = True
-    tol: float = 1e-9
-    ipopt_options: tuple[tuple[str, Any], ...] = ()
-
-
-@dataclass(frozen=True)
-class RefineSettings(RefineParameters):
-    """Settings of the refiner (hashable: part of the cache key of the built NLP).
+class IpoptSettings:
+    """Settings of the IPOPT polish of a path (hashable: part of the cache key of the NLP).
 
     Parameters
     ----------
@@ -133,34 +117,58 @@ class RefineSettings(RefineParameters):
         Further IPOPT options, e.g. ``(("mu_strategy", "adaptive"),)``.
     """
 
+    method: ClassVar[str] = "ipopt"
+
+    max_iter: int = 200
+    margin: float = 1e-3
+    rounds: int = 4
+    samples_per_segment: int = 12
+    length_nodes: int = 16
+    smoothness: float = 1.0
+    capacity: int = 32
+    keep_inside: bool = True
+    tol: float = 1e-9
+    ipopt_options: tuple[tuple[str, Any], ...] = ()
+
     def __post_init__(self) -> None:
-        n = "refine"
-        _check_int(n, "max_iter", self.max_iter, 1)
-        _check_real(n, "margin", self.margin, 0.0)
-        _check_int(n, "rounds", self.rounds, 0)
-        _check_int(n, "samples_per_segment", self.samples_per_segment, 1)
-        _check_int(n, "length_nodes", self.length_nodes, 1)
-        _check_real(n, "smoothness", self.smoothness, 0.0)
-        _check_int(n, "capacity", self.capacity, 1)
-        if not isinstance(self.keep_inside, bool | np.bool_):
-            raise InputError(f"{n}: keep_inside must be True or False, got {self.keep_inside!r}")
-        _check_real(n, "tol", self.tol, 0.0, strict=True)
-        for key in ("max_iter", "rounds", "samples_per_segment", "length_nodes", "capacity"):
-            object.__setattr__(self, key, int(getattr(self, key)))
-        for key in ("margin", "smoothness", "tol"):
-            object.__setattr__(self, key, float(getattr(self, key)))
-        object.__setattr__(self, "keep_inside", bool(self.keep_inside))
-        opts = self.ipopt_options
-        if isinstance(opts, dict):
-            opts = tuple(opts.items())
-        try:
-            opts = tuple((str(k), v) for k, v in opts)
-            hash(opts)
-        except (TypeError, ValueError):
-            raise InputError(
-                f"{n}: ipopt_options must be (name, value) pairs of plain values, got {opts!r}"
-            ) from None
-        object.__setattr__(self, "ipopt_options", opts)
+        n = "ipopt"
+        ints = {
+            "max_iter": integer(self.max_iter, n, "max_iter", minimum=1, maximum=100_000),
+            "rounds": integer(self.rounds, n, "rounds", minimum=0, maximum=100),
+            "samples_per_segment": integer(
+                self.samples_per_segment, n, "samples_per_segment", minimum=1, maximum=1000
+            ),
+            "length_nodes": integer(self.length_nodes, n, "length_nodes", minimum=1, maximum=200),
+            "capacity": integer(self.capacity, n, "capacity", minimum=1, maximum=10_000),
+        }
+        floats = {
+            "margin": real(self.margin, n, "margin", minimum=0.0),
+            "smoothness": real(self.smoothness, n, "smoothness", minimum=0.0),
+            "tol": real(self.tol, n, "tol", minimum=0.0, strict=True),
+        }
+        for key, value in (ints | floats).items():
+            object.__setattr__(self, key, value)
+        object.__setattr__(self, "keep_inside", boolean(self.keep_inside, n, "keep_inside"))
+        object.__setattr__(self, "ipopt_options", _ipopt_options(self.ipopt_options))
+
+
+def _ipopt_options(opts: Any) -> tuple[tuple[str, Any], ...]:
+    """IPOPT options as sorted (name, value) pairs of finite numbers or strings."""
+    if isinstance(opts, dict):
+        opts = tuple(opts.items())
+    try:
+        opts = tuple(sorted((str(k), v) for k, v in opts))
+        hash(opts)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"ipopt: ipopt_options must be (name, value) pairs of plain values, got {opts!r}"
+        ) from None
+    for key, value in opts:
+        if isinstance(value, bool) or not isinstance(value, int | float | str):
+            raise InputError(f"ipopt: ipopt_options.{key}: must be a number or a string")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise InputError(f"ipopt: ipopt_options.{key}: must be finite, got {value}")
+    return opts
 
 
 # ----------------------------------------------------------------------------- the NLP
@@ -189,7 +197,7 @@ class PathNLP:
     lower, upper : ndarray, shape (2,)
         The map.
     n_samples, n_obstacles, n_splines : int
-    settings : RefineSettings
+    settings : IpoptSettings
         The settings it was built with (``margin`` and ``rounds`` set to 0).
     build_time_s : float
         Time it took to build the NLP and the solver.
@@ -209,7 +217,7 @@ class PathNLP:
     n_samples: int
     n_obstacles: int
     n_splines: int
-    settings: RefineSettings
+    settings: IpoptSettings
     build_time_s: float
 
     def bounds_g(
@@ -252,19 +260,19 @@ def _fingerprint(problem: Any) -> tuple:
     )
 
 
-def path_nlp(problem: Any, settings: RefineSettings | None = None) -> PathNLP:
+def path_nlp(problem: Any, settings: IpoptSettings | None = None) -> PathNLP:
     """The (cached) :class:`PathNLP` of a :class:`~scenarios._path_problem.SplinePathProblem`.
 
     Built on first use for a scenario geometry and settings, then reused (an LRU cache of 32).
     ``margin`` and ``rounds`` only enter the bounds and the loop, not the symbolic problem, so
     they share one build (``PathNLP.settings`` holds them as 0).
     """
-    settings = dataclasses.replace(settings or RefineSettings(), margin=0.0, rounds=0)
+    settings = dataclasses.replace(settings or IpoptSettings(), margin=0.0, rounds=0)
     return _build(_fingerprint(problem), settings)
 
 
 @functools.lru_cache(maxsize=32)
-def _build(key: tuple, settings: RefineSettings) -> PathNLP:
+def _build(key: tuple, settings: IpoptSettings) -> PathNLP:
     import casadi as ca
 
     t0 = time.perf_counter()
@@ -283,9 +291,7 @@ def _build(key: tuple, settings: RefineSettings) -> PathNLP:
     i = np.arange(S)
     for row, col in enumerate((i, i + 1, S + 1 + i, S + 2 + i)):
         sel[4 * i + row, col] = 1.0
-    from scenarios._spline import _HERMITE  # the power-form basis, shared with numpy
-
-    coef = np.kron(np.eye(S), _HERMITE) @ sel
+    coef = np.kron(np.eye(S), HERMITE) @ sel  # the power-form basis, shared with numpy
     C = ca.mtimes(ca.sparsify(ca.DM(coef)), Z)
 
     def rows(seg: np.ndarray, t: np.ndarray, der: int) -> Any:
@@ -373,118 +379,59 @@ def _build(key: tuple, settings: RefineSettings) -> PathNLP:
     )
 
 
-# ----------------------------------------------------------------------------- refinement
+# ----------------------------------------------------------------------------- the polish
 
 
-@dataclass(frozen=True)
-class Refinement:
-    """Outcome of :func:`refine_path`.
-
-    Attributes
-    ----------
-    x : ndarray
-        The kept path: the refined one if accepted, else the seed.
-    accepted : bool
-    reason : str
-        Why the refined path was kept or rejected.
-    status : str
-        IPOPT's return status of the last solve (``"not run"``, ``"exception: ..."``).
-    iterations : int
-        IPOPT iterations over all solves.
-    rounds : int
-        IPOPT solves performed.
-    time_s, build_time_s : float
-        Wall time of the refinement (the build included) and of building the NLP (0 when cached).
-    seed, final : dict
-        ``problem.metrics`` of the seed and of the kept path.
-    """
-
-    x: np.ndarray
-    accepted: bool
-    reason: str
-    status: str
-    iterations: int
-    rounds: int
-    time_s: float
-    build_time_s: float
-    seed: dict[str, Any]
-    final: dict[str, Any]
-
-
-def _is_path_problem(problem: Any) -> bool:
-    return hasattr(problem, "decode") and hasattr(problem, "scenario")
-
-
-def refine_path(problem: Any, x0: np.ndarray, settings: RefineSettings | None = None) -> Refinement:
-    """Refine the spline path ``x0`` of ``problem`` with IPOPT, certify it, accept or reject it.
+def polish_path(problem: Any, x0: np.ndarray, settings: IpoptSettings | None = None) -> Polish:
+    """Polish the spline path ``x0`` of ``problem`` with IPOPT and certify it.
 
     Parameters
     ----------
     problem : SplinePathProblem
-        The path problem (anything with ``scenario``, ``decode``, ``metrics``, ``lower``,
-        ``upper``).
+        The path problem (anything with ``scenario``, ``decode``, ``lower``, ``upper``).
     x0 : ndarray, shape (dim,)
         The seed particle.
-    settings : RefineSettings, optional
+    settings : IpoptSettings, optional
+
+    Returns
+    -------
+    planners.Polish
+        ``success`` when IPOPT converged and the path is certified; ``nfev`` counts IPOPT's
+        evaluations of the NLP objective, ``nit`` its iterations; ``extra`` has
+        ``ipopt_status``, ``rounds`` (IPOPT solves) and ``build_s`` (the NLP build, when this
+        call paid for it).
 
     Raises
     ------
     InputError
-        If ``problem`` is not a spline path problem or ``x0`` has the wrong shape.
+        If ``x0`` has the wrong shape.
     """
-    settings = settings or RefineSettings()
-    if not _is_path_problem(problem):
-        raise InputError(f"refine: problem {getattr(problem, 'name', problem)!r} is not a path")
+    settings = settings or IpoptSettings()
     x0 = np.asarray(x0, dtype=float)
     if x0.shape != (problem.dim,):
-        raise InputError(f"refine: x0 must have shape ({problem.dim},), got {x0.shape}")
-    t_start = time.perf_counter()
+        raise InputError(f"ipopt polish: x0 must have shape ({problem.dim},), got {x0.shape}")
     hits = _build.cache_info().hits
     nlp = path_nlp(problem, settings)
     build = 0.0 if _build.cache_info().hits > hits else nlp.build_time_s
-    seed = problem.metrics(x0)
-    x, status, iters, solves, reason = _certified_solve(problem, nlp, x0, settings)
+    x, status, iters, nfev, solves, reason = _certified_solve(problem, nlp, x0, settings)
+    extra = {"ipopt_status": status, "rounds": solves, "build_s": build}
     if x is None:
-        accepted, final = False, seed
-    else:
-        final = problem.metrics(x)
-        if seed["feasible"] and final["length"] > seed["length"]:
-            accepted = False
-            reason = f"refined path longer than the seed ({final['length']:.6g} > "
-            reason += f"{seed['length']:.6g})"
-        else:
-            accepted = True
-    if not accepted:
-        x, final = x0.copy(), seed
-    return Refinement(
-        x=x,
-        accepted=accepted,
-        reason=reason,
-        status=status,
-        iterations=iters,
-        rounds=solves,
-        time_s=time.perf_counter() - t_start,
-        build_time_s=build,
-        seed=seed,
-        final=final,
-    )
+        return Polish(x=x0.copy(), success=False, nfev=nfev, nit=iters, message=reason, extra=extra)
+    return Polish(x=x, success=True, nfev=nfev, nit=iters, message=reason, extra=extra)
 
 
-def _certified_solve(problem: Any, nlp: PathNLP, x0: np.ndarray, s: RefineSettings):
+def _certified_solve(problem: Any, nlp: PathNLP, x0: np.ndarray, s: IpoptSettings):
     """IPOPT, then exact clearance checks and re-solves with certification points.
 
-    Returns ``(x or None, status, iterations, solves, reason)``.
+    Returns ``(x or None, status, iterations, objective evaluations, solves, reason)``.
     """
-    from scenarios._path_problem import map_clearance
-    from scenarios._spline import clearance_where
-
     scn = problem.scenario
     lbx, ubx = np.asarray(problem.lower, float), np.asarray(problem.upper, float)
     seg = np.zeros(0, dtype=int)
     ts = np.zeros(0)
     obs = np.zeros(0, dtype=int)
     x, margin, extra_margin = x0, s.margin, s.margin
-    status, iters, warm = "not run", 0, {}
+    status, iters, nfev, warm = "not run", 0, 0, {}
     for solve in range(s.rounds + 1):
         lbg, ubg = nlp.bounds_g(margin, obs, extra_margin)
         p = nlp.parameters(seg, ts, obs, scn.centers)
@@ -495,14 +442,17 @@ def _certified_solve(problem: Any, nlp: PathNLP, x0: np.ndarray, s: RefineSettin
         except Exception as exc:  # CasADi raises RuntimeError, among others: never crash a run
             status = f"exception: {type(exc).__name__}"
             message = (str(exc).strip().splitlines() or [""])[-1]
-            return None, status, iters, solve + 1, f"ipopt raised {type(exc).__name__}: {message}"
+            reason = f"ipopt raised {type(exc).__name__}: {message}"
+            return None, status, iters, nfev, solve + 1, reason
         status = str(stats.get("return_status", "unknown"))
         iters += int(stats.get("iter_count", 0))
+        nfev += int(stats.get("n_call_nlp_f", 0))
         x_new = np.asarray(sol["x"], dtype=float).ravel()
         if not stats.get("success", False):
-            return None, status, iters, solve + 1, f"ipopt failed: {status} (solve {solve + 1})"
+            reason = f"ipopt failed: {status} (solve {solve + 1})"
+            return None, status, iters, nfev, solve + 1, reason
         if not np.all(np.isfinite(x_new)):
-            return None, status, iters, solve + 1, "ipopt returned a non-finite point"
+            return None, status, iters, nfev, solve + 1, "ipopt returned a non-finite point"
         # IPOPT relaxes bounds by ~1e-8: bring the point back into the box.
         x = np.clip(x_new, lbx, ubx)
         warm = {"lam_x0": sol["lam_x"], "lam_g0": sol["lam_g"]}
@@ -511,7 +461,7 @@ def _certified_solve(problem: Any, nlp: PathNLP, x0: np.ndarray, s: RefineSettin
         inside = float(map_clearance(K, T, scn.lower, scn.upper))
         bad = np.flatnonzero(~(cw.value > scn.d_safe))
         if not len(bad) and inside >= 0.0:
-            return x, status, iters, solve + 1, f"certified after {solve + 1} solve(s)"
+            return x, status, iters, nfev, solve + 1, f"certified after {solve + 1} solve(s)"
         if solve == s.rounds:
             break
         # Exchange step: constrain the closest point of every violating obstacle.
@@ -530,145 +480,8 @@ def _certified_solve(problem: Any, nlp: PathNLP, x0: np.ndarray, s: RefineSettin
         None,
         status,
         iters,
+        nfev,
         s.rounds + 1,
         f"not certified after {s.rounds + 1} solves (clearance {clear:.3g} vs d_safe "
         f"{scn.d_safe:g}, map clearance {inside:.3g})",
-    )
-
-
-# ----------------------------------------------------------------------------- solvers
-
-
-@dataclass(frozen=True)
-class PSOIpopt(RefineParameters, SwarmParameters):
-    """Standard PSO, then :func:`refine_path` on every run's best path (``"pso+ipopt"``).
-
-    Parameters
-    ----------
-    particles, iterations, w, c1, c2, vmax, boundary, max_nfev, target
-        Those of :class:`~planners._pso.PSO` (``iterations`` defaults to 100, the paper's).
-    max_iter, margin, rounds, samples_per_segment, length_nodes, smoothness, capacity,
-    keep_inside, tol, ipopt_options
-        Those of :class:`RefineSettings`.
-
-    Notes
-    -----
-    The result's ``x`` and ``fun`` are the kept path (refined or seed) and its fitness under
-    the problem's fitness; ``nfev``, ``nit``, ``history`` and ``initial_swarm`` are the
-    swarm's, and so are ``success`` (its stopping rule) and the start of ``message`` (the
-    refinement's outcome follows it); ``wall_time_s`` is the swarm's plus the refinement's.
-    ``extra`` has both stages (``seed_*`` for the swarm's path, the final path's figures, the
-    IPOPT status and iterations, ``refine_rounds`` = IPOPT solves, timings with
-    ``refine_build_s`` the NLP build when this run paid for it, ``refine_accepted``,
-    ``refine_reason``). On a problem that is not a spline path
-    (no ``decode``/``scenario``) the refinement is skipped and ``refine_reason`` says so.
-    """
-
-    iterations: int = 100  # the paper's; PSO's own default is 1000
-
-    name: ClassVar[str] = "pso+ipopt"
-    _swarm: ClassVar[type] = PSO
-
-    def __post_init__(self) -> None:
-        try:  # validate through the two parts, but name this solver in the message
-            swarm, settings = self.swarm(), self.settings()
-        except InputError as exc:
-            raise InputError(f"{self.name}: {str(exc).split(': ', 1)[-1]}") from None
-        for part in (swarm, settings):  # keep the normalised values (w as a tuple, ...)
-            for f in fields(part):
-                object.__setattr__(self, f.name, getattr(part, f.name))
-
-    def swarm(self) -> PSO:
-        """The swarm solver of the first stage."""
-        cls = self._swarm
-        return cls(**{f.name: getattr(self, f.name) for f in fields(cls)})
-
-    def settings(self) -> RefineSettings:
-        """The settings of the refinement stage."""
-        return RefineSettings(**{f.name: getattr(self, f.name) for f in fields(RefineSettings)})
-
-    def params(self) -> dict[str, Any]:
-        """The configuration as a plain dict (for stores and reports)."""
-        return asdict(self)
-
-    def solve(self, problem: Any, *, rng: int | np.random.Generator | None = None):
-        """Swarm, then refine its best path. The same seed gives a bit-identical result."""
-        return self.solve_many(problem, [rng])[0]
-
-    def solve_many(
-        self, problem: Any, seeds: Sequence[int | np.random.Generator | None]
-    ) -> list[OptimizeResult]:
-        """The swarm's batched runs, then one refinement per run (equal to ``solve`` per seed)."""
-        runs = self.swarm().solve_many(problem, seeds)
-        settings = self.settings()
-        return [self._refine(problem, run, settings) for run in runs]
-
-    def _refine(self, problem: Any, run: OptimizeResult, settings: RefineSettings):
-        if not _is_path_problem(problem):
-            nan = math.nan
-            extra = dict.fromkeys(_FIGURES, nan)
-            extra |= {"ipopt_status": "not run", "ipopt_iterations": 0, "refine_rounds": 0}
-            extra |= {"feasible": None, "refine_accepted": False, "swarm_time_s": run.wall_time_s}
-            extra |= {"refine_time_s": 0.0, "refine_build_s": 0.0}
-            extra["refine_reason"] = "skipped: the problem is not a spline path"
-            return _replace(run, self.name, run.x, run.fun, run.wall_time_s, run.message, extra)
-        ref = refine_path(problem, run.x, settings)
-        seed, final = ref.seed, ref.final
-        extra = {
-            "seed_length": seed["length"],
-            "seed_clearance": seed["clearance"],
-            "seed_fitness": seed["fitness"],
-            "seed_feasible": seed["feasible"],
-            "length": final["length"],
-            "clearance": final["clearance"],
-            "feasible": final["feasible"],
-            "optimality_gap": final["optimality_gap"],
-            "ipopt_status": ref.status,
-            "ipopt_iterations": ref.iterations,
-            "swarm_time_s": run.wall_time_s,
-            "refine_time_s": ref.time_s,
-            "refine_build_s": ref.build_time_s,
-            "refine_rounds": ref.rounds,
-            "refine_accepted": ref.accepted,
-            "refine_reason": ref.reason,
-        }
-        fun = final["fitness"] if ref.accepted else run.fun
-        word = "refined" if ref.accepted else "refinement rejected"
-        message = f"{run.message}; {word}: {ref.reason}"
-        wall = run.wall_time_s + ref.time_s
-        return _replace(run, self.name, ref.x, fun, wall, message, extra)
-
-
-@dataclass(frozen=True)
-class VPSOIpopt(PSOIpopt):
-    """The paper's VPSO, then :func:`refine_path` (``"vpso+ipopt"``).
-
-    All parameters of :class:`PSOIpopt`, plus ``reset_range`` of :class:`~planners._pso.VPSO`.
-    """
-
-    reset_range: tuple[float, float] = (0.25, 0.75)
-
-    name: ClassVar[str] = "vpso+ipopt"
-    _swarm: ClassVar[type] = VPSO
-
-
-_FIGURES = ("seed_length", "seed_clearance", "seed_fitness", "length", "clearance")
-_FIGURES += ("optimality_gap",)
-
-
-def _replace(run: OptimizeResult, name: str, x, fun, wall, message, extra) -> OptimizeResult:
-    return OptimizeResult(
-        x=np.asarray(x, dtype=float),
-        fun=float(fun),
-        nfev=run.nfev,
-        nit=run.nit,
-        history=run.history,
-        wall_time_s=wall,
-        solver=name,
-        problem=run.problem,
-        success=run.success,
-        message=message,
-        seed=run.seed,
-        initial_swarm=run.initial_swarm,
-        extra={**run.extra, **extra},
     )

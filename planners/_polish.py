@@ -1,0 +1,169 @@
+"""A local polish after any solver: ``Polished(base, settings)``, the shape of scipy's
+``differential_evolution(polish=True)``.
+
+The polish itself is a *capability of the problem*: a problem that can be polished has a
+method ``polish(x0, settings) -> Polish`` (for example the spline path problem, whose
+polish is an IPOPT solve of a smooth model with certified clearance). This module knows
+nothing of splines; it runs the base solver, hands its best point to the problem's
+polish, and applies scipy's acceptance rule:
+
+    keep the polished point only if the polish succeeded, the point lies in the bounds,
+    and its objective value (one evaluation of ``problem.evaluate``) is no worse than the
+    base solver's.
+
+Otherwise the base result is kept and the reason recorded. The polish's own evaluations
+(for IPOPT, its evaluations of the model's objective) are counted: the result's ``nfev``
+is the base's, plus the polish's, plus the one evaluation of the polished point, and the
+history gains one point at the end (the best after the polish, at ``nfev``).
+
+A polish method is registered by name with its settings class
+(:func:`planners.register_polisher`); ``NAME+METHOD`` then builds
+``Polished(make_solver(NAME), settings)`` for every registered solver ``NAME``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from ._problem import Problem, check_problem
+from ._result import OptimizeResult
+
+__all__ = ["Polish", "Polishable", "Polished"]
+
+
+@dataclass(frozen=True)
+class Polish:
+    """What a problem's ``polish`` returns.
+
+    Attributes
+    ----------
+    x : ndarray, shape (dim,)
+        The polished point (meaningful when ``success``).
+    success : bool
+        Whether the polish converged *and* the problem vouches for the point (a path
+        problem: the clearance is certified).
+    nfev : int
+        Evaluations the polish spent on its own model of the objective.
+    nit : int
+        Iterations of the local method.
+    message : str
+        Why it succeeded or failed (one line).
+    extra : dict
+        Problem-specific scalars (flattened into the result's ``extra`` with the prefix
+        ``polish_``).
+    """
+
+    x: np.ndarray
+    success: bool
+    nfev: int
+    nit: int
+    message: str
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@runtime_checkable
+class Polishable(Protocol):
+    """A problem that offers a local polish (the capability :class:`Polished` uses)."""
+
+    def polish(self, x0: np.ndarray, settings: Any) -> Polish: ...
+
+
+@dataclass(frozen=True)
+class Polished:
+    """Any solver followed by the problem's polish, with scipy's acceptance rule.
+
+    Parameters
+    ----------
+    base : Solver
+        The global stage (any object with ``name`` and ``solve``; ``solve_many`` is used
+        when present).
+    settings : frozen dataclass
+        The settings of a registered polish method (``settings.method`` names it, e.g.
+        ``"ipopt"``); handed to ``problem.polish``.
+
+    Notes
+    -----
+    On a problem without ``polish`` the base result is returned unchanged, except its
+    ``solver`` name and ``extra["polish_reason"]``. The result's ``extra`` holds
+    ``polish_accepted``, ``polish_reason``, ``polish_nfev``, ``polish_nit``,
+    ``polish_time_s``, ``base_fun``, ``base_time_s`` and the problem's own polish figures.
+    """
+
+    base: Any
+    settings: Any
+
+    @property
+    def name(self) -> str:
+        return f"{self.base.name}+{self.settings.method}"
+
+    def params(self) -> dict[str, Any]:
+        """The base solver's parameters and the polish settings, as one flat dict."""
+        base = self.base.params() if hasattr(self.base, "params") else {}
+        return {**base, **dataclasses.asdict(self.settings)}
+
+    def solve(
+        self, problem: Problem, *, rng: int | np.random.Generator | None = None
+    ) -> OptimizeResult:
+        """Run the base solver, then polish its best point (same seed, same result)."""
+        return self.solve_many(problem, [rng])[0]
+
+    def solve_many(
+        self, problem: Problem, seeds: Sequence[int | np.random.Generator | None]
+    ) -> list[OptimizeResult]:
+        """The base solver's batch (``solve_many`` when it has one), then one polish per run."""
+        if hasattr(self.base, "solve_many"):
+            runs = self.base.solve_many(problem, seeds)
+        else:
+            runs = [self.base.solve(problem, rng=s) for s in seeds]
+        return [self._polish(problem, run) for run in runs]
+
+    def _polish(self, problem: Problem, run: OptimizeResult) -> OptimizeResult:
+        extra = {**run.extra, "base_fun": run.fun, "base_time_s": run.wall_time_s}
+        if not isinstance(problem, Polishable):
+            extra |= {"polish_accepted": False, "polish_nfev": 0, "polish_nit": 0}
+            reason = f"skipped: problem {problem.name!r} offers no polish"
+            extra |= {"polish_time_s": 0.0, "polish_reason": reason}
+            return dataclasses.replace(run, solver=self.name, extra=extra)
+        t0 = time.perf_counter()
+        pol = problem.polish(np.asarray(run.x, dtype=float), self.settings)
+        lower, upper = check_problem(problem)
+        x = np.asarray(pol.x, dtype=float)
+        fun = float(problem.evaluate(x[None, :])[0]) if pol.success else np.nan
+        elapsed = time.perf_counter() - t0
+        nfev = run.nfev + int(pol.nfev) + (1 if pol.success else 0)
+        if not pol.success:
+            accepted, reason = False, pol.message
+        elif not np.all((x >= lower) & (x <= upper)):
+            accepted, reason = False, "polished point outside the bounds"
+        elif not fun <= run.fun:
+            accepted, reason = False, f"polished value {fun:.6g} worse than {run.fun:.6g}"
+        else:
+            accepted, reason = True, pol.message
+        best_x, best = (x, fun) if accepted else (np.asarray(run.x, dtype=float), run.fun)
+        extra |= {f"polish_{k}": v for k, v in pol.extra.items()}
+        extra |= {"polish_accepted": accepted, "polish_reason": reason}
+        extra |= {"polish_nfev": int(pol.nfev), "polish_nit": int(pol.nit)}
+        extra["polish_time_s"] = elapsed
+        word = "polished" if accepted else "polish rejected"
+        history, axis = run.history, run.history_nfev
+        if nfev > run.nfev:
+            history = np.append(history, min(best, history[-1]))
+            axis = np.append(axis, nfev)
+        return dataclasses.replace(
+            run,
+            x=best_x,
+            fun=float(best),
+            nfev=nfev,
+            history=history,
+            history_nfev=axis,
+            wall_time_s=run.wall_time_s + elapsed,
+            solver=self.name,
+            message=f"{run.message}; {word}: {reason}",
+            extra=extra,
+        )

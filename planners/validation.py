@@ -1,0 +1,177 @@
+"""Input checks and plain-value helpers shared by every package of swarmpath.
+
+Every check raises :class:`InputError` with one line, ``WHERE: KEY: PROBLEM, got VALUE``
+(``WHERE`` is a file, a solver or a command; ``KEY`` the offending key), and every echoed
+value is cut to a readable length. The command line prints such an error alone and exits
+with status 2; library callers can catch it as a :class:`ValueError`.
+
+The scalar helpers turn numpy values into what JSON (:func:`json_scalar`) and SQLite
+(:func:`sql_value`) hold.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "InputError",
+    "fail",
+    "shown",
+    "check_keys",
+    "integer",
+    "real",
+    "string",
+    "boolean",
+    "choice",
+    "real_pair",
+    "json_scalar",
+    "sql_value",
+]
+
+#: Longest echo of a bad value in an error message (characters).
+MAX_SHOWN = 80
+
+
+class InputError(ValueError):
+    """Bad user input: a value, a file, a key.
+
+    The message is one line that says what is wrong and where (file, key, value).
+    The command line prints it alone and exits with status 2; library callers can
+    catch it as a ``ValueError``.
+    """
+
+
+def shown(value: Any, limit: int = MAX_SHOWN) -> str:
+    """``repr(value)`` on one line, cut to ``limit`` characters (a 50 MB junk value must
+    not become a 50 MB error message)."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    try:
+        text = repr(value)
+    except Exception:  # a hostile __repr__
+        text = f"<{type(value).__name__}>"
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def fail(where: str, key: str, problem: str, value: Any) -> None:
+    """Raise the one-line error ``WHERE: KEY: PROBLEM, got VALUE``."""
+    prefix = f"{where}: " if where else ""
+    raise InputError(f"{prefix}{key}: {problem}, got {shown(value)}")
+
+
+def check_keys(
+    table: Any, allowed: Iterable[str], required: Iterable[str], where: str, prefix: str = ""
+) -> None:
+    """``table`` is a dict with only ``allowed`` keys and every ``required`` one."""
+    allowed = set(allowed)
+    if not isinstance(table, dict):
+        fail(where, prefix.rstrip(".") or "<top>", "must be a table", table)
+    unknown = sorted(set(map(str, table)) - allowed)
+    if unknown:
+        fail(
+            where,
+            shown(prefix + unknown[0], 60).strip("'"),
+            f"unknown key (allowed: {', '.join(sorted(allowed))})",
+            table[unknown[0]],
+        )
+    for key in required:
+        if key not in table:
+            raise InputError(f"{where}: {prefix}{key}: missing required key")
+
+
+def integer(
+    value: Any,
+    where: str,
+    key: str,
+    *,
+    minimum: int | None = None,
+    maximum: int | None = None,
+) -> int:
+    """An integer (not a bool), optionally within ``[minimum, maximum]``."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        fail(where, key, "must be an integer", value)
+    if minimum is not None and value < minimum:
+        fail(where, key, f"must be >= {minimum}", value)
+    if maximum is not None and value > maximum:
+        fail(where, key, f"must be <= {maximum}", value)
+    return int(value)
+
+
+def real(
+    value: Any,
+    where: str,
+    key: str,
+    *,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    strict: bool = False,
+) -> float:
+    """A finite number (int or float, not a bool), optionally ``>= minimum`` (``>`` with
+    ``strict``) and ``<= maximum``."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        fail(where, key, "must be a number", value)
+    try:
+        x = float(value)
+    except OverflowError:  # an integer beyond the float range
+        fail(where, key, "must be finite", value)
+    if not math.isfinite(x):
+        fail(where, key, "must be finite", value)
+    if minimum is not None and (x < minimum or (strict and x == minimum)):
+        fail(where, key, f"must be {'>' if strict else '>='} {minimum:g}", value)
+    if maximum is not None and x > maximum:
+        fail(where, key, f"must be <= {maximum:g}", value)
+    return x
+
+
+def string(value: Any, where: str, key: str) -> str:
+    """A non-empty string."""
+    if not isinstance(value, str) or not value:
+        fail(where, key, "must be a non-empty string", value)
+    return value
+
+
+def boolean(value: Any, where: str, key: str) -> bool:
+    """``True`` or ``False`` (numpy booleans included, not integers)."""
+    if not isinstance(value, bool | np.bool_):
+        fail(where, key, "must be true or false", value)
+    return bool(value)
+
+
+def choice(value: Any, options: Iterable[str], where: str, key: str) -> str:
+    """One of ``options`` (case-sensitive)."""
+    options = tuple(options)
+    if not isinstance(value, str) or value not in options:
+        fail(where, key, f"must be one of {', '.join(options)}", value)
+    return value
+
+
+def real_pair(value: Any, where: str, key: str, *, minimum: float | None = None) -> tuple:
+    """A list or tuple of two finite numbers, each optionally ``>= minimum``."""
+    if not isinstance(value, list | tuple | np.ndarray) or len(value) != 2:
+        fail(where, key, "must be a pair of 2 numbers", value)
+    return tuple(real(v, where, f"{key}[{k}]", minimum=minimum) for k, v in enumerate(value))
+
+
+def json_scalar(v: Any) -> Any:
+    """A value JSON can hold: numpy scalars become Python ones, and a non-finite float
+    becomes None (JSON has no inf or NaN)."""
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def sql_value(v: Any) -> Any:
+    """A value SQLite can hold: numpy scalars become Python ones, NaN becomes NULL
+    (infinities are kept: SQLite stores them as REAL)."""
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, float) and math.isnan(v):
+        return None
+    return v

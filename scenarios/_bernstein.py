@@ -1,0 +1,170 @@
+"""Bernstein-form kernels of the exact clearance: squared distances on Bezier pieces,
+Descartes' rule of signs by table, de Casteljau halves, and Newton on the distance's
+derivative. Steps 2 to 4 of the branch-and-bound described in ``_clearance``; every
+function works on a whole array of pieces at once.
+"""
+
+from __future__ import annotations
+
+import itertools
+from math import comb
+
+import numpy as np
+
+_NEWTON_TOL = 1e-12  # Newton error left, in the piece variable u in [0, 1]
+_FAST_NEWTON_IT = 8  # plain Newton steps before falling back to the safeguarded iteration
+_NEWTON_MAX_IT = 60  # safeguarded steps; bisection of [0, 1] to 1e-12 takes 40
+# Bernstein coefficients of the product of two cubic Bezier curves (degree 6).
+_PRODUCT_BERNSTEIN = np.array(
+    [
+        [comb(3, i) * comb(3, j) / comb(6, k) if i + j == k else 0.0 for k in range(7)]
+        for i in range(4)
+        for j in range(4)
+    ]
+)
+# de Casteljau halves of a cubic Bezier curve: rows 0-3 the left half, rows 4-7 the right.
+_HALVES = (
+    np.array(
+        [
+            [8, 0, 0, 0],
+            [4, 4, 0, 0],
+            [2, 4, 2, 0],
+            [1, 3, 3, 1],
+            [1, 3, 3, 1],
+            [0, 2, 4, 2],
+            [0, 0, 4, 4],
+            [0, 0, 0, 8],
+        ],
+        dtype=float,
+    )
+    / 8.0
+)
+
+
+def _bernstein_to_power(m: int) -> np.ndarray:
+    """``B`` with ``a = b @ B``: Bernstein coefficients ``b`` to power coefficients on [0, 1]."""
+    B = np.zeros((m + 1, m + 1))
+    for i in range(m + 1):
+        for j in range(i, m + 1):
+            B[i, j] = comb(m, i) * comb(m - i, j - i) * (-1.0) ** (j - i)
+    return B
+
+
+_B2P_CUBIC = _bernstein_to_power(3).T  # power = _B2P_CUBIC @ control points
+_D1 = _bernstein_to_power(6)[:, 1:] * np.arange(1.0, 7.0)  # Bernstein of D -> power of D'
+_D2 = _D1[:, 1:] * np.arange(1.0, 6.0)  # Bernstein of D -> power of D''
+_DG = np.concatenate((_D1, _D2, np.zeros((7, 1))), axis=1)  # both at once, D'' padded
+_POW6 = np.arange(6.0)
+_POW4 = np.arange(4.0)
+_HALVES_T = _HALVES.T
+
+
+def _bernstein_sq(P: np.ndarray) -> np.ndarray:
+    """Bernstein coefficients (m, 7) of ``|B(u)|^2`` for Bezier control points ``P`` (m, 2, 4)."""
+    # a contiguous copy of the transpose makes the batched product several times faster
+    return (P.transpose(0, 2, 1).copy() @ P).reshape(len(P), 16) @ _PRODUCT_BERNSTEIN
+
+
+def _sign_tables() -> tuple[np.ndarray, np.ndarray]:
+    """Descartes classes and control-polygon crossings of all 3^6 sign patterns of ``D'``.
+
+    A pattern ``sg`` (signs -1, 0, 1 of the 6 forward differences) has code
+    ``sg @ _SIGN_WEIGHTS`` in [-364, 364], stored at ``code % 729``. Class 1 (``single``):
+    the signs, zeros aside, run ``- ... - + ... +``, exactly one simple root of ``D'``, a
+    minimum, in the open piece. Class 2 (``unresolved``): signs not monotone, possibly several
+    roots. Class 0: no interior minimum. A zero between equal signs makes a piece unresolved,
+    which is safe. The second table holds, for class 1, the last negative difference.
+    """
+    sg = np.array(list(itertools.product((-1.0, 0.0, 1.0), repeat=6)))
+    at = (sg @ _SIGN_WEIGHTS).astype(np.intp) % 729
+    jumps = sg[:, 1:] - sg[:, :-1]
+    nondecreasing = jumps.min(axis=1) >= 0.0
+    single = nondecreasing & (sg[:, 0] < 0.0) & (sg[:, -1] > 0.0)
+    unresolved = ~nondecreasing & (jumps.max(axis=1) > 0.0)
+    cls, last = np.zeros(729, dtype=np.intp), np.zeros(729, dtype=np.intp)
+    cls[at] = np.where(single, 1, np.where(unresolved, 2, 0))
+    last[at] = np.maximum(np.count_nonzero(sg < 0.0, axis=1) - 1, 0)
+    return cls, last
+
+
+_SIGN_WEIGHTS = 3.0 ** np.arange(6)
+_SIGN_CLASS, _SIGN_LAST = _sign_tables()
+
+
+def _classify(d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Descartes' rule of signs on the Bernstein coefficients ``d`` (m, 7) of ``D`` on a piece.
+
+    The forward differences ``dd`` of ``d`` are the Bernstein coefficients of ``D'`` up to a
+    positive factor. Returns the class of every piece (see ``_sign_tables``: 1 single
+    minimum, 2 unresolved, 0 no interior minimum), ``dd`` and the sign-pattern codes. A NaN
+    difference (overflow) gives code -365, the class of all-positive signs: no minimum.
+    """
+    dd = d[:, 1:] - d[:, :-1]
+    code = np.fmax(np.sign(dd) @ _SIGN_WEIGHTS, -365.0).astype(np.intp)
+    return np.take(_SIGN_CLASS, code, mode="wrap"), dd, code
+
+
+def _polygon_root(dd: np.ndarray, code: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Zero crossing in (0, 1) of the control polygon of ``D'`` for the ``single`` rows ``s``."""
+    j = np.take(_SIGN_LAST, code[s], mode="wrap")  # the negative differences come first
+    a, b = dd[s, j], dd[s, j + 1]
+    return (j + a / (a - b)) / 5.0
+
+
+def _safeguarded_newton(G1: np.ndarray, G2: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Newton on ``D'`` with bisection fallback, bracket [0, 1] (``D'`` goes from - to +)."""
+    lo, hi = np.zeros_like(u), np.ones_like(u)
+    for _ in range(_NEWTON_MAX_IT):
+        up = u[:, None] ** _POW6
+        g = np.einsum("ij,ij->i", G1, up)
+        gp = np.einsum("ij,ij->i", G2, up[:, :5])
+        lo = np.where(g < 0.0, u, lo)
+        hi = np.where(g > 0.0, u, hi)
+        un = u - g / gp
+        un = np.where((un >= lo) & (un <= hi), un, 0.5 * (lo + hi))
+        un = np.where(g == 0.0, u, un)
+        step = np.abs(un - u).max()
+        u = un
+        if step <= _NEWTON_TOL:
+            break
+    return u
+
+
+def _minimiser(d: np.ndarray, u0: np.ndarray) -> np.ndarray:
+    """The root ``u`` in (0, 1) of ``D'`` on pieces classified ``single``, from ``u0``.
+
+    Plain Newton from the control-polygon root ``u0`` until the error left, estimated from
+    the last two steps under quadratic convergence, is below the tolerance (at most
+    ``_FAST_NEWTON_IT`` steps, at least 4: more steps at a converged root change nothing);
+    rows that did not converge, or left the piece, are redone by safeguarded Newton.
+    """
+    G = (d @ _DG).reshape(len(d), 2, 6)  # power coefficients of D' and D'' in u
+    u = u0
+    converged, left, prev2 = False, np.inf, np.inf  # prev2 is set before its first use
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for it in range(_FAST_NEWTON_IT):
+            g = np.einsum("mjk,mk->mj", G, u[:, None] ** _POW6)
+            step = g[:, 0] / g[:, 1]
+            u = u - step
+            if it < 2:  # from the polygon root, 3 to 4 steps are nearly always needed
+                continue
+            size = np.abs(step)
+            if it > 2:
+                # error left after this step: at most the step itself once converged, and
+                # about step^2 * (step / previous step^2) while converging quadratically
+                left = np.fmin(size, size**3 / prev2)
+                if left.max() <= _NEWTON_TOL:
+                    converged = True
+                    break
+            prev2 = size * size
+    if not (converged and u.min() > 0.0 and u.max() < 1.0):
+        bad = ~((left <= _NEWTON_TOL) & (u > 0.0) & (u < 1.0))
+        if bad.any():
+            u[bad] = _safeguarded_newton(G[bad, 0], G[bad, 1, :5], u0[bad])
+    return u
+
+
+def _bezier_norm(P: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``|B(u)|`` for Bezier control points ``P`` (m, 2, 4) at ``u`` (m,)."""
+    p = np.einsum("mck,mk->mc", P, (u[:, None] ** _POW4) @ _B2P_CUBIC)  # Bernstein basis
+    return np.hypot(p[:, 0], p[:, 1])

@@ -1,0 +1,469 @@
+"""Exact clearance of Ferguson spline paths from disk obstacles: a certified branch-and-bound.
+
+Paths are knots ``K`` and tangents ``T`` of shape ``(..., S + 1, 2)`` as in ``_spline``.
+
+Exact clearance
+---------------
+``clearance`` is the minimum over the whole path and over obstacles of
+``|r(t) - o| - radius``. Per segment and obstacle the squared distance ``D(t) = |r(t) - o|^2``
+is a degree-6 polynomial; its minimum on ``[0, 1]`` is at an end point or at a real root of
+the quintic ``D'``. The minimum is certified by a vectorised branch-and-bound, no sampling:
+
+1. Each segment is cut into ``subintervals`` equal pieces (8 by default); one matrix product
+   gives, for all paths, the point in the middle of each piece and the piece's cubic Bezier
+   control points. The distances from the middle points are exact values, so upper bounds.
+   The disc around the middle point that holds the four control points holds the piece
+   (convex hull), which gives a lower bound per piece and obstacle. Pieces whose lower bound
+   is not below the best upper bound of their path (or of their path and obstacle, for
+   per-obstacle minima) cannot hold the minimum and are dropped: this removes nearly all
+   (piece, obstacle) pairs before any polynomial work. The end points of the surviving
+   pieces are candidates (minima on a piece boundary, at the path ends).
+2. For each surviving pair, the Bernstein coefficients of ``D`` on the piece (degree 6) come
+   from products of the Bezier control points taken relative to the obstacle. Their forward
+   differences are, up to a positive factor, the Bernstein coefficients of ``D'``, and
+   Descartes' rule of signs on them sorts the piece: signs (zeros aside) running
+   ``- ... - + ... +`` mean exactly one simple root of ``D'`` inside, a local minimum;
+   monotone signs otherwise mean no interior minimum; anything else is unresolved. The rule
+   is applied through a table of all 3^6 sign patterns, indexed by one matrix product.
+3. Unresolved pieces (rare: several roots of ``D'`` close together) whose Bernstein lower
+   bound (the smallest coefficient) may still beat the upper bound are halved by de Casteljau
+   subdivision, all pending pieces at once; the midpoint distances join the candidates and
+   step 2 is repeated on the halves, to at most ``_MAX_DEPTH`` halvings. A piece still
+   unresolved at that width (2^-23 of a segment) lies within about its width of a cluster of
+   two or more roots of ``D'``, where ``D`` varies by O(width^3) only, so its end points give
+   the minimum to rounding.
+4. Each isolated local minimum is polished by Newton on ``D'`` in the piece variable, started
+   at the zero crossing of the Bernstein control polygon of ``D'`` (4 steps typically).
+   Iteration stops when the error left, estimated from the last two steps under quadratic
+   convergence, is below 1e-12 (checked from the fourth step on: three steps nearly never
+   suffice, and more steps at a converged root change nothing); any piece that has not
+   converged after ``_FAST_NEWTON_IT`` steps or left its piece is redone by safeguarded
+   Newton (bisection whenever a step leaves the bracket), so the root is always found.
+5. The distance at each candidate (piece end points and middles, subdivision midpoints,
+   Newton minimisers) is computed from the point ``r(t) - o`` itself, not from ``D``, so a
+   path through an obstacle centre gives ``-radius`` to rounding.
+
+The Bernstein coefficients carry rounding of order ``eps * |r - o|^2``; the classification
+in step 2 is therefore exact for a polynomial within that distance of ``D`` (Bernstein bases
+are a partition of unity), which moves the minimum by the same order only.
+
+Cost: the work is a fixed number of numpy calls (about 80, per-call overhead dominates) on
+arrays no larger than ``(2, O, subintervals, S, n_paths)``, the batch axis last so that
+elementwise work runs over long contiguous rows; one gather lays the knots out and one matrix
+product gives every point the algorithm needs. Stages with nothing to do (no unresolved piece
+left after pruning, every Newton row converged inside its piece) cost a test only. On the
+paper's configuration (20 paths, 5 segments, 7 obstacles) a call costs about 1/4 of
+``sampled_clearance`` with 50 samples per segment and about 1/20 of batched
+``numpy.linalg.eigvals`` of the 700 companion matrices; ``tests/benchmarks/bench_clearance.py``
+measures the ratios. ``length_and_clearance`` checks the inputs once and takes the
+Gauss-Legendre velocities of the length from the same matrix product.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from math import comb
+
+import numpy as np
+
+from planners.validation import InputError
+
+from ._bernstein import (
+    _HALVES_T,
+    _POW4,
+    _bernstein_sq,
+    _bezier_norm,
+    _classify,
+    _minimiser,
+    _polygon_root,
+)
+from ._spline import (
+    HERMITE,
+    LENGTH_NODES,
+    _check_nodes,
+    _check_path,
+    _coefficients,
+    _finite,
+    _gauss_legendre,
+    _layout,
+    _length_flat,
+    _power_basis,
+    path_length,
+)
+
+__all__ = ["clearance", "clearance_where", "ClearanceResult", "sampled_clearance"]
+__all__ += ["length_and_clearance"]
+
+
+_SUBINTERVALS = 8  # pieces per segment in the clearance branch-and-bound
+_MAX_DEPTH = 20  # halvings of an unresolved piece: width 2^-23 of a segment
+
+
+@dataclass(frozen=True)
+class ClearanceResult:
+    """The exact clearance of a batch of paths and where it is attained.
+
+    Attributes
+    ----------
+    value : ndarray, float
+        Minimum of ``distance - radius``; shape ``batch`` (or ``batch + (O,)`` per obstacle).
+        ``+inf`` when there are no obstacles.
+    segment : ndarray, int
+        Segment index of the minimiser, same shape as ``value`` (-1 without obstacles).
+    t : ndarray, float
+        Segment parameter of the minimiser in ``[0, 1]`` (NaN without obstacles).
+    obstacle : ndarray, int
+        Obstacle index of the minimiser (-1 without obstacles).
+    """
+
+    value: np.ndarray
+    segment: np.ndarray
+    t: np.ndarray
+    obstacle: np.ndarray
+
+
+def _check_obstacles(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    centers = (
+        np.asarray(centers, dtype=float).reshape(-1, 2)
+        if np.size(centers) == 0
+        else (np.asarray(centers, dtype=float))
+    )
+    radii = np.asarray(radii, dtype=float)
+    if centers.ndim != 2 or centers.shape[1] != 2:
+        raise InputError(f"obstacle centers must have shape (O, 2), got {centers.shape}")
+    if radii.shape != (centers.shape[0],):
+        raise InputError(f"obstacle radii must have shape ({centers.shape[0]},), got {radii.shape}")
+    if not _finite(centers, radii) or (radii.size and radii.min() < 0.0):
+        raise InputError("obstacle centers must be finite and radii finite and >= 0")
+    return centers, radii
+
+
+# --------------------------------------------------------------------------- clearance
+
+
+def sampled_clearance(
+    K: np.ndarray,
+    T: np.ndarray,
+    centers: np.ndarray,
+    radii: np.ndarray,
+    samples_per_segment: int = 50,
+) -> np.ndarray:
+    """Approximate clearance from ``samples_per_segment`` evenly spaced points per segment.
+
+    An upper bound of the exact ``clearance``; the cheap baseline of the benchmark.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        ``+inf`` without obstacles.
+    """
+    n = _check_nodes(samples_per_segment)
+    K, T = _check_path(K, T)
+    centers, radii = _check_obstacles(centers, radii)
+    if radii.size == 0:
+        return np.full(K.shape[:-2], np.inf)
+    t = np.linspace(0.0, 1.0, n)
+    X = (_power_basis(t, 0) @ _coefficients(K, T)).reshape(K.shape[:-2] + (-1, 1, 2))
+    diff = X - centers
+    dist = np.sqrt(np.einsum("...i,...i->...", diff, diff)) - radii
+    return dist.min(axis=(-2, -1))
+
+
+@functools.lru_cache(maxsize=16)
+def _tables(n: int, nodes: int = 0) -> np.ndarray:
+    """Matrix ``M`` (nodes + 9n, 4): ``M @ X`` maps ``X = [P0, P1, P0', P1']`` to, in order,
+
+    the velocity at each of ``nodes`` Gauss-Legendre nodes (no rows by default), the point at
+    the middle of each piece (n rows), each control point of each piece minus that point (4n,
+    row ``i n + k``), and the control points themselves (4n, row ``4k + i``). Piece ``k`` is
+    ``t in [k/n, (k + 1)/n]``.
+    """
+    to_bernstein = np.array(
+        [[comb(i, j) / comb(3, j) if j <= i else 0.0 for j in range(4)] for i in range(4)]
+    )
+    h = 1.0 / n
+    pieces = []
+    for k in range(n):
+        a = k * h
+        # shift[j, m]: coefficient of u^j in (a + h u)^m, so piece power coefficients in u
+        shift = np.array(
+            [
+                [comb(m, j) * a ** (m - j) * h**j if j <= m else 0.0 for m in range(4)]
+                for j in range(4)
+            ]
+        )
+        pieces.append(to_bernstein @ shift)
+    pieces = np.stack(pieces)  # (n, 4 control points, 4 power coefficients)
+    mids = ((np.arange(n) + 0.5) / n)[:, None] ** _POW4
+    offsets = (pieces - mids[:, None]).transpose(1, 0, 2).reshape(4 * n, 4)
+    rows = np.concatenate((mids, offsets, pieces.reshape(4 * n, 4))) @ HERMITE
+    return np.concatenate((_gauss_legendre(nodes)[2], rows)) if nodes else rows
+
+
+class _Best:
+    """Running minimum per key, with where it is attained when ``where`` is set."""
+
+    def __init__(self, value, seg, t, obst, where: bool):
+        self.value, self.seg, self.t, self.obst, self.where = value, seg, t, obst, where
+
+    def offer(self, key, value, seg, t, obst) -> None:
+        if not len(key):
+            return
+        if not self.where:
+            np.minimum.at(self.value, key, value)
+            return
+        order = np.lexsort((value, key))
+        ks = key[order]
+        pick = order[np.r_[True, ks[1:] != ks[:-1]]]  # the smallest value of each key
+        pick = pick[value[pick] < self.value[key[pick]]]
+        k = key[pick]
+        self.value[k], self.seg[k], self.t[k], self.obst[k] = (
+            value[pick],
+            seg[pick],
+            t[pick],
+            obst[pick],
+        )
+
+
+def _clearance_flat(
+    Z: np.ndarray, centers: np.ndarray, radii: np.ndarray, per_obstacle: bool, n: int, where: bool
+) -> _Best:
+    """Exact clearance (see the module docstring) of the paths with rows ``Z`` (2, 9n, S, B).
+
+    ``Z`` holds the rows of ``_tables(n)`` (without velocity rows) for both coordinates. The
+    results are flat over keys: a key is a path, or a (path, obstacle) pair ``b * n_obs + o``
+    when ``per_obstacle``.
+    """
+    _, _, S, nb = Z.shape
+    n_obs = radii.size
+
+    # 1. Exact distances from the middle point of every piece: upper bounds. Squared
+    # distances are minimised directly where that is monotone in the clearance (one obstacle
+    # at a time, or equal radii), which saves a square root over the largest array.
+    diff = Z[:, None, :n] - centers.T[:, :, None, None, None]
+    diff *= diff
+    sq = diff[0] + diff[1]  # (n_obs, n, S, nb)
+    squared = per_obstacle or radii.min() == radii.max()
+    work = sq if squared else np.sqrt(sq) - radii[:, None, None, None]
+    if where:
+        axis = 1 if per_obstacle else 0
+        flat = work.reshape(n_obs, n * S, nb) if per_obstacle else work.reshape(-1, nb)
+        g = flat.argmin(axis=axis)  # (n_obs, nb) or (nb,)
+        low = np.take_along_axis(flat, np.expand_dims(g, axis), axis=axis).squeeze(axis)
+    elif per_obstacle:
+        low = work.reshape(n_obs, n * S, nb).min(axis=1)
+    else:  # over obstacles first: long contiguous rows
+        low = np.minimum.reduce(work.reshape(n_obs, -1)).reshape(n * S, nb).min(axis=0)
+    if squared:
+        low = np.sqrt(low) - (radii[:, None] if per_obstacle else radii[0])
+    if where:
+        if per_obstacle:
+            k, seg = np.divmod(g.T.ravel(), S)
+            obst = np.tile(np.arange(n_obs), nb)
+        else:
+            obst, g = np.divmod(g, n * S)
+            k, seg = np.divmod(g, S)
+        best = _Best(low.T.ravel(), seg, (k + 0.5) / n, obst, True)
+    else:
+        best = _Best(low.T.ravel(), None, None, None, False)
+
+    # Disc lower bounds: a piece lies within `reach` of its middle point (the disc holds its
+    # control points), so it may hold the minimum only if that point is nearer than
+    # `reach + upper bound`. Without per-obstacle minima and with equal radii the bound is
+    # the same for every obstacle.
+    off = Z[:, n : 5 * n] * Z[:, n : 5 * n]
+    reach = np.sqrt(np.maximum.reduce((off[0] + off[1]).reshape(4, -1))).reshape(n, S, nb)
+    if squared and not per_obstacle:
+        lim = reach + (low + radii[0])
+    else:
+        lim = reach + (low + radii[:, None])[:, None, None, :]  # (n_obs, n, S, nb)
+    io, ik, isg, ib = np.unravel_index(np.flatnonzero(sq < lim * lim), sq.shape)
+    if not len(io):
+        return best
+
+    # The end points of the surviving pieces are candidates too (minima on piece boundaries,
+    # path ends); pieces that cannot hold the minimum cannot hold their end points either.
+    key0 = ib * n_obs + io if per_obstacle else ib
+    r = radii[io]
+    P = Z[:, 5 * n :].reshape(2, n, 4, S, nb)[:, ik, :, isg, ib]  # (m, 2, 4)
+    P -= centers[io][:, :, None]
+    ends = P[:, :, ::3]
+    ends = np.einsum("mcj,mcj->mj", ends, ends)
+    if where:
+        ends = np.sqrt(ends)
+        right = ends[:, 1] < ends[:, 0]
+        best.offer(key0, np.minimum(ends[:, 0], ends[:, 1]) - r, isg, (ik + right) / n, io)
+    else:  # the square root is monotone: the same value
+        np.minimum.at(best.value, key0, np.sqrt(np.minimum(ends[:, 0], ends[:, 1])) - r)
+
+    # 2. Bernstein coefficients of D on the surviving pieces, Descartes classification.
+    d = _bernstein_sq(P)
+    cls, dd, code = _classify(d)
+    s = np.flatnonzero(cls == 1)
+    src, Ps, ds, u0 = s, P[s], d[s], _polygon_root(dd, code, s)
+    pending = _pending(best, d, cls == 2, key0, r) if cls.max() > 1 else s[:0]
+    if where or len(pending):
+        lo, width = ik[s] / n, np.full(len(s), 1.0 / n)
+    if len(pending):
+        found = [(src, lo, width, Ps, ds, u0)]
+        found += _subdivide(best, pending, P, d, key0, r, ik / n, 1.0 / n, isg, io)
+        src, lo, width, Ps, ds, u0 = (np.concatenate(a) for a in zip(*found, strict=True))
+
+    # 4. Newton on every isolated minimum; 5. the exact distance at the minimiser.
+    if len(src):
+        u = _minimiser(ds, u0)
+        value = _bezier_norm(Ps, u) - r[src]
+        if where:
+            best.offer(key0[src], value, isg[src], lo + width * u, io[src])
+        else:
+            np.minimum.at(best.value, key0[src], value)
+    return best
+
+
+def _pending(best: _Best, d, unresolved, key, r) -> np.ndarray:
+    """Unresolved pieces whose Bernstein lower bound may still beat the upper bound."""
+    return np.flatnonzero(unresolved & (d.min(axis=1) < (best.value[key] + r) ** 2))
+
+
+def _subdivide(best: _Best, u, P, d, key, r, lo, width: float, isg, io) -> list:
+    """Step 3: halve the pending pieces ``u`` until they resolve, are pruned, or ``_MAX_DEPTH``.
+
+    Returns the pieces found to hold one interior minimum, as ``(src, lo, width, P, d, u0)``
+    with ``src`` indexing the arrays of the caller and ``u0`` the Newton start; offers the
+    midpoints to ``best``.
+    """
+    src = np.arange(len(P))
+    found = []
+    for _ in range(_MAX_DEPTH):
+        halves = P[u] @ _HALVES_T  # (m, 2, 8): left and right control points
+        width /= 2.0
+        mid = halves[:, :, 3]
+        mid = np.sqrt(np.einsum("ij,ij->i", mid, mid)) - r[u]
+        best.offer(key[u], mid, isg[src[u]], lo[u] + width, io[src[u]])
+        P = halves.reshape(-1, 2, 2, 4).transpose(0, 2, 1, 3).reshape(-1, 2, 4)
+        src, key, r = np.repeat(src[u], 2), np.repeat(key[u], 2), np.repeat(r[u], 2)
+        lo = (lo[u][:, None] + np.array([0.0, width])).ravel()
+        d = _bernstein_sq(P)
+        cls, dd, code = _classify(d)
+        s = np.flatnonzero(cls == 1)
+        found.append(
+            (src[s], lo[s], np.full(len(s), width), P[s], d[s], _polygon_root(dd, code, s))
+        )
+        if cls.max() < 2:
+            break
+        u = _pending(best, d, cls == 2, key, r)
+        if not len(u):
+            break
+    return found
+
+
+def _clearance(K, T, centers, radii, per_obstacle: bool, subintervals: int, where: bool):
+    K, T = _check_path(K, T)
+    centers, radii = _check_obstacles(centers, radii)
+    n = _check_nodes(subintervals)
+    batch = K.shape[:-2]
+    shape = batch + (radii.size,) if per_obstacle else batch
+    if radii.size == 0:
+        return ClearanceResult(
+            np.full(shape, np.inf), np.full(shape, -1), np.full(shape, np.nan), np.full(shape, -1)
+        )
+    best = _clearance_flat(_rows(_tables(n), K, T), centers, radii, per_obstacle, n, where)
+    if not where:
+        return best.value.reshape(shape)
+    return ClearanceResult(
+        best.value.reshape(shape),
+        best.seg.reshape(shape),
+        best.t.reshape(shape),
+        best.obst.reshape(shape),
+    )
+
+
+def _rows(M: np.ndarray, K: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """``M @ X`` for the segments of all paths: shape (2, len(M), S, B)."""
+    S = K.shape[-2] - 1
+    Z = M @ _layout(K, T)
+    return Z.reshape(2, len(M), S, Z.shape[2] // S)
+
+
+def clearance(
+    K: np.ndarray,
+    T: np.ndarray,
+    centers: np.ndarray,
+    radii: np.ndarray,
+    *,
+    per_obstacle: bool = False,
+    subintervals: int = _SUBINTERVALS,
+) -> np.ndarray:
+    """Exact clearance: minimum over the path of distance to an obstacle centre minus its radius.
+
+    See the module docstring for the certified algorithm (no sampling).
+
+    Parameters
+    ----------
+    K, T : array_like, shape (..., S + 1, 2)
+        Knots and tangents.
+    centers : array_like, shape (O, 2)
+        Obstacle centres.
+    radii : array_like, shape (O,)
+        Obstacle radii (0 for point obstacles).
+    per_obstacle : bool
+        Return the minimum for each obstacle separately instead of over all obstacles.
+    subintervals : int
+        Pieces per segment in the first pruning stage (a speed knob; every value is exact).
+
+    Returns
+    -------
+    ndarray, shape (...) or (..., O)
+        Negative inside an obstacle; ``+inf`` when ``O == 0``.
+    """
+    result = _clearance(K, T, centers, radii, per_obstacle, subintervals, False)
+    return result.value if isinstance(result, ClearanceResult) else result
+
+
+def clearance_where(
+    K: np.ndarray,
+    T: np.ndarray,
+    centers: np.ndarray,
+    radii: np.ndarray,
+    *,
+    per_obstacle: bool = False,
+    subintervals: int = _SUBINTERVALS,
+) -> ClearanceResult:
+    """Exact clearance and where it is attained (segment, parameter, obstacle).
+
+    Same parameters as ``clearance``. With ``per_obstacle=True`` every field has shape
+    ``(..., O)``: for each obstacle its closest point on the path, which is what a refiner
+    needs to add constraint points where the clearance is violated. Ties are broken
+    arbitrarily.
+    """
+    return _clearance(K, T, centers, radii, per_obstacle, subintervals, True)
+
+
+def length_and_clearance(
+    K: np.ndarray,
+    T: np.ndarray,
+    centers: np.ndarray,
+    radii: np.ndarray,
+    *,
+    nodes: int = LENGTH_NODES,
+    subintervals: int = _SUBINTERVALS,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(path_length(K, T), clearance(K, T, centers, radii))`` in one call.
+
+    The fitness of the paper needs both for every particle at every iteration; the inputs
+    are checked once and one matrix product gives the Gauss-Legendre velocities and the
+    pieces of the clearance, which saves a noticeable part of the per-call overhead.
+    """
+    nodes, n = _check_nodes(nodes), _check_nodes(subintervals)
+    K, T = _check_path(K, T)
+    centers, radii = _check_obstacles(centers, radii)
+    batch, S = K.shape[:-2], K.shape[-2] - 1
+    if radii.size == 0:
+        return path_length(K, T, nodes), np.full(batch, np.inf)
+    Z = _rows(_tables(n, nodes), K, T)
+    V = Z[:, :nodes].reshape(2, nodes, -1)
+    length = _length_flat(V, nodes, S).reshape(batch)
+    return length, _clearance_flat(Z[:, nodes:], centers, radii, False, n, False).value.reshape(
+        batch
+    )

@@ -1,0 +1,110 @@
+"""The problem kinds this package provides: benchmark functions and obstacle scenarios.
+
+Each is a :class:`planners.ProblemKind` registered under its name (see ``__init__`` and
+the entry points in ``pyproject.toml``), so study files, stores and tables handle them
+without knowing what they are::
+
+    [[problems]]                      [[problems]]
+    function = "rastrigin"            scenario = "paper"      # or a TOML file
+    dim = 30                          fitness = "paper"       # optional
+    instance = 1                      # optional
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Any
+
+from planners import Metric, ProblemKind
+from planners.validation import InputError, check_keys, choice, integer, string
+
+from ._functions import BENCHMARKS, MAX_DIM, benchmark
+from ._path_problem import FITNESSES, SplinePathProblem
+from ._scenario import list_scenarios, read_scenario_text, scenario_from_toml
+
+__all__ = ["FunctionKind", "ScenarioKind", "FUNCTION", "SCENARIO"]
+
+#: Largest accepted instance number of a benchmark function.
+MAX_INSTANCE = 1_000_000
+
+
+class FunctionKind(ProblemKind):
+    """The paper's four benchmark functions (:func:`scenarios.benchmark`)."""
+
+    name = "function"
+    key = "function"
+    keys = frozenset({"function", "dim", "instance"})
+    metrics = (Metric("error", "float", True, "final value minus the known optimum f*"),)
+
+    def parse(self, entry: dict[str, Any], where: str, base: Path) -> dict[str, Any]:
+        check_keys(entry, self.keys, ("function", "dim"), where)
+        return {
+            "function": choice(entry["function"], BENCHMARKS, where, "function"),
+            "dim": integer(entry["dim"], where, "dim", minimum=1, maximum=MAX_DIM),
+            "instance": integer(
+                entry.get("instance", 0), where, "instance", minimum=0, maximum=MAX_INSTANCE
+            ),
+        }
+
+    def build(self, options: dict[str, Any]) -> Any:
+        return benchmark(options["function"], options["dim"], options.get("instance", 0))
+
+    def measure(self, problem: Any, result: Any) -> dict[str, Any]:
+        return {"error": float(result.fun) - float(problem.f_opt)}
+
+
+class ScenarioKind(ProblemKind):
+    """Obstacle scenarios planned as Ferguson-spline paths (:class:`SplinePathProblem`).
+
+    The options carry the scenario file's content (``toml``), so a worker builds exactly
+    the scenario that was read when the study started, and an edited file cannot slip
+    into a running study; ``identity`` is the scenario's name and a digest of that content.
+    """
+
+    name = "scenario"
+    key = "scenario"
+    keys = frozenset({"scenario", "fitness"})
+    metrics = (
+        Metric("length", "float", True, "exact path length"),
+        Metric("clearance", "float", False, "exact clearance from the obstacles"),
+        Metric("feasible", "bool", False, "clearance >= d_safe and inside the map"),
+        Metric("optimality_gap", "float", True, "length / exact optimum - 1"),
+    )
+
+    def parse(self, entry: dict[str, Any], where: str, base: Path) -> dict[str, Any]:
+        check_keys(entry, self.keys, ("scenario",), where)
+        name = string(entry["scenario"], where, "scenario")
+        fitness = choice(entry.get("fitness", "paper"), FITNESSES, where, "fitness")
+        if name in list_scenarios():
+            source = f"library:{name}"
+        else:
+            path = (base / name).resolve()
+            if not path.is_file():
+                raise InputError(
+                    f"{where}: scenario: no library scenario or file named {name!r} "
+                    f"(library: {', '.join(list_scenarios())})"
+                )
+            source = str(path)
+        text = read_scenario_text(source)
+        digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+        return {"scenario": name, "source": source, "toml": text, "digest": digest} | {
+            "fitness": fitness
+        }
+
+    def build(self, options: dict[str, Any]) -> Any:
+        scenario = scenario_from_toml(options["toml"], options["source"])
+        return SplinePathProblem(scenario, fitness=options.get("fitness", "paper"))
+
+    def identity(self, options: dict[str, Any]) -> dict[str, Any]:
+        # The content, not where the file lives, identifies the problem.
+        name = Path(options["scenario"]).name
+        return {"scenario": name, "digest": options["digest"], "fitness": options["fitness"]}
+
+    def measure(self, problem: Any, result: Any) -> dict[str, Any]:
+        m = problem.metrics(result.x)
+        return {k.name: m.get(k.name) for k in self.metrics}
+
+
+FUNCTION = FunctionKind()
+SCENARIO = ScenarioKind()
