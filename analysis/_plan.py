@@ -78,11 +78,10 @@ def plan_record(out: PlanOutcome) -> dict[str, Any]:
         "message": res.message,
         "params": {k: list(v) if isinstance(v, tuple) else v for k, v in out.params.items()},
     }
-    refine = {
-        k[len("refine_") :] if k.startswith("refine_") else k: v for k, v in res.extra.items()
-    }
-    if refine:
-        record["refine"] = {k: json_scalar(v) for k, v in refine.items()}
+    polish = {k.removeprefix("polish_"): v for k, v in res.extra.items() if k.startswith("polish_")}
+    if polish:
+        polish["base_fun"] = res.extra.get("base_fun")
+        record["polish"] = {k: json_scalar(v) for k, v in polish.items()}
     return {k: json_scalar(v) for k, v in record.items()}
 
 

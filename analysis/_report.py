@@ -3,15 +3,13 @@
 The report only reads the study stores (experiment and analysis are separate): it
 runs ``paper-functions`` and ``paper-paths`` through the study harness into stores
 inside ``DIR`` (so an interrupted report resumes), then builds tables (CSV beside the
-Markdown), figures (PNG) and the claims section from those stores. Figure 3 re-solves
-run 0 of the ``paper`` scenario to draw its initial swarm; the re-solve is checked
-against the stored result.
+Markdown), figures (PNG) and the claims section from those stores. Everything it shows
+was computed by a study stage and stored: the runs, their histories, the initial swarm
+of run 0 (Figure 3) and the tracking stage's flights (the tracking table, Figure 3).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import json
 import logging
 import math
 import platform
@@ -21,6 +19,7 @@ import time
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -31,8 +30,8 @@ from matplotlib.figure import Figure
 from planners import InputError
 
 from ._plots import convergence_plot, ecdf_plot
-from ._store import read_history, read_meta, read_runs
-from ._study import run_seed, run_study
+from ._store import read_history, read_meta, read_runs, read_tracking
+from ._study import run_study
 from ._studyfile import StudyConfig, load_study
 from ._tables import comparison_table, summary_table, to_csv, to_markdown
 
@@ -195,80 +194,69 @@ def _ecdf_figure(history: pd.DataFrame, runs: pd.DataFrame, out: Path) -> str:
 
 
 # -------------------------------------------------------------------------- paths
-def _figure3(
-    cfg: StudyConfig, runs: pd.DataFrame, tracks: dict[str, tuple[Any, Any]], out: Path
-) -> str:
-    """The paper's Figure 3 on ``paper``: initial swarm, best path, robots' paths.
-
-    ``tracks`` holds the swarm runs of :func:`_tracking_table` (run 0 of ``vpso+ipopt``)."""
-    from scenarios import SplinePathProblem, load_scenario
-
+def _figure3(cfg: StudyConfig, runs: pd.DataFrame, tracking: pd.DataFrame, out: Path) -> str:
+    """The paper's Figure 3 on ``paper``: initial swarm, best path, robots' paths, all read
+    from the store (run 0 of ``vpso`` and ``vpso+ipopt``, the tracking stage's flight)."""
     from ._pathplots import plan_plot, tracking_plot
-    from ._plan import track
 
-    problem = SplinePathProblem(load_scenario("paper"))
-    seed = run_seed(cfg.seed, problem.name, 0)
-    spec = {s.label: s for s in cfg.solvers}
-    vpso = spec["vpso"].build()
-    res = vpso.solve(problem, rng=seed)
-    stored = runs[(runs["problem"] == "paper") & (runs["solver"] == "vpso") & (runs["run"] == 0)]
-    if len(stored) and not math.isclose(float(stored["fun"].iloc[0]), res.fun, rel_tol=1e-12):
-        raise RuntimeError("figure 3: the re-solved run differs from the stored one")
-    refined_row = runs[
-        (runs["problem"] == "paper") & (runs["solver"] == "vpso+ipopt") & (runs["run"] == 0)
-    ]
-    x_ref = np.array(json.loads(refined_row["x"].iloc[0])) if len(refined_row) else res.x
+    spec = next(p for p in cfg.problems if p.name == "paper")
+    problem = spec.build()
+
+    def stored(solver: str) -> Any:
+        sel = runs[(runs["problem"] == "paper") & (runs["solver"] == solver) & (runs["run"] == 0)]
+        row = sel.iloc[0]
+        return SimpleNamespace(
+            x=row["x"], initial_swarm=row["initial"], nit=int(row["nit"]), solver=solver
+        )
+
     fig = Figure(figsize=(14, 4.8), layout="constrained")
     a1, a2, a3 = fig.subplots(1, 3)
-    plan_plot(problem, res, ax=a1)
+    plan_plot(problem, stored("vpso"), ax=a1)
     a1.set_title("initial swarm and best VPSO path", fontsize="medium")
-    refined = dataclasses.replace(res, x=x_ref, solver="vpso+ipopt")
-    plan_plot(problem, refined, ax=a2, initial=False)
+    plan_plot(problem, stored("vpso+ipopt"), ax=a2, initial=False)
     a2.set_title("refined by IPOPT (certified clearance)", fontsize="medium")
-    points, tr = tracks["paper"] if "paper" in tracks else track(problem, x_ref, seed=seed)
-    tracking_plot(problem.scenario, points, tr, ax=a3)
-    a3.set_title("6 robots under PD control with attraction/repulsion", fontsize="medium")
+    flight = tracking[(tracking["problem"] == "paper") & tracking["trajectory"].notna()]
+    row = flight.iloc[0]
+    traj = row["trajectory"]
+    track = SimpleNamespace(
+        positions=np.asarray(traj["positions"]),
+        metrics=SimpleNamespace(
+            min_clearance=row["min_clearance"], min_pair_distance=row["min_pair_distance"]
+        ),
+    )
+    tracking_plot(problem.scenario, np.asarray(traj["path"]), track, ax=a3)
+    a3.set_title(
+        f"{row['robots']} robots under PD control with attraction/repulsion", fontsize="medium"
+    )
     return _save(fig, out / "figure3_paths.png")
 
 
-def _tracking_table(
-    cfg: StudyConfig, runs: pd.DataFrame
-) -> tuple[pd.DataFrame, dict[str, tuple[Any, Any]]]:
-    """Six robots on run 0 of ``vpso+ipopt`` per scenario: the metrics table, and the
-    (path points, tracking result) of each scenario for the figures."""
-    from ._plan import track
-
-    rows, tracks = [], {}
-    for spec, name in zip(cfg.problems, cfg.problem_names, strict=True):
-        problem = spec.build()
-        sel = runs[
-            (runs["problem"] == name) & (runs["solver"] == "vpso+ipopt") & (runs["status"] == "ok")
-        ]
-        if sel.empty:
-            continue
-        row = sel.sort_values("run").iloc[0]
-        x = np.array(json.loads(row["x"]))
-        points, tr = track(problem, x, robots=6, seed=int(row["seed"]))
-        tracks[name] = (points, tr)
-        m = tr.metrics
-        rows.append(
-            {
-                "scenario": name,
-                "path_feasible": bool(row["feasible"]),
-                "path_clearance": float(row["clearance"]),
-                "d_safe": problem.scenario.d_safe,
-                "robots": tr.robots,
-                "centre_rms_error": m.centre_rms_error,
-                "centre_max_error": m.centre_max_error,
-                "min_pair_distance": m.min_pair_distance,
-                "min_robot_clearance": m.min_clearance,
-                "max_swarm_radius": m.max_swarm_radius,
-                "goal_time_s": m.goal_time,
-                "collision_free": m.collision_free,
-                "robots_separated": m.robots_separated,
-            }
-        )
-    return pd.DataFrame(rows), tracks
+def _tracking_table(tracking: pd.DataFrame) -> pd.DataFrame:
+    """The tracking stage's first flight (spawn seed 0 of the first tracked run) per
+    scenario, in the columns of the report's table."""
+    if tracking.empty:
+        return pd.DataFrame()
+    first = (
+        tracking[tracking["spawn"] == 0].sort_values("run").groupby("problem", sort=False).head(1)
+    )
+    table = pd.DataFrame(
+        {
+            "scenario": first["problem"],
+            "path_feasible": first["path_feasible"].astype(bool),
+            "path_clearance": first["path_clearance"],
+            "d_safe": first["d_safe"],
+            "robots": first["robots"],
+            "centre_rms_error": first["centre_rms_error"],
+            "centre_max_error": first["centre_max_error"],
+            "min_pair_distance": first["min_pair_distance"],
+            "min_robot_clearance": first["min_clearance"],
+            "max_swarm_radius": first["max_swarm_radius"],
+            "goal_time_s": first["goal_time"],
+            "collision_free": first["collision_free"].astype(bool),
+            "robots_separated": first["robots_separated"].astype(bool),
+        }
+    )
+    return table.reset_index(drop=True)
 
 
 def _path_claims(paths: pd.DataFrame, tracking: pd.DataFrame) -> list[Claim]:
@@ -336,14 +324,13 @@ def build_report(
     to_csv(checkpoints, out / "functions_checkpoints.csv")
 
     pruns = read_runs(pdb)
-    extra = pruns["extra"].map(lambda s: json.loads(s) if isinstance(s, str) else {})
-    pruns["refine_time_s"] = extra.map(lambda e: e.get("refine_time_s", np.nan))
     psummary = _path_summary(pruns)
     pcompare = comparison_table(pruns, metric="length")
     to_csv(psummary, out / "paths_summary.csv")
     to_csv(pcompare, out / "paths_comparison.csv")
-    tracking, tracks = _tracking_table(pcfg, pruns)
-    fig3 = _figure3(pcfg, pruns, tracks, out)
+    flights = read_tracking(pdb)
+    tracking = _tracking_table(flights)
+    fig3 = _figure3(pcfg, pruns, flights, out)
     to_csv(tracking, out / "tracking.csv")
     claims += _path_claims(pruns, tracking)
 
@@ -489,9 +476,10 @@ def _markdown(**k: Any) -> str:
     ]
     for cfg, db, wall in k["configs"]:
         meta = read_meta(db)
+        hashes = ", ".join(f"`{h}`" for h in meta["cells"]["hash"].head(3))
         lines.append(
-            f"- study `{cfg.name}`: master seed {cfg.seed}, configuration hash "
-            f"`{meta['config_hash']}`, store `{db.name}` (not committed), run time {wall:.1f} s"
+            f"- study `{cfg.name}`: master seed {cfg.seed}, {len(meta['cells'])} cells (hashes "
+            f"{hashes}, ...), store `{db.name}` (not committed), run time {wall:.1f} s"
         )
     lines.append(f"- total wall time: {k['wall']:.1f} s")
     lines.append("")

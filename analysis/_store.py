@@ -1,35 +1,49 @@
-"""The study store: one SQLite file per study (stdlib ``sqlite3``, WAL mode).
+"""The study store: one SQLite file that grows cell by cell (stdlib ``sqlite3``).
 
-Schema
-------
+Schema (every table readable with ``sqlite3`` or pandas alone)
+------------------------------------------------------------
 ``meta(key, value)``
-    ``config`` (the canonical configuration as JSON), ``config_hash``, ``name``,
+    ``schema`` (= ``swarmpath-store-2``), ``name`` (of the study that created it),
     ``created``, ``swarmpath_version``.
+``cells(problem, solver, hash, kind, config, metrics)``
+    One row per (problem, solver label) cell: the hash of its configuration, the problem
+    kind, the configuration as JSON (problem identity, solver name and every parameter,
+    master seed, budget) and the kind's declared metrics as JSON
+    (``[{"name", "type", "lower_is_better"}, ...]``). A study adds cells; a cell whose
+    configuration changed is refused.
 ``runs``
-    One row per finished run, primary key ``(problem, solver, run)``: ``seed``,
-    ``fun``, ``nfev``, ``nit``, ``wall_time_s``, ``status`` (``"ok"`` or
-    ``"failed: ..."``), ``message``, ``success``, ``f_opt``, the path metrics
-    ``length``, ``clearance``, ``feasible``, ``optimality_gap`` (NULL for functions),
-    ``extra`` (JSON of any other scalars the solver reported) and ``x`` (the best
-    position as a JSON list: for a path, its spline parameters).
-``history``
-    The convergence history of each run, same key: ``nfev`` and ``best`` as
-    little-endian int64 / float64 arrays (BLOBs), one entry per iteration
-    (``best[0]`` after the initial swarm). :func:`read_history` returns it in
-    long form, one row per iteration.
+    One row per finished run, key ``(problem, solver, run)``: ``seed``, ``status``
+    (``"ok"`` or ``"failed: ..."``), ``fun``, ``f_opt``, ``nfev``, ``nit``, ``budget``
+    (the study's ``max_nfev``, NULL if none), ``wall_time_s``, ``success``, ``message``,
+    ``x`` (JSON list), ``extra`` (JSON object of the solver's other scalars), ``initial``
+    (JSON, the initial swarm of run 0, for figures) and ``code`` (fingerprint of the code
+    that computed the run: version and source digests; see ``_study.code_fingerprint``).
+``metrics(problem, solver, run, name, value)``
+    The problem kind's metrics of each run (booleans as 0/1); :func:`read_runs` restores
+    their types and puts them in columns.
+``history(problem, solver, run, point, nfev, best)``
+    The convergence history of each run, one row per point: evaluations spent and best
+    value so far.
+``tracking(problem, solver, run, spawn, row)``
+    The tracking stage: one row per (path, spawn seed), the metrics as JSON.
 
-Writes come from one process (the study driver); every finished batch of runs is
-one transaction, so a killed study loses at most the runs in flight.
+Writes come from one process (the study driver, which holds an exclusive lock on the
+file while it runs); every finished batch of runs is one transaction, so a killed study
+loses at most the runs in flight. The file is in WAL mode while a study writes and is
+switched back to a plain rollback journal when the writer closes, so no ``-wal``/``-shm``
+files are left beside it and read-only copies can be read.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import logging
 import math
+import os
 import sqlite3
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from contextlib import closing
 from pathlib import Path
 from typing import Any
@@ -37,89 +51,157 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from planners import InputError
+from planners.validation import InputError, json_scalar, shown, sql_value
 
-__all__ = ["Store", "read_runs", "read_history", "read_meta", "RUN_COLUMNS"]
+__all__ = ["Store", "read_runs", "read_history", "read_meta", "read_cells", "read_tracking"]
+__all__ += ["SCHEMA", "RUN_COLUMNS"]
 
 log = logging.getLogger(__name__)
+
+SCHEMA = "swarmpath-store-2"
 
 RUN_COLUMNS = [
     "problem",
     "solver",
     "run",
     "seed",
+    "status",
     "fun",
+    "f_opt",
     "nfev",
     "nit",
+    "budget",
     "wall_time_s",
-    "status",
-    "message",
     "success",
-    "f_opt",
-    "length",
-    "clearance",
-    "feasible",
-    "optimality_gap",
-    "extra",
+    "message",
     "x",
+    "extra",
+    "initial",
+    "code",
 ]
 
-_SCHEMA = """
+_SCHEMA_SQL = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS runs (
-    problem TEXT NOT NULL, solver TEXT NOT NULL, run INTEGER NOT NULL, seed INTEGER NOT NULL,
-    fun REAL, nfev INTEGER, nit INTEGER, wall_time_s REAL, status TEXT NOT NULL, message TEXT,
-    success INTEGER, f_opt REAL, length REAL, clearance REAL, feasible INTEGER,
-    optimality_gap REAL, extra TEXT, x TEXT,
-    PRIMARY KEY (problem, solver, run)
+CREATE TABLE IF NOT EXISTS cells (
+    problem TEXT NOT NULL, solver TEXT NOT NULL, hash TEXT NOT NULL, kind TEXT NOT NULL,
+    config TEXT NOT NULL, metrics TEXT NOT NULL, PRIMARY KEY (problem, solver)
 );
+CREATE TABLE IF NOT EXISTS runs (
+    problem TEXT NOT NULL, solver TEXT NOT NULL, run INTEGER NOT NULL, seed TEXT NOT NULL,
+    status TEXT NOT NULL, fun REAL, f_opt REAL, nfev INTEGER, nit INTEGER, budget INTEGER,
+    wall_time_s REAL, success INTEGER, message TEXT, x TEXT, extra TEXT, initial TEXT,
+    code TEXT, PRIMARY KEY (problem, solver, run)
+);
+CREATE TABLE IF NOT EXISTS metrics (
+    problem TEXT NOT NULL, solver TEXT NOT NULL, run INTEGER NOT NULL, name TEXT NOT NULL,
+    value REAL, PRIMARY KEY (problem, solver, run, name)
+) WITHOUT ROWID;
 CREATE TABLE IF NOT EXISTS history (
-    problem TEXT NOT NULL, solver TEXT NOT NULL, run INTEGER NOT NULL,
-    nfev BLOB NOT NULL, best BLOB NOT NULL,
-    PRIMARY KEY (problem, solver, run)
+    problem TEXT NOT NULL, solver TEXT NOT NULL, run INTEGER NOT NULL, point INTEGER NOT NULL,
+    nfev INTEGER NOT NULL, best REAL, PRIMARY KEY (problem, solver, run, point)
+) WITHOUT ROWID;
+CREATE TABLE IF NOT EXISTS tracking (
+    problem TEXT NOT NULL, solver TEXT NOT NULL, run INTEGER NOT NULL, spawn INTEGER NOT NULL,
+    row TEXT NOT NULL, PRIMARY KEY (problem, solver, run, spawn)
 );
 """
 
+_TABLES = {
+    "meta": {"key", "value"},
+    "cells": {"problem", "solver", "hash", "kind", "config", "metrics"},
+    "runs": set(RUN_COLUMNS),
+    "metrics": {"problem", "solver", "run", "name", "value"},
+    "history": {"problem", "solver", "run", "point", "nfev", "best"},
+    "tracking": {"problem", "solver", "run", "spawn", "row"},
+}
 
-def _connect(path: Path) -> sqlite3.Connection:
-    con = sqlite3.connect(path, timeout=30.0)
-    con.execute("PRAGMA journal_mode=WAL")
-    con.execute("PRAGMA synchronous=NORMAL")  # WAL + NORMAL: durable at each checkpoint
-    return con
 
-
-def _sql_value(v: Any) -> Any:
-    if isinstance(v, np.generic):
-        v = v.item()
-    if isinstance(v, float) and math.isnan(v):
+def _json(value: Any) -> str | None:
+    if value is None:
         return None
-    return v
+    return json.dumps(value, sort_keys=True, default=json_scalar, allow_nan=False)
+
+
+def _jsonable(value: Any) -> Any:
+    """Plain JSON data: arrays to lists, numpy scalars and non-finite floats via json_scalar."""
+    if isinstance(value, np.ndarray):
+        return [_jsonable(v) for v in value.tolist()]
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    return json_scalar(value)
+
+
+def _describe(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 class Store:
-    """Write side of a study store (the driver process owns it).
+    """Write side of a study store (the study driver owns it, holding a lock).
 
     Parameters
     ----------
     path : path-like
-        The SQLite file; created if absent.
+        The SQLite file; created if absent. A file that is not a swarmpath store (another
+        application's SQLite database, a corrupt file) is refused untouched.
+    wait : bool
+        If another process holds the store, wait for it (True) or refuse at once (False).
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, *, wait: bool = False) -> None:
         self.path = Path(path)
         if self.path.is_dir():
             raise InputError(f"--db {self.path}: is a directory")
         if not self.path.parent.is_dir():
             raise InputError(f"--db {self.path}: directory {self.path.parent} does not exist")
+        existed = self.path.exists() and self.path.stat().st_size > 0
         try:
-            self._con = _connect(self.path)
-            self._con.executescript(_SCHEMA)
+            self._lock = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise InputError(f"--db {self.path}: cannot open ({exc.strerror})") from None
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+        except BlockingIOError:
+            os.close(self._lock)
+            raise InputError(
+                f"--db {self.path}: another swarmpath study is writing to this store; "
+                "wait for it to finish (its runs will be kept) or use another --db"
+            ) from None
+        try:
+            self._con = sqlite3.connect(self.path, timeout=30.0)
+            if existed:
+                _check_store(self._con, self.path)
+            self._con.execute("PRAGMA journal_mode=WAL")
+            self._con.execute("PRAGMA synchronous=NORMAL")  # WAL + NORMAL: durable at checkpoints
+            self._con.executescript(_SCHEMA_SQL)
+            if not existed:
+                self._set_meta({"schema": SCHEMA, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
         except sqlite3.DatabaseError as exc:
-            raise InputError(f"--db {self.path}: not a study store ({exc})") from None
-        _check_schema(self._con, self.path)
+            self._release()
+            raise InputError(f"--db {self.path}: not a study store ({_describe(exc)})") from None
+        except InputError:
+            self._release()
+            raise
+
+    def _release(self) -> None:
+        con = getattr(self, "_con", None)
+        if con is not None:
+            con.close()
+            self._con = None
+        if self._lock is not None:
+            os.close(self._lock)  # releases the flock
+            self._lock = None
 
     def close(self) -> None:
-        self._con.close()
+        """Checkpoint, leave WAL mode (no ``-wal``/``-shm`` files remain) and unlock."""
+        if getattr(self, "_con", None) is not None:
+            try:
+                self._con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+                self._con.execute("PRAGMA journal_mode=DELETE")
+            except sqlite3.DatabaseError as exc:  # pragma: no cover - disk trouble at exit
+                log.warning("%s: could not leave WAL mode: %s", self.path, _describe(exc))
+        self._release()
 
     def __enter__(self) -> Store:
         return self
@@ -127,147 +209,302 @@ class Store:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def bind(self, config: dict[str, Any], config_hash: str, version: str) -> None:
-        """Tie the store to one configuration, or refuse a different one."""
-        meta = dict(self._con.execute("SELECT key, value FROM meta"))
-        if "config_hash" in meta:
-            stored_version = meta.get("swarmpath_version")
-            if stored_version != version:
-                log.warning(
-                    "%s was written by swarmpath %s, this is %s: resumed runs may differ from "
-                    "the stored ones if the algorithms changed",
-                    self.path,
-                    stored_version,
-                    version,
-                )
-            if meta["config_hash"] != config_hash:
-                raise InputError(
-                    f"--db {self.path}: holds study {meta.get('name')!r} with configuration "
-                    f"hash {meta['config_hash']}, but this configuration hashes to "
-                    f"{config_hash}; use another --db file to run a changed study"
-                )
-            return
+    def _set_meta(self, items: dict[str, str]) -> None:
         with self._con:
-            self._con.executemany(
-                "INSERT INTO meta VALUES (?, ?)",
-                [
-                    ("config", json.dumps(config, sort_keys=True)),
-                    ("config_hash", config_hash),
-                    ("name", config["name"]),
-                    ("created", time.strftime("%Y-%m-%dT%H:%M:%S%z")),
-                    ("swarmpath_version", version),
-                ],
-            )
+            self._con.executemany("INSERT OR REPLACE INTO meta VALUES (?, ?)", items.items())
 
-    def done(self) -> set[tuple[str, str, int]]:
+    def bind(self, name: str, cells: Sequence[Any], kinds: dict[str, Any], version: str) -> int:
+        """Add the study's cells, refusing one whose configuration changed.
+
+        Parameters
+        ----------
+        name : str
+            The study's name (recorded once, when the store is new).
+        cells : sequence of :class:`analysis._studyfile.Cell`
+        kinds : dict
+            Problem name -> its problem kind (for the declared metrics).
+        version : str
+            The swarmpath version (recorded; a store keeps growing across versions, the
+            code fingerprint of each run tells which rows are stale).
+
+        Returns
+        -------
+        int
+            How many cells were new.
+        """
+        stored = {
+            (p, s): h for p, s, h in self._con.execute("SELECT problem, solver, hash FROM cells")
+        }
+        new = []
+        for cell in cells:
+            old = stored.get((cell.problem, cell.solver))
+            if old is None:
+                kind = kinds[cell.problem]
+                metrics = [
+                    {"name": m.name, "type": m.type, "lower_is_better": m.lower_is_better}
+                    for m in kind.metrics
+                ]
+                row = (cell.problem, cell.solver, cell.hash, kind.name)
+                new.append((*row, _json(cell.config), _json(metrics)))
+            elif old != cell.hash:
+                raise InputError(
+                    f"--db {self.path}: cell (problem {cell.problem!r}, solver {cell.solver!r}) "
+                    f"is stored with another configuration (hash {old}, now {cell.hash}); give "
+                    "the changed solver a new label, or use another --db"
+                )
+        meta = {"swarmpath_version": version}
+        if not self._con.execute("SELECT 1 FROM meta WHERE key = 'name'").fetchone():
+            meta["name"] = name
+        with self._con:
+            self._con.executemany("INSERT INTO cells VALUES (?, ?, ?, ?, ?, ?)", new)
+            self._con.executemany("INSERT OR REPLACE INTO meta VALUES (?, ?)", meta.items())
+        return len(new)
+
+    def done(self, *, stale_codes: dict[tuple[str, str], str] | None = None) -> set:
         """Keys ``(problem, solver, run)`` of the runs stored as finished (``status = 'ok'``).
 
-        Failed runs are not done: a resumed study runs them again (and replaces them)."""
-        return set(self._con.execute("SELECT problem, solver, run FROM runs WHERE status = 'ok'"))
+        Failed runs are not done (a resumed study runs them again). With ``stale_codes``
+        (cell -> the current code fingerprint) runs computed by other code are not done
+        either (``--recompute-stale``).
+        """
+        rows = self._con.execute("SELECT problem, solver, run, code FROM runs WHERE status = 'ok'")
+        if stale_codes is None:
+            return {(p, s, r) for p, s, r, _ in rows}
+        return {(p, s, r) for p, s, r, c in rows if stale_codes.get((p, s), c) == c}
 
     def write(self, records: Iterable[dict[str, Any]]) -> int:
-        """Store finished runs (one transaction). Each record is a row plus
-        ``history_nfev`` and ``history_best`` arrays. Returns the number stored."""
-        rows, hist = [], []
+        """Store finished runs (one transaction). Each record is a ``runs`` row plus
+        ``metrics`` (dict) and ``history_nfev``/``history_best`` arrays."""
+        rows, metric_rows, hist, keys = [], [], [], []
         for rec in records:
-            rows.append(tuple(_sql_value(rec.get(c)) for c in RUN_COLUMNS))
-            key = (rec["problem"], rec["solver"], rec["run"])
-            nfev = np.asarray(rec.get("history_nfev", []), dtype="<i8").tobytes()
-            best = np.asarray(rec.get("history_best", []), dtype="<f8").tobytes()
-            hist.append((*key, nfev, best))
+            key = (rec["problem"], rec["solver"], int(rec["run"]))
+            keys.append(key)
+            row = dict(rec)
+            for col in ("x", "extra", "initial"):
+                value = row.get(col)
+                row[col] = None if value is None else _json(_jsonable(value))
+            row["seed"] = str(row["seed"])
+            rows.append(tuple(sql_value(row.get(c)) for c in RUN_COLUMNS))
+            for name, value in (rec.get("metrics") or {}).items():
+                value = None if value is None else float(value)
+                metric_rows.append((*key, name, sql_value(value)))
+            nfev = np.asarray(rec.get("history_nfev", []), dtype=np.int64)
+            best = np.asarray(rec.get("history_best", []), dtype=float)
+            hist += [
+                (*key, i, int(n), sql_value(float(b)))
+                for i, (n, b) in enumerate(zip(nfev, best, strict=True))
+            ]
         marks = ", ".join("?" * len(RUN_COLUMNS))
         with self._con:
+            for table in ("metrics", "history"):
+                self._con.executemany(
+                    f"DELETE FROM {table} WHERE problem = ? AND solver = ? AND run = ?", keys
+                )
             self._con.executemany(f"INSERT OR REPLACE INTO runs VALUES ({marks})", rows)
-            self._con.executemany("INSERT OR REPLACE INTO history VALUES (?, ?, ?, ?, ?)", hist)
+            self._con.executemany("INSERT INTO metrics VALUES (?, ?, ?, ?, ?)", metric_rows)
+            self._con.executemany("INSERT INTO history VALUES (?, ?, ?, ?, ?, ?)", hist)
         return len(rows)
 
+    def tracked(self) -> set[tuple[str, str, int, int]]:
+        """Keys of the stored tracking rows."""
+        return set(self._con.execute("SELECT problem, solver, run, spawn FROM tracking"))
 
-def _check_schema(con: sqlite3.Connection, path: Path) -> None:
-    """Refuse an SQLite file whose tables are not a study store's."""
-    want = {
-        "runs": set(RUN_COLUMNS),
-        "history": {"problem", "solver", "run", "nfev", "best"},
-        "meta": {"key", "value"},
-    }
-    for table, cols in want.items():
+    def write_tracking(self, rows: Iterable[tuple[str, str, int, int, dict]]) -> None:
+        """Store tracking rows ``(problem, solver, run, spawn, metrics)`` (one transaction)."""
+        data = [(*key, _json(_jsonable(row))) for *key, row in rows]
+        with self._con:
+            self._con.executemany("INSERT OR REPLACE INTO tracking VALUES (?, ?, ?, ?, ?)", data)
+
+
+# ----------------------------------------------------------------------------- reading
+def _check_store(con: sqlite3.Connection, path: Path) -> None:
+    """Refuse an SQLite file that is not a swarmpath store, before writing anything."""
+    tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+    if "meta" not in tables:
+        what = f"it has tables {', '.join(sorted(tables))}" if tables else "it is empty"
+        raise InputError(f"--db {path}: not a swarmpath study store ({what})")
+    schema = dict(con.execute("SELECT key, value FROM meta")).get("schema")
+    if schema != SCHEMA:
+        raise InputError(
+            f"--db {path}: written by an older swarmpath (store format {schema or '1'}, this "
+            f"is {SCHEMA}); run the study into a new --db"
+        )
+    for table, cols in _TABLES.items():
         have = {row[1] for row in con.execute(f"PRAGMA table_info({table})")}
         if not cols <= have:
-            missing = sorted(cols - have)
-            raise InputError(
-                f"--db {path}: not a study store (table {table} lacks {', '.join(missing)})"
-            )
+            missing = ", ".join(sorted(cols - have))
+            raise InputError(f"--db {path}: not a study store (table {table} lacks {missing})")
 
 
 def _open_read(path: str | Path) -> sqlite3.Connection:
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"--db {path}: no such study store")
     if path.is_dir():
         raise InputError(f"--db {path}: is a directory")
+    if not path.is_file():
+        raise InputError(f"--db {shown(str(path))}: no such study store")
     try:
         con = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=30.0)
-        con.execute("SELECT 1 FROM runs LIMIT 1")
+        try:
+            _check_store(con, path)
+        except sqlite3.OperationalError:
+            # A read-only file or folder that a writer left in WAL mode: read it as immutable.
+            con.close()
+            con = sqlite3.connect(f"file:{path}?mode=ro&immutable=1", uri=True)
+            _check_store(con, path)
+        con.execute("SELECT count(*) FROM runs").fetchone()
     except sqlite3.DatabaseError as exc:
-        raise InputError(f"--db {path}: not a study store ({exc})") from None
-    _check_schema(con, path)
+        reason = _describe(exc)
+        if "locked" in reason:
+            raise InputError(f"--db {path}: the store is locked by a writer; retry") from None
+        raise InputError(f"--db {path}: not a readable study store ({reason})") from None
     return con
 
 
+def _paths(paths: str | Path | Sequence[str | Path]) -> list[Path]:
+    if isinstance(paths, str | Path):
+        return [Path(paths)]
+    return [Path(p) for p in paths]
+
+
 def read_meta(path: str | Path) -> dict[str, Any]:
-    """The store's metadata; ``config`` is parsed from JSON."""
+    """The store's metadata (``meta`` as a dict) and its cells under ``cells``."""
     with closing(_open_read(path)) as con:
         meta = dict(con.execute("SELECT key, value FROM meta"))
-    if "config" in meta:
-        meta["config"] = json.loads(meta["config"])
+    meta["cells"] = read_cells(path)
     return meta
 
 
-def read_runs(path: str | Path) -> pd.DataFrame:
-    """The ``runs`` table, sorted by problem, solver and run, in study order."""
-    with closing(_open_read(path)) as con:
-        df = pd.read_sql_query("SELECT * FROM runs ORDER BY rowid", con)
-    for col in ("success", "feasible"):
-        df[col] = df[col].astype("float")
-    for col in ("fun", "f_opt", "length", "clearance", "optimality_gap", "wall_time_s"):
-        df[col] = df[col].astype(float)
-    return _study_order(df, path).reset_index(drop=True)
+def read_cells(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
+    """The cells of one or more stores: problem, solver, hash, kind, config (dict),
+    metrics (list of dicts); one row per cell (the first store's, if several hold it)."""
+    frames = []
+    for path in _paths(paths):
+        with closing(_open_read(path)) as con:
+            frames.append(pd.read_sql_query("SELECT * FROM cells ORDER BY rowid", con))
+    cells = pd.concat(frames, ignore_index=True).drop_duplicates(["problem", "solver"])
+    for col in ("config", "metrics"):
+        cells[col] = cells[col].map(json.loads)
+    return cells.reset_index(drop=True)
 
 
-def _study_order(df: pd.DataFrame, path: str | Path) -> pd.DataFrame:
-    """Sort by the configuration's problem and solver order, then run."""
-    cfg = read_meta(path).get("config", {})
-    solvers = [s["label"] for s in cfg.get("solvers", [])]
-    problems = list(dict.fromkeys(df["problem"]))
-    problems = cfg.get("problem_names", problems)
+def metric_types(cells: pd.DataFrame) -> dict[str, dict[str, Any]]:
+    """Metric name -> its declaration (type, lower_is_better) over the given cells."""
+    out: dict[str, dict[str, Any]] = {}
+    for decl in cells["metrics"]:
+        for m in decl:
+            out.setdefault(m["name"], m)
+    return out
+
+
+def read_runs(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
+    """The runs of one or more stores with their metrics as typed columns, in study order.
+
+    ``success`` is boolean, ``x`` an array, ``extra`` a dict, ``seed`` an integer, and each
+    declared metric a column of its type (``bool`` as pandas' nullable boolean). Runs held
+    by several stores are kept once if they agree and refused with one line if they differ.
+    """
+    frames = []
+    for path in _paths(paths):
+        with closing(_open_read(path)) as con:
+            runs = pd.read_sql_query("SELECT * FROM runs ORDER BY rowid", con)
+            metrics = pd.read_sql_query("SELECT * FROM metrics", con)
+        if len(metrics):
+            wide = metrics.pivot_table(
+                index=["problem", "solver", "run"], columns="name", values="value", dropna=False
+            )
+            runs = runs.merge(wide.reset_index(), on=["problem", "solver", "run"], how="left")
+        frames.append(runs.assign(_store=str(path)))
+    runs = _merge(frames)
+    cells = read_cells(paths)
+    for name, decl in metric_types(cells).items():
+        if name not in runs.columns:
+            runs[name] = np.nan
+        col = runs[name].astype(float)
+        if decl["type"] == "bool":
+            runs[name] = col.map(lambda v: pd.NA if math.isnan(v) else bool(v)).astype("boolean")
+        elif decl["type"] == "int":
+            runs[name] = col.astype("Int64")
+        else:
+            runs[name] = col
+    runs["success"] = runs["success"].fillna(0).astype(bool)
+    runs["seed"] = runs["seed"].map(int)
+    for col in ("fun", "f_opt", "wall_time_s"):
+        runs[col] = runs[col].astype(float)
+    runs["x"] = runs["x"].map(
+        lambda s: np.array(json.loads(s), dtype=float) if isinstance(s, str) else None
+    )
+    runs["extra"] = runs["extra"].map(lambda s: json.loads(s) if isinstance(s, str) else {})
+    runs["initial"] = runs["initial"].map(
+        lambda s: np.array(json.loads(s)) if isinstance(s, str) else None
+    )
+    return _study_order(runs, cells).reset_index(drop=True)
+
+
+def _merge(frames: list[pd.DataFrame]) -> pd.DataFrame:
+    """Concatenate the runs of several stores; identical duplicates kept once."""
+    runs = pd.concat(frames, ignore_index=True)
+    if len(frames) == 1:
+        return runs.drop(columns="_store")
+    key = ["problem", "solver", "run"]
+    dup = runs.duplicated(key, keep=False)
+    if dup.any():
+        for _, group in runs[dup].groupby(key, sort=False):
+            a, b = group.iloc[0], group.iloc[1:]
+            same = (b["seed"] == a["seed"]) & (
+                b["fun"].fillna(np.inf) == np.nan_to_num(a["fun"], nan=np.inf)
+            )
+            if not same.all():
+                p, s, r = a[key]
+                raise InputError(
+                    f"--db: run {r} of ({p!r}, {s!r}) differs between {a['_store']} and "
+                    f"{b['_store'].iloc[0]}; read them separately"
+                )
+        runs = runs.drop_duplicates(key, keep="first")
+    return runs.drop(columns="_store")
+
+
+def _study_order(df: pd.DataFrame, cells: pd.DataFrame) -> pd.DataFrame:
+    """Sort by the cells' order (problems, then solvers, as first stored), then run."""
+    problems = list(dict.fromkeys(cells["problem"]))
+    solvers = list(dict.fromkeys(cells["solver"]))
     prank = {p: i for i, p in enumerate(problems)}
     srank = {s: i for i, s in enumerate(solvers)}
-    key = df["problem"].map(prank).fillna(len(prank)).astype(int) * 10_000 + df["solver"].map(
-        srank
-    ).fillna(len(srank)).astype(int)
-    return df.assign(_k=key).sort_values(["_k", "run"], kind="stable").drop(columns="_k")
+    pk = df["problem"].map(prank).fillna(len(prank)).astype(int)
+    sk = df["solver"].map(srank).fillna(len(srank)).astype(int)
+    return (
+        df.assign(_p=pk, _s=sk)
+        .sort_values(["_p", "_s", "run"], kind="stable")
+        .drop(columns=["_p", "_s"])
+    )
 
 
-def read_history(path: str | Path) -> pd.DataFrame:
-    """The convergence histories in long form: problem, solver, run, iteration, nfev, best."""
+def read_history(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
+    """The convergence histories in long form: problem, solver, run, iteration (the
+    point's index), nfev (evaluations spent) and best (best value so far)."""
     frames = []
-    with closing(_open_read(path)) as con:
-        for problem, solver, run, nfev_b, best_b in con.execute(
-            "SELECT problem, solver, run, nfev, best FROM history ORDER BY rowid"
-        ):
-            best = np.frombuffer(best_b, dtype="<f8")
-            nfev = np.frombuffer(nfev_b, dtype="<i8")
+    for path in _paths(paths):
+        with closing(_open_read(path)) as con:
             frames.append(
-                pd.DataFrame(
-                    {
-                        "problem": problem,
-                        "solver": solver,
-                        "run": run,
-                        "iteration": np.arange(best.size),
-                        "nfev": nfev,
-                        "best": best,
-                    }
+                pd.read_sql_query(
+                    "SELECT problem, solver, run, point AS iteration, nfev, best FROM history "
+                    "ORDER BY problem, solver, run, point",
+                    con,
                 )
             )
-    if not frames:
-        return pd.DataFrame(columns=["problem", "solver", "run", "iteration", "nfev", "best"])
-    return pd.concat(frames, ignore_index=True)
+    hist = pd.concat(frames, ignore_index=True)
+    if len(frames) > 1:
+        hist = hist.drop_duplicates(["problem", "solver", "run", "iteration"])
+    hist["best"] = hist["best"].astype(float)
+    return hist.reset_index(drop=True)
+
+
+def read_tracking(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
+    """The tracking stage's rows: problem, solver, run, spawn and the stored metrics."""
+    rows = []
+    for path in _paths(paths):
+        with closing(_open_read(path)) as con:
+            for p, s, r, k, row in con.execute(
+                "SELECT problem, solver, run, spawn, row FROM tracking ORDER BY rowid"
+            ):
+                rows.append({"problem": p, "solver": s, "run": r, "spawn": k, **json.loads(row)})
+    return pd.DataFrame(rows)

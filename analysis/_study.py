@@ -19,7 +19,7 @@ what is stored.
 from __future__ import annotations
 
 import functools
-import json
+import hashlib
 import logging
 import math
 import os
@@ -37,18 +37,16 @@ from typing import Any
 
 import numpy as np
 
-from planners import InputError
-from planners.validation import json_scalar
+from planners import Counted, check_result, problem_kind
+from planners.validation import InputError, json_scalar
 
 from ._store import Store
 from ._studyfile import ProblemSpec, SolverSpec, StudyConfig
 
 __all__ = ["run_seed", "Task", "plan_tasks", "execute_task", "run_study", "StudyOutcome"]
-__all__ += ["WorkerLost"]
+__all__ += ["WorkerLost", "code_fingerprint"]
 
 log = logging.getLogger(__name__)
-
-_PATH_METRICS = ("length", "clearance", "feasible", "optimality_gap")
 
 
 def run_seed(master: int, problem: str, run: int) -> int:
@@ -59,13 +57,21 @@ def run_seed(master: int, problem: str, run: int) -> int:
 
 @dataclass(frozen=True)
 class Task:
-    """A batch of runs of one solver on one problem (picklable, for any executor)."""
+    """A batch of runs of one solver on one problem (picklable, for any executor).
+
+    The problem travels as its self-contained spec (a scenario's file content included),
+    so a worker never re-reads a file that may have changed since the study started.
+    """
 
     problem: ProblemSpec
-    problem_name: str
     solver: SolverSpec
     runs: tuple[int, ...]
     seeds: tuple[int, ...]
+    budget: int | None = None
+
+    @property
+    def problem_name(self) -> str:
+        return self.problem.name
 
 
 def plan_tasks(
@@ -74,13 +80,20 @@ def plan_tasks(
     """The tasks that produce every run not yet in ``done``, ``batch`` runs each."""
     tasks = []
     size = batch or config.runs
-    for spec, pname in zip(config.problems, config.problem_names, strict=True):
-        seeds = [run_seed(config.seed, pname, r) for r in range(config.runs)]
-        for solver in config.solvers:
-            todo = [r for r in range(config.runs) if (pname, solver.label, r) not in done]
+    for spec in config.problems:
+        todo_any = [
+            (s, [r for r in range(config.runs) if (spec.name, s.label, r) not in done])
+            for s in config.solvers
+        ]
+        if not any(t for _, t in todo_any):
+            continue
+        seeds = [run_seed(config.seed, spec.name, r) for r in range(config.runs)]
+        for solver, todo in todo_any:
             for k in range(0, len(todo), size):
                 chunk = tuple(todo[k : k + size])
-                tasks.append(Task(spec, pname, solver, chunk, tuple(seeds[r] for r in chunk)))
+                tasks.append(
+                    Task(spec, solver, chunk, tuple(seeds[r] for r in chunk), config.max_nfev)
+                )
     return tasks
 
 
@@ -95,82 +108,133 @@ def _solver(spec: SolverSpec) -> Any:
     return spec.build()
 
 
-def execute_task(task: Task) -> list[dict[str, Any]]:
-    """Run a task and return one record per run (a row plus its history arrays).
+@functools.lru_cache(maxsize=64)
+def _package_digest(module_name: str) -> str:
+    """SHA-256 of the source files of the top-level package (or module) ``module_name``."""
+    top = module_name.split(".")[0]
+    mod = sys.modules.get(top)
+    files: list[Path] = []
+    if mod is not None and getattr(mod, "__path__", None):
+        for root in mod.__path__:
+            files += sorted(Path(root).rglob("*.py"))
+    elif mod is not None and getattr(mod, "__file__", None):
+        files = [Path(mod.__file__)]
+    h = hashlib.sha256(top.encode())
+    for f in files:
+        h.update(f.read_bytes())
+    return h.hexdigest()[:12]
 
-    A solver that raises does not stop the study: its runs are recorded with
-    ``status = "failed: ..."``.
-    """
-    problem, solver = _problem(task.problem), _solver(task.solver)
-    try:
-        if hasattr(solver, "solve_many"):
-            results = solver.solve_many(problem, list(task.seeds))
-        else:
-            results = [solver.solve(problem, rng=s) for s in task.seeds]
-    except Exception as exc:  # recorded, not raised: one bad solver must not sink a study
-        log.debug("task failed:\n%s", traceback.format_exc())
-        status = f"failed: {type(exc).__name__}: {exc}"
-        return [
-            {
-                "problem": task.problem_name,
-                "solver": task.solver.label,
-                "run": r,
-                "seed": s,
-                "status": status[:500],
-            }
-            for r, s in zip(task.runs, task.seeds, strict=True)
-        ]
-    metrics = getattr(problem, "metrics", None)
-    f_opt = getattr(problem, "f_opt", None)
-    n = getattr(solver, "particles", None)
-    records = []
-    for r, s, res in zip(task.runs, task.seeds, results, strict=True):
-        row = res.to_row()
-        extra = {k: v for k, v in row.items() if k not in _ROW_KEYS}
-        rec = {
+
+def code_fingerprint(solver: Any, kind: Any) -> str:
+    """The code a run was computed with: the swarmpath version and digests of the source
+    of the packages that define the solver (and a polished solver's base) and the problem
+    kind. A stored run whose fingerprint differs from today's is *stale*."""
+    parts = [_version()]
+    objs = [solver, getattr(solver, "base", None), kind]
+    for obj in objs:
+        if obj is not None:
+            parts.append(_package_digest(type(obj).__module__))
+    return "/".join(dict.fromkeys(parts))
+
+
+def _failed(task: Task, status: str, runs=None) -> list[dict[str, Any]]:
+    pairs = zip(task.runs, task.seeds, strict=True)
+    return [
+        {
             "problem": task.problem_name,
             "solver": task.solver.label,
             "run": r,
             "seed": s,
-            "fun": row["fun"],
-            "nfev": row["nfev"],
-            "nit": row["nit"],
-            "wall_time_s": row["wall_time_s"],
-            "status": "ok",
-            "message": row["message"],
-            "success": int(bool(row["success"])),
-            "f_opt": f_opt,
+            "status": status[:500],
+            "budget": task.budget,
         }
-        if metrics is not None:
-            m = metrics(res.x)
-            rec.update({k: m.get(k) for k in _PATH_METRICS})
-            rec["feasible"] = int(bool(rec["feasible"]))
-        for k in _PATH_METRICS:  # a solver's own figures (refined paths) take precedence
-            if k in extra:
-                rec[k] = extra.pop(k)
-        if metrics is None:  # not a path problem: no path figures, whatever a solver said
-            rec.update(dict.fromkeys(_PATH_METRICS))
-        elif rec.get("feasible") is not None:
-            rec["feasible"] = int(bool(rec["feasible"]))
-        rec["extra"] = _json_extra(extra)
-        rec["x"] = json.dumps(np.asarray(res.x, dtype=float).tolist())
-        hist = np.asarray(res.history, dtype=float)
-        rec["history_best"] = hist
-        rec["history_nfev"] = (
-            n * (np.arange(hist.size) + 1) if n else np.linspace(0, res.nfev, hist.size)
-        ).astype(np.int64)
-        records.append(rec)
+        for r, s in pairs
+        if runs is None or r in runs
+    ]
+
+
+def execute_task(task: Task) -> list[dict[str, Any]]:
+    """Run a task and return one record per run (a row, its metrics and its history).
+
+    A solver that raises, or returns a malformed result (see
+    :func:`planners.check_result`: its ``nfev`` must equal the evaluations the problem
+    saw, its history must carry ``history_nfev``), does not stop the study: its runs are
+    recorded with ``status = "failed: ..."`` and the reason.
+    """
+    problem, solver = _problem(task.problem), _solver(task.solver)
+    kind = problem_kind(task.problem.kind)
+    where = f"solver {task.solver.label!r} on {task.problem_name!r}"
+    counted = [Counted(problem) for _ in task.seeds]
+    try:
+        if hasattr(solver, "solve_many"):
+            results = solver.solve_many(counted[0], list(task.seeds))
+            seen = [None] * len(results)
+            if len(results) != len(task.seeds):
+                raise InputError(f"{where}: solve_many returned {len(results)} results")
+            total = counted[0].seen
+            claimed = sum(r.nfev - int(r.extra.get("polish_nfev", 0) or 0) for r in results)
+            if total != claimed:
+                raise InputError(
+                    f"{where}: reports {claimed} evaluations over the batch but the problem "
+                    f"evaluated {total}"
+                )
+        else:
+            results = [solver.solve(c, rng=s) for c, s in zip(counted, task.seeds, strict=True)]
+            seen = [c.seen for c in counted]
+    except InputError as exc:
+        return _failed(task, f"failed: {exc}")
+    except Exception as exc:  # recorded, not raised: one bad solver must not sink a study
+        log.debug("task failed:\n%s", traceback.format_exc())
+        return _failed(task, f"failed: {type(exc).__name__}: {exc}")
+    code = code_fingerprint(solver, kind)
+    records = []
+    for r, s, res, n_seen in zip(task.runs, task.seeds, results, seen, strict=True):
+        try:
+            check_result(res, n_seen, where=where)
+        except InputError as exc:
+            records += _failed(task, f"failed: {exc}", runs={r})
+            continue
+        records.append(_record(task, r, s, res, problem, kind, code))
     return records
+
+
+def _record(task: Task, r: int, s: int, res: Any, problem: Any, kind: Any, code: str) -> dict:
+    """The stored record of one finished run."""
+    row = res.to_row()
+    extra = {k: v for k, v in row.items() if k not in _ROW_KEYS}
+    hist, axis = res.history, res.history_nfev
+    if task.budget is not None and axis[-1] > task.budget:
+        # A solver that overshot its budget: the stored history stops at the budget.
+        keep = axis <= task.budget
+        hist, axis = hist[keep], axis[keep]
+    f_opt = getattr(problem, "f_opt", None)
+    initial = res.initial_swarm if r == 0 and res.initial_swarm is not None else None
+    return {
+        "problem": task.problem_name,
+        "solver": task.solver.label,
+        "run": r,
+        "seed": s,
+        "status": "ok",
+        "fun": row["fun"],
+        "f_opt": None if f_opt is None else float(f_opt),
+        "nfev": row["nfev"],
+        "nit": row["nit"],
+        "budget": task.budget,
+        "wall_time_s": row["wall_time_s"],
+        "success": int(bool(row["success"])),
+        "message": row["message"],
+        "x": np.asarray(res.x, dtype=float),
+        "extra": {k: json_scalar(v) for k, v in extra.items()} or None,
+        "initial": initial,
+        "code": code,
+        "metrics": kind.measure(problem, res),
+        "history_best": hist,
+        "history_nfev": axis,
+    }
 
 
 _ROW_KEYS = {"problem", "solver", "seed", "fun", "nfev", "nit", "wall_time_s", "success"}
 _ROW_KEYS |= {"message"}
-
-
-def _json_extra(extra: dict[str, Any]) -> str | None:
-    if not extra:
-        return None
-    return json.dumps({k: json_scalar(v) for k, v in extra.items()}, sort_keys=True)
 
 
 @dataclass(frozen=True)
@@ -182,7 +246,9 @@ class StudyOutcome:
     ran: int
     failed: int
     wall_time_s: float
-    config_hash: str
+    new_cells: int = 0
+    stale: int = 0
+    tracked: int = 0
 
 
 def _version() -> str:
@@ -192,9 +258,23 @@ def _version() -> str:
         return "0+unknown"
 
 
+#: Most worker processes (more than the cores only adds memory and start-up time).
+MAX_WORKERS = 256
+
+
 def default_batch(total_runs: int, runs: int, workers: int) -> int:
     """Runs per task: large for vectorised speed, small enough to feed every worker."""
     return max(1, min(runs, 30, math.ceil(total_runs / (4 * max(1, workers)))))
+
+
+def current_codes(config: StudyConfig) -> dict[tuple[str, str], str]:
+    """The code fingerprint each cell of ``config`` would be computed with today."""
+    codes = {}
+    for spec in config.problems:
+        kind = problem_kind(spec.kind)
+        for s in config.solvers:
+            codes[(spec.name, s.label)] = code_fingerprint(_solver(s), kind)
+    return codes
 
 
 def run_study(
@@ -205,16 +285,19 @@ def run_study(
     scheduler: str | None = None,
     batch: int | None = None,
     progress: bool = True,
+    recompute_stale: bool = False,
+    wait: bool = False,
     on_task: Callable[[int], None] | None = None,
 ) -> StudyOutcome:
-    """Run every run of ``config`` not yet in the store ``db``.
+    """Run every run of ``config`` not yet in the store ``db``, then the tracking stage.
 
     Parameters
     ----------
     config : StudyConfig
         From :func:`load_study`.
     db : path-like
-        The SQLite store (created if absent; refused if it holds another configuration).
+        The SQLite store: created if absent, grown by the new cells and runs if present
+        (a cell whose configuration changed is refused).
     workers : int, optional
         Local processes (default: the number of cores); 1 runs serially in this process.
     scheduler : str, optional
@@ -224,17 +307,26 @@ def run_study(
         Runs per task (default :func:`default_batch`).
     progress : bool
         Show a tqdm progress bar on stderr.
+    recompute_stale : bool
+        Recompute stored runs whose code fingerprint differs from today's.
+    wait : bool
+        Wait for another study holding the store instead of refusing at once.
     on_task : callable, optional
         Called with the number of runs stored after each task (tests use it).
     """
     t0 = time.perf_counter()
     if workers is None:
         workers = os.cpu_count() or 1
-    if workers < 1:
-        raise InputError(f"--workers must be >= 1, got {workers}")
-    with Store(db) as store:
-        store.bind(config.canonical(), config.hash, _version())
-        done = store.done()
+    if not 1 <= workers <= MAX_WORKERS:
+        raise InputError(f"--workers must be between 1 and {MAX_WORKERS}, got {workers}")
+    cells = config.cells()
+    kinds = {p.name: problem_kind(p.kind) for p in config.problems}
+    with Store(db, wait=wait) as store:
+        new_cells = store.bind(config.name, cells, kinds, _version())
+        codes = current_codes(config)
+        done_any = store.done()
+        done = store.done(stale_codes=codes) if recompute_stale else done_any
+        stale = len(done_any - done)
         total = config.runs * len(config.problems) * len(config.solvers)
         size = batch or default_batch(total, config.runs, 1 if scheduler else workers)
         tasks = plan_tasks(config, done, size)
@@ -262,7 +354,14 @@ def run_study(
                     on_task(len(records))
         finally:
             bar.close()
-    return StudyOutcome(total, skipped, ran, failed, time.perf_counter() - t0, config.hash)
+        tracked = 0
+        if config.tracking is not None:
+            from ._stages import run_tracking_stage
+
+            tracked = run_tracking_stage(config, store)
+    return StudyOutcome(
+        total, skipped, ran, failed, time.perf_counter() - t0, new_cells, stale, tracked
+    )
 
 
 def _execute(tasks: list[Task], workers: int, scheduler: str | None) -> Iterator[list[dict]]:

@@ -4,23 +4,34 @@ A study is a TOML file::
 
     name = "functions-30d"
     seed = 2026            # master seed
-    runs = 30              # independent runs per (problem, solver)
+    runs = 30              # independent runs per (problem, solver) cell
+    max_nfev = 20000       # optional: the same evaluation budget for every solver
     [[problems]]
-    function = "rastrigin"
+    function = "rastrigin" # a problem kind's key: function | scenario | bbob | a plugin's
     dim = 30
     instance = 0           # optional
     [[problems]]
     scenario = "paper"     # a library name or a path relative to this file
-    fitness = "paper"      # optional, see scenarios.SplinePathProblem
     [[solvers]]
-    name = "vpso"          # any registered solver: pso | vpso | pso+ipopt | vpso+ipopt
+    name = "vpso"          # any solver name: vpso | de | vpso+ipopt | package.module:Name
     label = "vpso"         # optional, defaults to name; must be unique in the study
     particles = 20
-    iterations = 1000
-    # any other parameter of that solver
+    iterations = 1000      # any other parameter of that solver
+    [tracking]             # optional: a stage that flies robots along stored paths
+    solver = "vpso+ipopt"  # the label whose paths are tracked
+    runs = 1               # the first RUNS runs of every path problem
+    spawn_seeds = 10       # spawn layouts per path
+    robots = 6
 
-Shipped studies live in ``analysis/studies/`` and load by name. Every error is one
-line naming the file, the key and the value (:class:`planners.InputError`).
+Problems are parsed by their registered problem kind (:func:`planners.problem_kind`):
+``kind = NAME`` names it explicitly, otherwise the kind whose key the entry has, and a
+value ``"NAME:rest"`` (``function = "bbob:f3"``) hands ``rest`` to kind ``NAME``.
+
+The unit of configuration is a *cell*, one (problem, solver-with-parameters) pair:
+:meth:`StudyConfig.cells` gives each cell's configuration and hash, so a store can grow
+by new cells and runs while refusing a cell whose parameters changed. Shipped studies
+live in ``analysis/studies/`` and load by name. Every error is one line naming the file,
+the key and the value (:class:`planners.InputError`).
 """
 
 from __future__ import annotations
@@ -33,59 +44,108 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from planners import InputError, make_solver
-from planners.validation import check_keys, fail, integer, string
+from planners import make_solver, problem_kind, problem_kinds
+from planners.validation import InputError, check_keys, fail, integer, shown, string
 
-__all__ = ["StudyConfig", "ProblemSpec", "SolverSpec", "load_study", "list_studies"]
+__all__ = [
+    "StudyConfig",
+    "ProblemSpec",
+    "SolverSpec",
+    "TrackingStage",
+    "Cell",
+    "load_study",
+    "list_studies",
+    "parse_study",
+    "MAX_RUNS",
+]
 
-_TOP = {"name", "description", "seed", "runs", "problems", "solvers"}
-_FUNCTION_KEYS = {"function", "dim", "instance"}
-_SCENARIO_KEYS = {"scenario", "fitness"}
+_TOP = {"name", "description", "seed", "runs", "problems", "solvers", "max_nfev", "tracking"}
+_TRACKING = {"solver", "runs", "spawn_seeds", "robots", "speed"}
+#: Most runs per cell a study may ask for (seeds are derived per run up front).
+MAX_RUNS = 100_000
+#: Longest study file read (bytes).
+MAX_STUDY_BYTES = 1 << 20
+
+
+def _freeze(value: Any) -> Any:
+    """A hashable copy of a TOML value (lists become tuples, tables sorted item tuples)."""
+    if isinstance(value, list):
+        return tuple(_freeze(v) for v in value)
+    if isinstance(value, dict):
+        return tuple(sorted((k, _freeze(v)) for k, v in value.items()))
+    return value
+
+
+def _thaw(value: Any) -> Any:
+    """Plain JSON-able data of a frozen value (tuples become lists)."""
+    if isinstance(value, tuple):
+        return [_thaw(v) for v in value]
+    return value
 
 
 @dataclass(frozen=True)
 class ProblemSpec:
-    """One problem of a study, in a form a worker process can rebuild it from.
+    """One problem of a study, in a form any process can rebuild it from.
 
-    ``kind`` is ``"function"`` or ``"scenario"``; ``options`` holds the keys of the
-    study file (with a scenario path made absolute). ``digest`` fingerprints a
-    scenario file's content, so an edited scenario changes the study's hash.
+    ``kind`` names its registered problem kind, ``options`` are the kind's validated,
+    self-contained options (a scenario's file content included) and ``name`` the
+    problem's name (its key in the store).
     """
 
     kind: str
     options: tuple[tuple[str, Any], ...]
-    digest: str = ""
+    name: str
 
     def build(self) -> Any:
         """The :class:`planners.Problem` this spec describes."""
-        opts = dict(self.options)
-        if self.kind == "function":
-            from scenarios import benchmark
+        return problem_kind(self.kind).build(dict(self.options))
 
-            return benchmark(opts["function"], opts["dim"], opts.get("instance", 0))
-        from scenarios import SplinePathProblem, load_scenario
-
-        return SplinePathProblem(load_scenario(opts["scenario"]), fitness=opts.get("fitness"))
-
-    def canonical(self) -> dict[str, Any]:
-        out = {"kind": self.kind, **dict(self.options)}
-        if self.kind == "scenario":
-            # The file's content, not where it lives, identifies the problem.
-            out["scenario"] = Path(out["scenario"]).name
-            out["digest"] = self.digest
-        return out
+    def identity(self) -> dict[str, Any]:
+        """What identifies the problem in a cell's configuration."""
+        kind = problem_kind(self.kind)
+        return {
+            "kind": self.kind,
+            **{k: _thaw(v) for k, v in kind.identity(dict(self.options)).items()},
+        }
 
 
 @dataclass(frozen=True)
 class SolverSpec:
-    """One solver of a study: registered name, unique label and parameters."""
+    """One solver of a study: its name (any resolvable form), unique label and parameters."""
 
     name: str
     label: str
     params: tuple[tuple[str, Any], ...]
 
     def build(self) -> Any:
-        return make_solver(self.name, **_untuple(dict(self.params)))
+        return make_solver(self.name, **{k: v for k, v in self.params})
+
+    def full_params(self) -> dict[str, Any]:
+        """Every parameter of the built solver, defaults included (what a cell records)."""
+        solver = self.build()
+        params = solver.params() if hasattr(solver, "params") else dict(self.params)
+        return {k: _thaw(_freeze(v)) for k, v in params.items()}
+
+
+@dataclass(frozen=True)
+class TrackingStage:
+    """The optional tracking stage: robots fly along the stored paths of one solver."""
+
+    solver: str
+    runs: int = 1
+    spawn_seeds: int = 10
+    robots: int = 6
+    speed: float = 1.0
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One (problem, solver) pair of a study with its configuration and hash."""
+
+    problem: str
+    solver: str
+    config: dict[str, Any]
+    hash: str
 
 
 @dataclass(frozen=True)
@@ -97,34 +157,35 @@ class StudyConfig:
     runs: int
     problems: tuple[ProblemSpec, ...]
     solvers: tuple[SolverSpec, ...]
-    problem_names: tuple[str, ...]
     description: str = ""
     source: str = "<string>"
-
-    def canonical(self) -> dict[str, Any]:
-        """The configuration as plain data (what the hash is taken of)."""
-        solvers = []
-        for s in self.solvers:
-            solver = s.build()
-            full = solver.params() if hasattr(solver, "params") else dict(s.params)
-            solvers.append({"name": s.name, "label": s.label, "params": _jsonable(full)})
-        return {
-            "name": self.name,
-            "seed": self.seed,
-            "runs": self.runs,
-            "problems": [p.canonical() for p in self.problems],
-            "problem_names": list(self.problem_names),
-            "solvers": solvers,
-        }
+    max_nfev: int | None = None
+    tracking: TrackingStage | None = None
 
     @property
-    def hash(self) -> str:
-        """A short SHA-256 of :meth:`canonical`; the store refuses another one."""
-        text = json.dumps(self.canonical(), sort_keys=True)
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
+    def problem_names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.problems)
+
+    def cells(self) -> list[Cell]:
+        """Every (problem, solver) cell with its configuration and a short SHA-256 of it."""
+        out = []
+        solvers = [(s, s.full_params()) for s in self.solvers]
+        for p in self.problems:
+            ident = p.identity()
+            for s, params in solvers:
+                config = {
+                    "problem": ident,
+                    "solver": {"name": s.name, "params": params},
+                    "seed": self.seed,
+                    "max_nfev": self.max_nfev,
+                }
+                text = json.dumps(config, sort_keys=True, default=str)
+                digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+                out.append(Cell(p.name, s.label, config, digest))
+        return out
 
     def with_overrides(self, *, runs: int | None = None, iterations: int | None = None):
-        """A copy with fewer runs or iterations (for quick reports and smoke tests)."""
+        """A copy with other runs or iterations (for quick reports and smoke tests)."""
         new = self
         if runs is not None:
             new = replace(new, runs=runs)
@@ -140,56 +201,42 @@ def _with(params: tuple[tuple[str, Any], ...], **changes: Any) -> tuple[tuple[st
     return tuple(sorted({**dict(params), **changes}.items()))
 
 
-def _untuple(params: dict[str, Any]) -> dict[str, Any]:
-    return {k: tuple(v) if isinstance(v, list) else v for k, v in params.items()}
-
-
-def _jsonable(params: dict[str, Any]) -> dict[str, Any]:
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in params.items()}
-
-
-def _freeze(value: Any) -> Any:
-    return tuple(value) if isinstance(value, list) else value
+def _kind_of(entry: dict[str, Any], where: str) -> tuple[Any, dict[str, Any]]:
+    """The problem kind of a study entry, and the entry as that kind reads it."""
+    kinds = problem_kinds()
+    if "kind" in entry:
+        name = string(entry["kind"], where, "kind")
+        kind = problem_kind(name)
+        return kind, {k: v for k, v in entry.items() if k != "kind"}
+    for kind in kinds.values():
+        value = entry.get(kind.key)
+        if value is None:
+            continue
+        prefix, sep, rest = value.partition(":") if isinstance(value, str) else ("", "", "")
+        if sep and prefix in kinds and prefix != kind.name:
+            other = kinds[prefix]
+            moved = {k: v for k, v in entry.items() if k != kind.key}
+            return other, {other.key: rest, **moved}
+        return kind, entry
+    keys = ", ".join(sorted(k.key for k in kinds.values()))
+    fail(where, "<entry>", f"needs one of the keys {keys} (or kind = NAME)", entry)
 
 
 def _parse_problem(entry: Any, i: int, where: str, base: Path) -> ProblemSpec:
-    prefix = f"problems[{i}]."
-    if isinstance(entry, dict) and "function" in entry:
-        check_keys(entry, _FUNCTION_KEYS, ("function", "dim"), where, prefix)
-        opts = {
-            "function": string(entry["function"], where, prefix + "function"),
-            "dim": integer(entry["dim"], where, prefix + "dim", minimum=1),
-            "instance": integer(entry.get("instance", 0), where, prefix + "instance", minimum=0),
-        }
-        spec = ProblemSpec("function", tuple(opts.items()))
-    elif isinstance(entry, dict) and "scenario" in entry:
-        check_keys(entry, _SCENARIO_KEYS, ("scenario",), where, prefix)
-        name = string(entry["scenario"], where, prefix + "scenario")
-        opts = {"scenario": name}
-        if "fitness" in entry:
-            opts["fitness"] = string(entry["fitness"], where, prefix + "fitness")
-        from scenarios import list_scenarios
-
-        if name in list_scenarios():
-            text = resources.files("scenarios").joinpath("library", f"{name}.toml").read_text()
-        else:
-            path = (base / name).resolve()
-            if not path.is_file():
-                fail(where, prefix + "scenario", "no library scenario or file of that name", name)
-            opts["scenario"] = str(path)
-            text = path.read_text()
-        digest = hashlib.sha256(text.encode()).hexdigest()[:16]
-        spec = ProblemSpec("scenario", tuple(opts.items()), digest)
-    else:
-        fail(where, f"problems[{i}]", "needs a 'function' or a 'scenario' key", entry)
+    at = f"{where}: problems[{i}]"
+    if not isinstance(entry, dict):
+        fail(where, f"problems[{i}]", "must be a table", entry)
+    kind, entry = _kind_of(entry, at)
+    options = kind.parse(entry, at, base)
+    spec = ProblemSpec(kind.name, tuple(sorted((k, _freeze(v)) for k, v in options.items())), "")
     try:
-        spec.build()
+        name = str(spec.build().name)
     except InputError as exc:
-        raise InputError(f"{where}: problems[{i}]: {exc}") from None
-    return spec
+        raise InputError(f"{at}: {exc}") from None
+    return replace(spec, name=name)
 
 
-def _parse_solver(entry: Any, i: int, where: str) -> SolverSpec:
+def _parse_solver(entry: Any, i: int, where: str, max_nfev: int | None) -> SolverSpec:
     prefix = f"solvers[{i}]."
     if not isinstance(entry, dict):
         fail(where, f"solvers[{i}]", "must be a table", entry)
@@ -198,31 +245,59 @@ def _parse_solver(entry: Any, i: int, where: str) -> SolverSpec:
     name = string(entry["name"], where, prefix + "name")
     label = string(entry.get("label", name), where, prefix + "label")
     params = {k: _freeze(v) for k, v in entry.items() if k not in ("name", "label")}
+    if max_nfev is not None:
+        if "max_nfev" in params and params["max_nfev"] != max_nfev:
+            fail(
+                where, prefix + "max_nfev", "differs from the study's max_nfev", params["max_nfev"]
+            )
+        params["max_nfev"] = max_nfev
     spec = SolverSpec(name, label, tuple(sorted(params.items())))
     try:
         spec.build()
     except InputError as exc:
-        raise InputError(f"{where}: solvers[{i}]: {exc}") from None
-    except TypeError as exc:  # a factory that is not a dataclass rejecting a keyword
-        raise InputError(f"{where}: solvers[{i}]: {exc}") from None
+        raise InputError(f"{where}: solvers[{i}] ({shown(label)}): {exc}") from None
     return spec
 
 
+def _parse_tracking(data: Any, where: str, labels: list[str]) -> TrackingStage:
+    check_keys(data, _TRACKING, ("solver",), where, "tracking.")
+    solver = string(data["solver"], where, "tracking.solver")
+    if solver not in labels:
+        fail(
+            where,
+            "tracking.solver",
+            f"is not a solver label of the study ({', '.join(labels)})",
+            solver,
+        )
+    return TrackingStage(
+        solver=solver,
+        runs=integer(data.get("runs", 1), where, "tracking.runs", minimum=1, maximum=1000),
+        spawn_seeds=integer(
+            data.get("spawn_seeds", 10), where, "tracking.spawn_seeds", minimum=1, maximum=1000
+        ),
+        robots=integer(data.get("robots", 6), where, "tracking.robots", minimum=1, maximum=200),
+        speed=float(data.get("speed", 1.0)),
+    )
+
+
 def parse_study(data: dict[str, Any], where: str, base: Path) -> StudyConfig:
-    """Validate a parsed study table. ``base`` resolves relative scenario paths."""
+    """Validate a parsed study table. ``base`` resolves relative file names."""
     check_keys(data, _TOP, ("name", "seed", "runs", "problems", "solvers"), where, "")
     name = string(data["name"], where, "name")
-    seed = integer(data["seed"], where, "seed", minimum=0)
-    runs = integer(data["runs"], where, "runs", minimum=1)
+    seed = integer(data["seed"], where, "seed", minimum=0, maximum=2**63 - 1)
+    runs = integer(data["runs"], where, "runs", minimum=1, maximum=MAX_RUNS)
+    max_nfev = data.get("max_nfev")
+    if max_nfev is not None:
+        max_nfev = integer(max_nfev, where, "max_nfev", minimum=1, maximum=10**12)
     for key in ("problems", "solvers"):
         if not isinstance(data[key], list) or not data[key]:
             fail(where, key, f"must be a non-empty array of tables ([[{key}]])", data[key])
     problems = tuple(_parse_problem(p, i, where, base) for i, p in enumerate(data["problems"]))
-    names = tuple(p.build().name for p in problems)
+    names = [p.name for p in problems]
     for i, n in enumerate(names):
         if n in names[:i]:
             fail(where, f"problems[{i}]", "duplicates an earlier problem", n)
-    solvers = tuple(_parse_solver(s, i, where) for i, s in enumerate(data["solvers"]))
+    solvers = tuple(_parse_solver(s, i, where, max_nfev) for i, s in enumerate(data["solvers"]))
     labels = [s.label for s in solvers]
     for i, lab in enumerate(labels):
         if lab in labels[:i]:
@@ -230,7 +305,10 @@ def parse_study(data: dict[str, Any], where: str, base: Path) -> StudyConfig:
     description = data.get("description", "")
     if not isinstance(description, str):
         fail(where, "description", "must be a string", description)
-    return StudyConfig(name, seed, runs, problems, solvers, names, description, where)
+    tracking = None
+    if "tracking" in data:
+        tracking = _parse_tracking(data["tracking"], where, labels)
+    return StudyConfig(name, seed, runs, problems, solvers, description, where, max_nfev, tracking)
 
 
 def _studies() -> Any:
@@ -242,24 +320,32 @@ def list_studies() -> list[str]:
     return sorted(p.name[:-5] for p in _studies().iterdir() if p.name.endswith(".toml"))
 
 
+def _read_text(path: Path) -> str:
+    try:
+        if path.stat().st_size > MAX_STUDY_BYTES:
+            raise InputError(f"{path}: larger than {MAX_STUDY_BYTES} bytes: not a study file")
+        return path.read_text(encoding="utf-8-sig")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not UTF-8 text: not a study file") from None
+
+
 def load_study(name_or_path: str | Path) -> StudyConfig:
     """Load and validate a study by shipped name or file path."""
     text_name = str(name_or_path)
     path = Path(text_name)
-    if not path.is_file() and not text_name.endswith(".toml") and text_name in list_studies():
+    shipped = not path.is_file() and not text_name.endswith(".toml")
+    if shipped and text_name in list_studies():
         res = _studies().joinpath(f"{text_name}.toml")
-        where, text, base = f"study:{text_name}", res.read_text(), Path(".")
+        where, text, base = f"study:{text_name}", res.read_text(encoding="utf-8"), Path(".")
     else:
         if not path.is_file():
             raise InputError(
-                f"{text_name}: no such study file or shipped study "
+                f"{shown(text_name)}: no such study file or shipped study "
                 f"(shipped: {', '.join(list_studies())})"
             )
-        where, base = str(path), path.parent
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise InputError(f"{path}: cannot read: {exc.strerror}") from None
+        where, base, text = str(path), path.parent, _read_text(path)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -33,7 +33,6 @@ __all__ = [
 ]
 
 GROUP = ["problem", "solver"]
-PATH_COLUMNS = ["length", "clearance", "feasible", "optimality_gap"]
 #: Default precision: the target is ``f_opt + DELTA`` when the optimum is known.
 DELTA = 1e-8
 
@@ -105,6 +104,7 @@ def summary_table(
     target: float | Mapping[str, float] | None = None,
     *,
     delta: float = DELTA,
+    metrics: Mapping[str, str] | None = None,
 ) -> pd.DataFrame:
     """Per (problem, solver) statistics of the final values, success and path quality.
 
@@ -112,8 +112,7 @@ def summary_table(
     ----------
     runs : DataFrame
         One row per run: ``problem``, ``solver``, ``run``, ``fun``, optionally ``status``,
-        ``f_opt`` and the path columns ``length``, ``clearance``, ``feasible``,
-        ``optimality_gap`` (NaN for function problems).
+        ``f_opt`` and metric columns (from :func:`analysis._store.read_runs`).
     history : DataFrame, optional
         Convergence history (``problem``, ``solver``, ``run``, ``nfev``, ``best``); needed
         for the ERT column, which is NaN without it.
@@ -122,6 +121,11 @@ def summary_table(
         problems with a known optimum.
     delta : float
         Precision of the default target.
+    metrics : mapping of str to str, optional
+        Metric columns to summarise, name -> type (``"bool"``, ``"int"``, ``"float"``), as
+        a problem kind declares them: a boolean metric gives ``NAME_rate`` (share of all
+        runs where it holds; a failed run counts as False), a number ``NAME_median`` and
+        ``NAME_worst`` (the largest value). Metrics a problem does not have stay NaN.
 
     Returns
     -------
@@ -130,9 +134,7 @@ def summary_table(
         runs that finished: ``mean``, ``std`` (ddof 1), ``median``, ``iqr``, ``best``
         (minimum), ``worst`` (maximum); then ``target``, ``success_rate`` (share of all runs
         whose final ``fun <= target``) and ``ert`` (COCO average runtime in evaluations,
-        ``inf`` if no run succeeded). If any run has path data: ``feasible_rate`` (share of
-        all runs with a feasible path), ``length_median``, ``clearance_median``,
-        ``gap_median`` and ``gap_worst`` (of ``optimality_gap``).
+        ``inf`` if no run succeeded), then the ``metrics`` columns.
 
     Notes
     -----
@@ -166,15 +168,17 @@ def summary_table(
     table["success_rate"] = groups["_success"].mean().where(table["target"].notna())
     table["ert"] = np.nan if history is None else _ert(history, targets).reindex(table.index)
 
-    if set(PATH_COLUMNS) <= set(runs.columns) and runs["length"].notna().any():
-        path_data = {c: frame[c].astype(float).where(ok) for c in PATH_COLUMNS}
-        path_data["feasible"] = path_data["feasible"].fillna(0) > 0  # failed: infeasible
-        path = frame.assign(**path_data).groupby(GROUP, sort=False)
-        table["feasible_rate"] = path["feasible"].mean().where(path["length"].count() > 0)
-        table["length_median"] = path["length"].median()
-        table["clearance_median"] = path["clearance"].median()
-        table["gap_median"] = path["optimality_gap"].median()
-        table["gap_worst"] = path["optimality_gap"].max()
+    for name, kind in (metrics or {}).items():
+        if name not in frame.columns:
+            continue
+        values = frame[name].astype(float).where(ok)
+        g = values.groupby([frame[c] for c in GROUP], sort=False)
+        if kind == "bool":
+            rate = (values.fillna(0) > 0).groupby([frame[c] for c in GROUP], sort=False).mean()
+            table[f"{name}_rate"] = rate.where(g.count() > 0)
+        else:
+            table[f"{name}_median"] = g.median()
+            table[f"{name}_worst"] = g.max()
     return table.reset_index()
 
 

@@ -12,6 +12,7 @@
 This package imports nothing from ``scenarios`` or ``analysis``.
 """
 
+from ._baselines import CMAES, DifferentialEvolution, NelderMead, RandomSearch
 from ._contract import Counted, check_result
 from ._kinds import Metric, ProblemKind
 from ._polish import Polish, Polishable, Polished
@@ -39,15 +40,19 @@ from ._registry import (
     solver_description,
     solver_names,
     solver_parameters,
+    unregister_solver,
 )
 from ._result import OptimizeResult
 from .validation import InputError
 
 __all__ = [
     "BOUNDARY_MODES",
+    "CMAES",
     "Counted",
+    "DifferentialEvolution",
     "InputError",
     "Metric",
+    "NelderMead",
     "OptimizeResult",
     "PSO",
     "Parameter",
@@ -56,6 +61,7 @@ __all__ = [
     "Polished",
     "Problem",
     "ProblemKind",
+    "RandomSearch",
     "Solver",
     "VPSO",
     "apply_bounds",
@@ -75,6 +81,7 @@ __all__ = [
     "solver_description",
     "solver_names",
     "solver_parameters",
+    "unregister_solver",
     "velocity_update",
 ]
 
@@ -93,3 +100,7 @@ register_solver(
     description="VPSO, then IPOPT on the best path with certified clearance",
     defaults={"iterations": 100},
 )
+register_solver("random-search", RandomSearch)
+register_solver("de", DifferentialEvolution)
+register_solver("cmaes", CMAES)
+register_solver("nelder-mead", NelderMead)

@@ -44,6 +44,7 @@ __all__ = [
     "Solver",
     "Parameter",
     "register_solver",
+    "unregister_solver",
     "make_solver",
     "solver_names",
     "solver_parameters",
@@ -159,6 +160,12 @@ def register_solver(
         doc = inspect.getdoc(factory) or ""
         description = doc.strip().splitlines()[0] if doc.strip() else ""
     _SOLVERS[name] = _Entry(factory, description, dict(defaults or {}))
+    _resolve.cache_clear()
+
+
+def unregister_solver(name: str) -> None:
+    """Forget a registered solver (tests and interactive sessions); unknown names are ignored."""
+    _SOLVERS.pop(name, None)
     _resolve.cache_clear()
 
 

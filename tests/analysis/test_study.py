@@ -121,14 +121,16 @@ def test_resume_skips_finished_runs(tmp_path):
     assert again.ran == 0 and again.skipped == 16
     assert len(read_runs(db)) == 16
     meta = read_meta(db)
-    assert meta["config_hash"] == cfg.hash and meta["config"]["runs"] == 4
+    cells = meta["cells"]
+    assert list(cells["hash"]) == [c.hash for c in cfg.cells()] and meta["name"] == "small"
+    assert cells["config"][0]["solver"]["params"]["iterations"] == 40
 
 
 def test_changed_configuration_is_refused(tmp_path):
     db = tmp_path / "s.db"
     run_study(load_study(_study(tmp_path)), db, workers=1, progress=False)
     changed = load_study(_study(tmp_path, iterations=41, name="t.toml"))
-    with pytest.raises(InputError, match="configuration hash"):
+    with pytest.raises(InputError, match=r"cell \(problem 'sphere-5d', solver 'pso'\) is stored"):
         run_study(changed, db, workers=1, progress=False)
     argv = ["study", str(tmp_path / "t.toml"), "--db", str(db), "--quiet"]
     assert main(argv) == 2
@@ -197,10 +199,10 @@ BAD_STUDIES = [
     ('name = "x"\nseed = 1\nruns = 2\n[[solvers]]\nname = "pso"', "problems: missing"),
     (SMALL.format(runs=0, iterations=5), "runs: must be >= 1"),
     (SMALL.format(runs="'a'", iterations=5), "runs: must be an integer"),
-    (SMALL.format(runs=2, iterations=0), "iterations must be >= 1"),
+    (SMALL.format(runs=2, iterations=0), "iterations: must be >= 1"),
     (SMALL.format(runs=2, iterations=5) + "bogus = 1\n", "unknown parameter 'bogus'"),
     ("bogus = 1\n" + SMALL.format(runs=2, iterations=5), "bogus: unknown key"),
-    (SMALL.format(runs=2, iterations=5).replace('"sphere"', '"ackley"'), "unknown function"),
+    (SMALL.format(runs=2, iterations=5).replace('"sphere"', '"ackley"'), "function: must be one of"),
     (SMALL.format(runs=2, iterations=5).replace('name = "pso"', 'name = "foo"'), "unknown solver"),
     (SMALL.format(runs=2, iterations=5).replace("dim = 5", "dim = 5\nwidth = 3"), "width"),
     (SMALL.format(runs=2, iterations=5).replace('name = "vpso"', 'name = "pso"'), "label"),
@@ -248,7 +250,12 @@ def test_store_refuses_foreign_sqlite_and_bad_scheduler(tmp_path, capsys):
     argv = ["study", str(study), "--db", str(tmp_path / "n.db"), "--scheduler", "garbage"]
     assert main([*argv, "--quiet"]) == 2
     errs = capsys.readouterr().err.strip().splitlines()
-    assert len(errs) == 4 and "not a study store" in errs[0] and "--scheduler" in errs[3]
+    assert len(errs) == 4 and "not a swarmpath study store" in errs[0]
+    assert "--scheduler" in errs[3]
+    with sqlite3.connect(foreign) as con:  # refused untouched: no tables added, not WAL
+        tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master")}
+        assert tables == {"runs"}
+        assert con.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
 
 
 def test_table_metric_must_be_numeric(tmp_path, capsys):
@@ -272,7 +279,7 @@ class _Flaky:
 
 
 def test_failed_runs_are_retried_on_resume(tmp_path):
-    from planners import SOLVERS, register_solver
+    from planners import register_solver, unregister_solver
 
     register_solver("flaky", _Flaky, overwrite=True)
     try:
@@ -290,7 +297,7 @@ def test_failed_runs_are_retried_on_resume(tmp_path):
         runs = read_runs(db)
         assert len(runs) == 2 and (runs["status"] == "ok").all()
     finally:
-        SOLVERS.pop("flaky", None)
+        unregister_solver("flaky")
 
 
 def _children(pid: int) -> list[int]:

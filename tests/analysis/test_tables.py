@@ -134,20 +134,25 @@ def test_summary_without_history_has_no_ert(study):
     assert row(table, problem="f", solver="PSO")["success_rate"] == pytest.approx(2 / 7)
 
 
-def test_summary_path_columns(study):
+PATH_METRICS = {"length": "float", "clearance": "float", "feasible": "bool"}
+PATH_METRICS |= {"optimality_gap": "float"}
+
+
+def test_summary_metric_columns(study):
     runs, history = study
-    table = summary_table(runs, history)
+    table = summary_table(runs, history, metrics=PATH_METRICS)
     pso = row(table, problem="p", solver="PSO")
     assert pso["feasible_rate"] == pytest.approx(3 / 4)
     assert pso["length_median"] == pytest.approx(11.5)
     assert pso["clearance_median"] == pytest.approx(0.3)
-    assert pso["gap_median"] == pytest.approx(0.25)
-    assert pso["gap_worst"] == pytest.approx(0.4)
-    cols = ["feasible_rate", "length_median", "clearance_median", "gap_median", "gap_worst"]
+    assert pso["optimality_gap_median"] == pytest.approx(0.25)
+    assert pso["optimality_gap_worst"] == pytest.approx(0.4)
+    cols = ["feasible_rate", "length_median", "clearance_median", "optimality_gap_median"]
+    cols += ["optimality_gap_worst"]
     assert row(table, problem="f", solver="PSO")[cols].isna().all()
-    # A study of function problems only has no path columns.
-    only_f = summary_table(runs[runs["problem"] == "f"])
-    assert not set(cols) & set(only_f.columns)
+    # Without metrics asked for, only the statistics of fun.
+    plain = summary_table(runs, history)
+    assert not set(cols) & set(plain.columns)
 
 
 def test_summary_rejects_missing_columns(study):

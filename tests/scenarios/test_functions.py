@@ -71,6 +71,6 @@ def test_lookup_errors():
         benchmark("rosenbrock", 1)
     with pytest.raises(InputError, match="dim: must be >= 1"):
         benchmark("sphere", 0)
-    with pytest.raises(InputError, match="instance must be >= 0"):
+    with pytest.raises(InputError, match="instance: must be >= 0"):
         benchmark("sphere", 3, -1)
     assert benchmark("SPHERE", 2).function == "sphere"

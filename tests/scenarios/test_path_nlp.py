@@ -1,4 +1,5 @@
-"""CasADi/IPOPT refinement: expressions against numpy, certification, acceptance, solvers."""
+"""The IPOPT polish of a spline path: expressions against numpy, certification, and the
+``+ipopt`` solvers built by composition (``planners.Polished``)."""
 
 from __future__ import annotations
 
@@ -10,14 +11,20 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from planners import Polished, make_solver, solver_parameters
 from planners.validation import InputError
-from planners._refine import PSOIpopt, RefineSettings, VPSOIpopt, path_nlp, refine_path
-from planners._registry import SOLVERS, make_solver
-from scenarios._functions import benchmark
-from scenarios._optimum import scenario_optimum
-from scenarios._path_problem import FEASIBILITY_TOL, SplinePathProblem
-from scenarios._scenario import load_scenario
-from scenarios._spline import evaluate, path_length
+from scenarios import (
+    FEASIBILITY_TOL,
+    IpoptSettings,
+    SplinePathProblem,
+    benchmark,
+    evaluate,
+    load_scenario,
+    path_length,
+    path_nlp,
+    polish_path,
+    scenario_optimum,
+)
 
 # A short swarm keeps the tests fast; the refinement does the rest.
 FAST = {"particles": 16, "iterations": 30}
@@ -35,7 +42,7 @@ def disk():
 
 @pytest.fixture(scope="module")
 def disk_runs(disk):
-    return VPSOIpopt(**FAST).solve_many(disk, [0, 1, 2])
+    return make_solver("vpso+ipopt", **FAST).solve_many(disk, [0, 1, 2])
 
 
 def _random_particles(problem, seed, n):
@@ -88,11 +95,13 @@ def test_casadi_constraints_equal_numpy(seed):
 def test_nlp_is_built_once_per_scenario_and_settings(paper):
     a = path_nlp(paper)
     assert path_nlp(SplinePathProblem(load_scenario("paper"), fitness="penalty")) is a
-    assert path_nlp(paper, RefineSettings(margin=2e-3, rounds=1)) is a
-    assert path_nlp(paper, RefineSettings(samples_per_segment=8)) is not a
+    assert path_nlp(paper, IpoptSettings(margin=2e-3, rounds=1)) is a
+    assert path_nlp(paper, IpoptSettings(samples_per_segment=8)) is not a
 
 
-# --------------------------------------------------------------------------- refinement
+# --------------------------------------------------------------------------- the polish
+def _vpso_ipopt(**params):
+    return make_solver("vpso+ipopt", **{**FAST, **params})
 
 
 def test_single_disk_reaches_the_closed_form_optimum(disk, disk_runs):
@@ -103,72 +112,67 @@ def test_single_disk_reaches_the_closed_form_optimum(disk, disk_runs):
     assert scenario_optimum(scn).length == pytest.approx(closed, rel=1e-9)
     for run in disk_runs:
         e = run.extra
-        assert e["refine_accepted"], e["refine_reason"]
+        assert e["polish_accepted"], e["polish_reason"]
         m = disk.metrics(run.x)
         assert m["clearance"] > scn.d_safe  # certified exactly
-        assert m["feasible"] and e["feasible"]
+        assert m["feasible"]
         assert 0 <= m["length"] / closed - 1 <= 0.005
         assert run.fun == pytest.approx(m["length"], rel=1e-12)  # fitness factor 1
-        assert e["length"] <= e["seed_length"]
+        assert run.fun <= e["base_fun"]
 
 
-def test_paper_refinement_is_certified(paper):
-    runs = VPSOIpopt(**FAST).solve_many(paper, [3, 4])
-    assert any(run.extra["refine_accepted"] for run in runs)
-    assert any(run.extra["seed_feasible"] for run in runs)
+def test_paper_polish_is_certified(paper):
+    runs = _vpso_ipopt().solve_many(paper, [3, 4])
+    assert any(run.extra["polish_accepted"] for run in runs)
     for run in runs:
-        e = run.extra
-        if e["refine_accepted"]:
-            assert paper.metrics(run.x)["clearance"] >= paper.scenario.d_safe - FEASIBILITY_TOL
-            assert e["clearance"] > paper.scenario.d_safe
-        if e["seed_feasible"]:
-            assert e["feasible"] and e["length"] <= e["seed_length"]
+        if run.extra["polish_accepted"]:
+            assert paper.metrics(run.x)["clearance"] > paper.scenario.d_safe
+        assert run.fun <= run.extra["base_fun"]
 
 
-def test_iteration_limit_returns_the_seed(disk, disk_runs):
-    seed = disk_runs[0]
-    run = VPSOIpopt(**FAST, max_iter=1).solve(disk, rng=0)
+def test_iteration_limit_keeps_the_base_result(disk, disk_runs):
+    run = _vpso_ipopt(max_iter=1).solve(disk, rng=0)
     e = run.extra
-    assert not e["refine_accepted"]
-    assert "Maximum_Iterations_Exceeded" in e["refine_reason"]
-    assert e["ipopt_status"] == "Maximum_Iterations_Exceeded"
-    assert e["length"] == e["seed_length"]
-    swarm = VPSOIpopt(**FAST).swarm().solve(disk, rng=0)
+    assert not e["polish_accepted"]
+    assert "Maximum_Iterations_Exceeded" in e["polish_reason"]
+    assert e["polish_ipopt_status"] == "Maximum_Iterations_Exceeded"
+    swarm = make_solver("vpso", **FAST).solve(disk, rng=0)
     np.testing.assert_array_equal(run.x, swarm.x)
-    assert run.fun == swarm.fun and run.nfev == seed.nfev
+    assert run.fun == swarm.fun
+    # The failed polish's evaluations are counted, and the history ends at nfev.
+    assert run.nfev == swarm.nfev + e["polish_nfev"] and e["polish_nfev"] > 0
+    assert run.history_nfev[-1] == run.nfev and run.history[-1] == swarm.fun
 
 
 @pytest.mark.parametrize(
     "margin, reason",
     [(3.0, "ipopt failed"), (6.0, "ipopt raised RuntimeError")],  # 6: empty map bounds
 )
-def test_impossible_margin_returns_the_seed(disk, margin, reason):
-    x0 = VPSOIpopt(**FAST).swarm().solve(disk, rng=0).x
-    ref = refine_path(disk, x0, RefineSettings(margin=margin, max_iter=60))
-    assert not ref.accepted and ref.reason.startswith(reason)
-    np.testing.assert_array_equal(ref.x, x0)
-    assert ref.final == ref.seed
+def test_impossible_margin_fails_the_polish(disk, margin, reason):
+    x0 = make_solver("vpso", **FAST).solve(disk, rng=0).x
+    pol = polish_path(disk, x0, IpoptSettings(margin=margin, max_iter=60))
+    assert not pol.success and pol.message.startswith(reason)
+    np.testing.assert_array_equal(pol.x, x0)
 
 
-def test_never_longer_than_a_feasible_seed(disk, disk_runs):
-    # Refining the refined path with a larger margin gives a longer, safer path: rejected.
+def test_never_worse_than_a_feasible_seed(disk, disk_runs):
+    # Polishing the polished path with a larger margin gives a longer, safer path: rejected.
     x1 = disk_runs[0].x
-    ref = refine_path(disk, x1, RefineSettings(margin=0.05))
-    assert ref.seed["feasible"] and not ref.accepted
-    assert "longer than the seed" in ref.reason
-    np.testing.assert_array_equal(ref.x, x1)
+    base = dataclasses.replace(disk_runs[0], extra={})
+    run = Polished(make_solver("vpso", **FAST), IpoptSettings(margin=0.05))._polish(disk, base)
+    assert disk.metrics(x1)["feasible"] and not run.extra["polish_accepted"]
+    assert "worse than" in run.extra["polish_reason"]
+    np.testing.assert_array_equal(run.x, x1)
 
 
 @settings(max_examples=5, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.sampled_from(["single-disk", "paper"]))
-def test_property_kept_path_is_feasible_and_no_longer(seed, name):
+def test_property_kept_path_is_no_worse_and_certified(seed, name):
     problem = SplinePathProblem(load_scenario(name))
-    run = VPSOIpopt(particles=12, iterations=20).solve(problem, rng=seed)
+    run = make_solver("vpso+ipopt", particles=12, iterations=20).solve(problem, rng=seed)
     e, m = run.extra, problem.metrics(run.x)
-    assert m["length"] == e["length"] and run.fun == m["fitness"]
-    if e["seed_feasible"]:
-        assert m["feasible"] and m["length"] <= e["seed_length"]
-    if e["refine_accepted"]:
+    assert run.fun == m["fitness"] and run.fun <= e["base_fun"]
+    if e["polish_accepted"]:
         assert m["clearance"] > problem.scenario.d_safe and m["map_clearance"] >= 0
 
 
@@ -176,15 +180,15 @@ def test_property_kept_path_is_feasible_and_no_longer(seed, name):
 @pytest.mark.parametrize("name", ["corridor", "cluttered"])
 def test_hard_scenarios_certified_where_the_route_is_feasible(name):
     problem = SplinePathProblem(load_scenario(name))
-    for run in VPSOIpopt().solve_many(problem, list(range(6))):
-        e = run.extra
-        if e["seed_feasible"]:
-            assert e["refine_accepted"], e["refine_reason"]
+    swarm = make_solver("vpso", iterations=100)
+    for base, run in zip(
+        swarm.solve_many(problem, list(range(6))),
+        make_solver("vpso+ipopt").solve_many(problem, list(range(6))),
+        strict=True,
+    ):
+        if problem.metrics(base.x)["feasible"]:
+            assert run.extra["polish_accepted"], run.extra["polish_reason"]
             assert problem.metrics(run.x)["clearance"] > problem.scenario.d_safe
-            assert (
-                e["optimality_gap"]
-                < e["seed_length"] / e["length"] * (1 + e["optimality_gap"]) - 1 + 1e-12
-            )
 
 
 def test_infeasible_seed_is_repaired(disk):
@@ -193,93 +197,105 @@ def test_infeasible_seed_is_repaired(disk):
     K = K.copy()
     K[1:-1] += np.array([-1.0, 1.0]) * np.sin(np.linspace(0, np.pi, 6))[1:-1, None]
     x0 = disk.encode(K, T)
-    ref = refine_path(disk, x0)
-    assert not ref.seed["feasible"]
-    assert ref.accepted and ref.final["clearance"] > disk.scenario.d_safe
+    pol = disk.polish(x0)
+    assert not disk.metrics(x0)["feasible"]
+    assert pol.success and disk.metrics(pol.x)["clearance"] > disk.scenario.d_safe
+    assert pol.nfev > 0 and pol.nit > 0
 
 
-def test_refine_rejects_bad_input(disk):
+def test_polish_rejects_bad_input(disk):
     with pytest.raises(InputError, match="x0 must have shape"):
-        refine_path(disk, np.zeros(3))
-    with pytest.raises(InputError, match="not a path"):
-        refine_path(benchmark("sphere", 4), np.zeros(4))
+        polish_path(disk, np.zeros(3))
+
+    @dataclasses.dataclass(frozen=True)
+    class Other:
+        method = "other"
+
+    with pytest.raises(InputError, match="no polish method 'other'"):
+        disk.polish(disk.straight_line(), Other())
 
 
 # --------------------------------------------------------------------------- solvers
 
 
 def test_registered_by_name():
-    assert SOLVERS["vpso+ipopt"] is VPSOIpopt and SOLVERS["pso+ipopt"] is PSOIpopt
     s = make_solver("vpso+ipopt", **FAST, margin=2e-3)
+    assert isinstance(s, Polished)
     assert s.name == "vpso+ipopt" and s.params()["margin"] == 2e-3
     assert make_solver("vpso+ipopt", **s.params()) == s
     assert "reset_range" not in make_solver("pso+ipopt").params()
-    assert VPSOIpopt().iterations == 100
+    assert make_solver("vpso+ipopt").base.iterations == 100  # the paper's
+    assert make_solver("vpso").iterations == 1000
+    names = {p.name: p for p in solver_parameters("vpso+ipopt")}
+    assert names["max_iter"].part == "ipopt" and names["reset_range"].part == "base"
 
 
 @pytest.mark.parametrize(
     "params, match",
     [
-        ({"particles": 0}, "vpso\\+ipopt: particles must be >= 1"),
-        ({"boundary": "wrap"}, "boundary must be one of"),
-        ({"margin": -1.0}, "margin must be >= 0"),
-        ({"rounds": 1.5}, "rounds must be an integer"),
-        ({"samples_per_segment": 0}, "samples_per_segment must be >= 1"),
-        ({"smoothness": math.nan}, "smoothness must be finite"),
+        ({"particles": 0}, "vpso\\+ipopt.*particles: must be >= 1"),
+        ({"boundary": "wrap"}, "boundary: must be one of"),
+        ({"margin": -1.0}, "margin: must be >= 0"),
+        ({"rounds": 1.5}, "rounds: must be an integer"),
+        ({"samples_per_segment": 0}, "samples_per_segment: must be >= 1"),
+        ({"smoothness": math.nan}, "smoothness: must be finite"),
         ({"reset_range": (0.9, 0.1)}, "low must be <= high"),
         ({"ipopt_options": 3}, "ipopt_options must be"),
+        ({"bogus": 3}, "unknown parameter 'bogus'"),
     ],
 )
 def test_bad_parameters_raise_one_line(params, match):
     with pytest.raises(InputError, match=match) as info:
-        VPSOIpopt(**params)
+        make_solver("vpso+ipopt", **params)
     assert "\n" not in str(info.value)
 
 
 def test_same_seed_same_result(disk, disk_runs):
-    again = VPSOIpopt(**FAST).solve(disk, rng=0)
+    again = _vpso_ipopt().solve(disk, rng=0)
     first = disk_runs[0]
     np.testing.assert_array_equal(again.x, first.x)
-    assert again.fun == first.fun
-    timing = {"swarm_time_s", "refine_time_s", "refine_build_s"}
+    assert again.fun == first.fun and again.nfev == first.nfev
+    timing = {"base_time_s", "polish_time_s", "polish_build_s"}
     assert {k: v for k, v in again.extra.items() if k not in timing} == {
         k: v for k, v in first.extra.items() if k not in timing
     }
 
 
 def test_solve_many_equals_solve(disk, disk_runs):
-    solver = VPSOIpopt(**FAST)
+    solver = _vpso_ipopt()
     for seed, batched in zip([0, 1, 2], disk_runs, strict=True):
         single = solver.solve(disk, rng=seed)
         np.testing.assert_array_equal(single.x, batched.x)
         np.testing.assert_array_equal(single.history, batched.history)
+        np.testing.assert_array_equal(single.history_nfev, batched.history_nfev)
         assert single.fun == batched.fun and single.nfev == batched.nfev
-        assert single.extra["ipopt_iterations"] == batched.extra["ipopt_iterations"]
+        assert single.extra["polish_nit"] == batched.extra["polish_nit"]
 
 
 def test_result_records_both_stages(disk, disk_runs):
     run = disk_runs[1]
     row = run.to_row()
-    keys = {"seed_length", "seed_clearance", "seed_fitness", "length", "clearance", "feasible"}
-    keys |= {"optimality_gap", "ipopt_status", "ipopt_iterations", "swarm_time_s"}
-    keys |= {"refine_time_s", "refine_rounds", "refine_accepted", "refine_reason"}
+    keys = {"base_fun", "base_time_s", "polish_ipopt_status", "polish_nit", "polish_nfev"}
+    keys |= {"polish_time_s", "polish_rounds", "polish_accepted", "polish_reason"}
     assert keys <= set(row)
-    assert row["solver"] == "vpso+ipopt" and isinstance(row["refine_accepted"], bool)
-    assert row["nfev"] == FAST["particles"] * (FAST["iterations"] + 1)
-    assert run.history.shape == (FAST["iterations"] + 1,)
-    assert row["wall_time_s"] >= row["refine_time_s"]
+    assert row["solver"] == "vpso+ipopt" and isinstance(row["polish_accepted"], bool)
+    swarm_evals = FAST["particles"] * (FAST["iterations"] + 1)
+    assert row["nfev"] == swarm_evals + row["polish_nfev"] + 1  # + the polished point
+    assert run.history.shape == (FAST["iterations"] + 2,)
+    assert run.history_nfev[-2] == swarm_evals and run.history_nfev[-1] == row["nfev"]
+    assert row["wall_time_s"] >= row["polish_time_s"]
 
 
 def test_pso_variant_and_non_path_problem():
     problem = benchmark("sphere", 3)
-    run = PSOIpopt(**FAST).solve(problem, rng=5)
-    swarm = PSOIpopt(**FAST).swarm().solve(problem, rng=5)
+    run = make_solver("pso+ipopt", **FAST).solve(problem, rng=5)
+    swarm = make_solver("pso", **FAST).solve(problem, rng=5)
     np.testing.assert_array_equal(run.x, swarm.x)
-    assert run.fun == swarm.fun and run.solver == "pso+ipopt"
-    assert not run.extra["refine_accepted"] and "skipped" in run.extra["refine_reason"]
+    assert run.fun == swarm.fun and run.nfev == swarm.nfev and run.solver == "pso+ipopt"
+    assert not run.extra["polish_accepted"] and "offers no polish" in run.extra["polish_reason"]
 
 
-def test_frozen_and_stateless():
-    s = VPSOIpopt(**FAST)
+def test_frozen_settings():
+    s = _vpso_ipopt()
     with pytest.raises(dataclasses.FrozenInstanceError):
-        s.margin = 1.0  # type: ignore[misc]
+        s.settings.margin = 1.0  # type: ignore[misc]
