@@ -294,46 +294,41 @@ class PSO(SwarmParameters):
         lower, upper = check_problem(problem)
         t_start = time.perf_counter()
         gens, used = zip(*(resolve_rng(s) for s in seeds), strict=True)
-        R, n, d = len(gens), self.particles, lower.size
-        n_iter = self.iterations
-        if self.max_nfev is not None:
-            n_iter = min(n_iter, self.max_nfev // n - 1)
+        n_iter, weights = self._schedule()
         span = upper - lower
         vmax = self.vmax * span
-        if isinstance(self.w, tuple):
-            weights = np.linspace(self.w[0], self.w[1], n_iter)
-        else:
-            weights = np.full(n_iter, float(self.w))
-        c1, c2, target = float(self.c1), float(self.c2), self.target
-
-        X = np.empty((R, n, d))
-        V = np.empty((R, n, d))
-        for r, g in enumerate(gens):
-            X[r] = lower + g.random((n, d)) * span
-            V[r] = (2.0 * g.random((n, d)) - 1.0) * vmax
+        X, V = _initial_swarm(gens, self.particles, lower, span, vmax)
         initial = X.copy()
-        f = _evaluate(problem, X, R, n)
-        P, Pf = X.copy(), f.copy()
-        runs = np.arange(R)
-        best = np.argmin(Pf, axis=1)
-        G, gf = P[runs, best], Pf[runs, best]
-        history = np.empty((R, n_iter + 1))
-        history[:, 0] = gf
+        state = _Swarm.start(X, V, _evaluate(problem, X), n_iter, self.target)
+        self._iterate(problem, state, gens, weights, vmax, lower, upper)
+        wall = (time.perf_counter() - t_start) / len(gens)
+        return [
+            self._result(problem, state, r, n_iter, wall, used[r], initial[r])
+            for r in range(len(gens))
+        ]
 
-        # Per-run stop record (a run that reaches the target is frozen there).
-        nit = np.full(R, n_iter)
-        x_stop, f_stop = G.copy(), gf.copy()
-        done = np.zeros(R, dtype=bool)
-        if target is not None:
-            done = gf <= target
-            nit[done] = 0
+    def _schedule(self) -> tuple[int, np.ndarray]:
+        """Iterations allowed by the budget, and the inertia weight of each."""
+        n_iter = self.iterations
+        if self.max_nfev is not None:
+            n_iter = min(n_iter, self.max_nfev // self.particles - 1)
+        if isinstance(self.w, tuple):
+            return n_iter, np.linspace(self.w[0], self.w[1], n_iter)
+        return n_iter, np.full(n_iter, float(self.w))
 
+    def _iterate(self, problem, st: _Swarm, gens, weights, vmax, lower, upper) -> None:
+        """The hot loop: velocity, limit, move, bounds, evaluate, bests; all runs at once."""
+        X, V, P, Pf = st.X, st.V, st.P, st.Pf
+        R, n, d = X.shape
+        n_iter, target = len(weights), self.target
+        c1, c2 = float(self.c1), float(self.c2)
         m = 2 + self._rule_uniforms
         block = max(1, min(n_iter, _BLOCK_DOUBLES // (R * m * n * d)))
         U = np.empty((R, block, m, n, d))
         scratch = np.empty_like(X)
+        runs = np.arange(R)
         t = 0
-        while t < n_iter and not done.all():
+        while t < n_iter and not st.done.all():
             k = t % block
             if k == 0:
                 size = min(block, n_iter - t)
@@ -348,71 +343,96 @@ class PSO(SwarmParameters):
                     self.prepare_uniforms(U[:, :size, 2], vmax)
             u = U[:, k]
             velocity_update(
-                X,
-                V,
-                P,
-                G[:, None, :],
-                w=weights[t],
-                c1=1.0,  # folded into the block above
-                c2=1.0,
-                r1=u[:, 0],
-                r2=u[:, 1],
-                out=V,
-                scratch=scratch,
-            )
+                X, V, P, st.G[:, None, :], w=weights[t], c1=1.0, c2=1.0,  # c1, c2 folded in
+                r1=u[:, 0], r2=u[:, 1], out=V, scratch=scratch,
+            )  # fmt: skip
             V = self.limit_velocity(V, vmax, u[:, 2] if m > 2 else None)
             X += V
             X, V = apply_bounds(X, V, lower, upper, self.boundary)
-            f = _evaluate(problem, X, R, n)
+            f = _evaluate(problem, X)
             improved = f < Pf  # False for NaN and +inf; -inf was mapped to +inf
             np.copyto(P, X, where=improved[..., None])
             np.copyto(Pf, f, where=improved)
             best = np.argmin(Pf, axis=1)
-            G, gf = P[runs, best], Pf[runs, best]
+            st.G, st.gf = P[runs, best], Pf[runs, best]
             t += 1
-            history[:, t] = gf
+            st.history[:, t] = st.gf
             if target is not None:
-                newly = ~done & (gf <= target)
-                if newly.any():
-                    nit[newly] = t
-                    x_stop[newly], f_stop[newly] = G[newly], gf[newly]
-                    done |= newly
-        live = ~done
-        x_stop[live], f_stop[live], nit[live] = G[live], gf[live], t
+                st.freeze(~st.done & (st.gf <= target), t, reached=True)
+        st.freeze(~st.done, t)
 
-        wall = (time.perf_counter() - t_start) / R
-        results = []
-        for r in range(R):
-            fun = float(f_stop[r])
-            reached = target is not None and bool(done[r])
+    def _result(self, problem, st: _Swarm, r: int, n_iter: int, wall, seed, initial):
+        """The :class:`OptimizeResult` of run ``r`` (scipy's meaning of ``success``)."""
+        fun, nit, target, n = float(st.f_stop[r]), int(st.nit[r]), self.target, self.particles
+        if target is not None and st.reached[r]:
+            success, message = True, f"target {target:g} reached"
+        elif not math.isfinite(fun):
+            success, message = False, "no finite objective value found"
+        elif target is not None:
+            success, message = False, f"target {target:g} not reached within the budget"
+        elif self.max_nfev is not None and n_iter < self.iterations:
+            success, message = False, "maximum number of evaluations reached"
+        else:
+            success, message = False, "maximum number of iterations reached"
+        return OptimizeResult(
+            x=st.x_stop[r].copy(),
+            fun=fun,
+            nfev=n * (nit + 1),
+            nit=nit,
+            history=st.history[r, : nit + 1].copy(),
+            history_nfev=n * np.arange(1, nit + 2),
+            wall_time_s=wall,
+            solver=self.name,
+            problem=str(problem.name),
+            success=success,
+            message=message,
+            seed=seed,
+            initial_swarm=initial,
+        )
+
+
+class _Swarm:
+    """The mutable state of a batch of runs (positions, velocities, bests, stop records)."""
+
+    def __init__(self, X, V, f, n_iter: int) -> None:
+        R = X.shape[0]
+        self.X, self.V, self.P, self.Pf = X, V, X.copy(), f.copy()
+        best = np.argmin(self.Pf, axis=1)
+        self.G, self.gf = self.P[np.arange(R), best], self.Pf[np.arange(R), best]
+        self.history = np.empty((R, n_iter + 1))
+        self.history[:, 0] = self.gf
+        # Per-run stop record (a run that reaches the target is frozen there).
+        self.nit = np.full(R, n_iter)
+        self.x_stop, self.f_stop = self.G.copy(), self.gf.copy()
+        self.done = np.zeros(R, dtype=bool)
+        self.reached = np.zeros(R, dtype=bool)
+
+    @classmethod
+    def start(cls, X, V, f, n_iter: int, target: float | None) -> _Swarm:
+        st = cls(X, V, f, n_iter)
+        if target is not None:
+            st.freeze(st.gf <= target, 0, reached=True)
+        return st
+
+    def freeze(self, runs: np.ndarray, t: int, *, reached: bool = False) -> None:
+        """Stop ``runs`` (a mask of runs not yet done) after iteration ``t`` with their
+        current best; ``reached``: because they reached the target."""
+        if runs.any():
+            self.nit[runs] = t
+            self.x_stop[runs], self.f_stop[runs] = self.G[runs], self.gf[runs]
             if reached:
-                success, message = True, f"target {target:g} reached"
-            elif not math.isfinite(fun):
-                success, message = False, "no finite objective value found"
-            elif target is not None:
-                success, message = False, f"target {target:g} not reached within the budget"
-            elif self.max_nfev is not None and n_iter < self.iterations:
-                success, message = True, "maximum number of evaluations reached"
-            else:
-                success, message = True, "maximum number of iterations reached"
-            results.append(
-                OptimizeResult(
-                    x=x_stop[r].copy(),
-                    fun=fun,
-                    nfev=int(n * (nit[r] + 1)),
-                    nit=int(nit[r]),
-                    history=history[r, : nit[r] + 1].copy(),
-                    history_nfev=n * np.arange(1, nit[r] + 2),
-                    wall_time_s=wall,
-                    solver=self.name,
-                    problem=str(problem.name),
-                    success=success,
-                    message=message,
-                    seed=used[r],
-                    initial_swarm=initial[r],
-                )
-            )
-        return results
+                self.reached |= runs
+            self.done |= runs
+
+
+def _initial_swarm(gens, n: int, lower, span, vmax) -> tuple[np.ndarray, np.ndarray]:
+    """Uniform positions in the box, then uniform velocities in [-Vmax, Vmax], per run."""
+    R, d = len(gens), lower.size
+    X, V = np.empty((R, n, d)), np.empty((R, n, d))
+    for r, g in enumerate(gens):
+        X[r] = lower + g.random((n, d)) * span
+        V[r] = (2.0 * g.random((n, d)) - 1.0) * vmax
+    return X, V
 
 
 @dataclass(frozen=True)
@@ -452,8 +472,9 @@ class VPSO(PSO):
         return _reset_scaled(V, vmax, u, out=V)
 
 
-def _evaluate(problem: Problem, X: np.ndarray, R: int, n: int) -> np.ndarray:
+def _evaluate(problem: Problem, X: np.ndarray) -> np.ndarray:
     """Evaluate a ``(R, n, d)`` batch in one call; non-finite values become +inf."""
+    R, n, _ = X.shape
     f = np.asarray(problem.evaluate(X.reshape(R * n, -1)), dtype=float)
     if f.shape != (R * n,):
         raise ValueError(

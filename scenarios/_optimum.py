@@ -311,7 +311,105 @@ def shortest_path(
         return _no_path()
     if n_obs and np.any(np.linalg.norm(ends[:, None] - C, axis=-1) < R - tol):
         return _no_path()
+    graph = tangent_graph(ends, C, R, lower, upper, tol)
+    if graph.eu.size == 0:  # no usable edge at all: start and goal cannot be joined
+        return _no_path(graph.n_nodes, 0)
+    matrix, sel = graph.matrix()
+    dist_from_start, pred = dijkstra(matrix, directed=False, indices=0, return_predecessors=True)
+    length = float(dist_from_start[1])
+    if not np.isfinite(length):
+        return _no_path(graph.n_nodes, int(sel.size))
+    chain = [1]
+    while chain[-1] != 0:
+        chain.append(int(pred[chain[-1]]))
+    return graph.trace(np.array(chain[::-1]), sel, length, keep, arc_step)
 
+
+@dataclass(frozen=True, eq=False)
+class TangentGraph:
+    """The tangent visibility graph of a scene: nodes and weighted edges.
+
+    Nodes: 0 the start, 1 the goal, then tangent points on the inflated circles (circle
+    index ``circ`` and angle ``ang``), at positions ``P``. Edges: straight segments
+    (``seg_u, seg_v, seg_w``) and arcs along the circles (``arc_u, arc_v`` with start
+    angle ``arc_a0``, sweep ``arc_sw`` on circle ``arc_c``); ``eu, ev, ew`` are all edges.
+    """
+
+    P: np.ndarray
+    C: np.ndarray
+    R: np.ndarray
+    circ: np.ndarray
+    valid: np.ndarray
+    seg_u: np.ndarray
+    seg_v: np.ndarray
+    arc_u: np.ndarray
+    arc_v: np.ndarray
+    arc_a0: np.ndarray
+    arc_sw: np.ndarray
+    arc_c: np.ndarray
+    eu: np.ndarray
+    ev: np.ndarray
+    ew: np.ndarray
+
+    @property
+    def n_nodes(self) -> int:
+        return int(np.count_nonzero(self.valid))
+
+    def matrix(self) -> tuple[sp.csr_matrix, np.ndarray]:
+        """The sparse weight matrix (one edge per node pair: the shortest; arcs on a circle
+        with two nodes come in pairs) and the indices of the kept edges, sorted by pair."""
+        N = len(self.P)
+        lo_n, hi_n = np.minimum(self.eu, self.ev), np.maximum(self.eu, self.ev)
+        key = lo_n.astype(np.int64) * N + hi_n
+        order = np.lexsort((self.ew, key))
+        first = np.r_[True, key[order][1:] != key[order][:-1]]
+        sel = order[first]
+        return sp.csr_matrix((self.ew[sel], (lo_n[sel], hi_n[sel])), shape=(N, N)), sel
+
+    def trace(self, chain, sel, length: float, keep, arc_step: float) -> ShortestPath:
+        """The path along the node ``chain`` (from 0 to 1) through the kept edges ``sel``."""
+        P, C, R, N = self.P, self.C, self.R, len(self.P)
+        key = np.minimum(self.eu, self.ev).astype(np.int64) * N + np.maximum(self.eu, self.ev)
+        lo, hi = np.minimum(chain[:-1], chain[1:]), np.maximum(chain[:-1], chain[1:])
+        edge = sel[np.searchsorted(key[sel], lo.astype(np.int64) * N + hi)]
+        n_seg = self.seg_u.size  # an edge index >= n_seg is an arc
+        # Consecutive arcs on one circle are merged into one piece between two waypoints.
+        pieces, way, arc_of = [P[chain[:1]]], [int(chain[0])], []
+        for step, e in enumerate(edge):
+            a, b = chain[step], chain[step + 1]
+            if e < n_seg:
+                pieces.append(P[b][None])
+                way.append(int(b))
+                arc_of.append(-1)
+                continue
+            k = e - n_seg
+            m = max(2, int(np.ceil(self.arc_sw[k] / arc_step)) + 1)
+            th = self.arc_a0[k] + np.linspace(0.0, self.arc_sw[k], m)
+            if a != self.arc_u[k]:  # traversed clockwise, from v to u
+                th = th[::-1]
+            ci = self.arc_c[k]
+            pts = C[ci] + R[ci] * np.stack([np.cos(th), np.sin(th)], axis=1)
+            pts[0], pts[-1] = P[a], P[b]
+            pieces.append(pts[1:])
+            if arc_of and arc_of[-1] == keep[ci]:
+                way[-1] = int(b)
+            else:
+                way.append(int(b))
+                arc_of.append(int(keep[ci]))
+        return ShortestPath(
+            length=length,
+            points=np.vstack(pieces),
+            waypoints=P[way],
+            arc_of=np.array(arc_of, dtype=int),
+            n_nodes=self.n_nodes,
+            n_edges=int(sel.size),
+        )
+
+
+def tangent_graph(ends, C, R, lower, upper, tol: float) -> TangentGraph:
+    """The tangent visibility graph between ``ends = [start, goal]`` around the circles
+    ``(C, R)`` (inflated radii), inside the box when ``lower``/``upper`` are given."""
+    n_obs = C.shape[0]
     # Nodes: 0 start, 1 goal, then tangent points (circle index and angle on it).
     pt_ang = [_point_tangents(p, C, R) for p in ends]
     bi, bj, ang_i, ang_j, ok_bt = _bitangents(C, R)
@@ -356,68 +454,11 @@ def shortest_path(
         arc_u = arc_v = arc_c = np.empty(0, dtype=int)
         arc_a0 = arc_sw = np.empty(0)
     arc_w = R[arc_c] * arc_sw if arc_c.size else np.empty(0)
-
-    # One edge per node pair: the shortest (arcs on a circle with two nodes come in pairs).
-    eu = np.concatenate([seg_u, arc_u])
-    ev = np.concatenate([seg_v, arc_v])
-    ew = np.concatenate([seg_w, arc_w])
-    if eu.size == 0:  # no usable edge at all: start and goal cannot be joined
-        return _no_path(int(np.count_nonzero(valid)), 0)
-    lo_n, hi_n = np.minimum(eu, ev), np.maximum(eu, ev)
-    key = lo_n.astype(np.int64) * N + hi_n
-    order = np.lexsort((ew, key))
-    first = np.r_[True, key[order][1:] != key[order][:-1]]
-    sel = order[first]
-    graph = sp.csr_matrix((ew[sel], (lo_n[sel], hi_n[sel])), shape=(N, N))
-    dist_from_start, pred = dijkstra(graph, directed=False, indices=0, return_predecessors=True)
-    n_nodes, n_edges = int(np.count_nonzero(valid)), int(sel.size)
-    length = float(dist_from_start[1])
-    if not np.isfinite(length):
-        return _no_path(n_nodes, n_edges)
-
-    chain = [1]
-    while chain[-1] != 0:
-        chain.append(int(pred[chain[-1]]))
-    chain = np.array(chain[::-1])
-
-    # Look up the chosen edge of each step; index >= len(seg_u) means an arc.
-    sel_keys = key[sel]
-    step_key = np.minimum(chain[:-1], chain[1:]).astype(np.int64) * N + np.maximum(
-        chain[:-1], chain[1:]
-    )
-    edge = sel[np.searchsorted(sel_keys, step_key)]
-    n_seg = seg_u.size
-    # Consecutive arcs on one circle are merged into one piece between two waypoints.
-    pieces, way, arc_of = [P[chain[:1]]], [int(chain[0])], []
-    for step, e in enumerate(edge):
-        a, b = chain[step], chain[step + 1]
-        if e < n_seg:
-            pieces.append(P[b][None])
-            way.append(int(b))
-            arc_of.append(-1)
-            continue
-        k = e - n_seg
-        m = max(2, int(np.ceil(arc_sw[k] / arc_step)) + 1)
-        th = arc_a0[k] + np.linspace(0.0, arc_sw[k], m)
-        if a != arc_u[k]:  # traversed clockwise, from v to u
-            th = th[::-1]
-        ci = arc_c[k]
-        pts = C[ci] + R[ci] * np.stack([np.cos(th), np.sin(th)], axis=1)
-        pts[0], pts[-1] = P[a], P[b]
-        pieces.append(pts[1:])
-        if arc_of and arc_of[-1] == keep[ci]:
-            way[-1] = int(b)
-        else:
-            way.append(int(b))
-            arc_of.append(int(keep[ci]))
-    return ShortestPath(
-        length=length,
-        points=np.vstack(pieces),
-        waypoints=P[way],
-        arc_of=np.array(arc_of, dtype=int),
-        n_nodes=n_nodes,
-        n_edges=n_edges,
-    )
+    return TangentGraph(
+        P, C, R, circ, valid, seg_u, seg_v, arc_u, arc_v, arc_a0, arc_sw, arc_c,
+        np.concatenate([seg_u, arc_u]), np.concatenate([seg_v, arc_v]),
+        np.concatenate([seg_w, arc_w]),
+    )  # fmt: skip
 
 
 def scenario_optimum(scenario: Any, *, use_bounds: bool = True, **kwargs: Any) -> ShortestPath:

@@ -279,11 +279,9 @@ def _build(key: tuple, settings: IpoptSettings) -> PathNLP:
     (start, goal, lower, upper, centers, radii), d_safe, S = key
     start, goal = np.array(start), np.array(goal)
     centers, radii = np.array(centers).reshape(-1, 2), np.array(radii)
-    n_obs = radii.size
     L = float(np.linalg.norm(goal - start))
-    dim = 4 * S
 
-    x = ca.SX.sym("x", dim)
+    x = ca.SX.sym("x", 4 * S)
     knots = ca.reshape(x[: 2 * (S - 1)], 2, S - 1).T
     Z = ca.vertcat(ca.DM(start).T, knots, ca.DM(goal).T, ca.reshape(x[2 * (S - 1) :], 2, S + 1).T)
     # Rows [P0, P1, P0', P1'] of every segment, then its power coefficients (4S, 2).
@@ -293,72 +291,10 @@ def _build(key: tuple, settings: IpoptSettings) -> PathNLP:
         sel[4 * i + row, col] = 1.0
     coef = np.kron(np.eye(S), HERMITE) @ sel  # the power-form basis, shared with numpy
     C = ca.mtimes(ca.sparsify(ca.DM(coef)), Z)
-
-    def rows(seg: np.ndarray, t: np.ndarray, der: int) -> Any:
-        """Sparse matrix mapping ``C`` to the ``der``-th derivative at (segment, t) pairs."""
-        B = np.zeros((len(seg), S, 4))
-        for k in range(der, 4):
-            B[np.arange(len(seg)), seg, k] = math.perm(k, der) * t ** (k - der)
-        return ca.sparsify(ca.DM(B.reshape(len(seg), 4 * S)))
-
-    # Objective: Gauss-Legendre length plus the optional smoothness term.
-    gx, gw = np.polynomial.legendre.leggauss(settings.length_nodes)
-    gx, gw = (gx + 1.0) / 2.0, np.tile(gw / 2.0, S)
-    qseg, qt = np.repeat(np.arange(S), gx.size), np.tile(gx, S)
-    V = ca.mtimes(rows(qseg, qt, 1), C)
-    eps = (_SPEED_EPS * L / S) ** 2
-    length = ca.dot(ca.DM(gw), ca.sqrt(ca.sum2(V * V) + eps))
-    f = length
-    if settings.smoothness > 0:
-        # S * integral |r'|^2 dt / L >= length^2 / L, with equality at constant speed:
-        # a convex quadratic that fixes the parametrisation.
-        f = f + settings.smoothness * S * ca.dot(ca.DM(gw), ca.sum2(V * V)) / L
-
-    # Constraints at the fixed samples (segment-major), then at the certification points.
-    M = settings.samples_per_segment
-    sseg = np.repeat(np.arange(S), M)
-    st = np.tile(np.arange(1, M + 1) / M, S)
-    sseg, st = sseg[:-1], st[:-1]  # the goal is fixed
-    P = ca.mtimes(rows(sseg, st, 0), C)  # (n, 2)
-    dx = ca.repmat(P[:, 0], 1, n_obs) - ca.repmat(ca.DM(centers[:, 0]).T, P.shape[0], 1)
-    dy = ca.repmat(P[:, 1], 1, n_obs) - ca.repmat(ca.DM(centers[:, 1]).T, P.shape[0], 1)
-    D2 = dx * dx + dy * dy  # (n, O)
-
-    cap = settings.capacity
-    p = ca.SX.sym("p", cap * (4 * S + 2))
-    Q = ca.reshape(p[: cap * 4 * S], 4 * S, cap).T
-    Ce = ca.reshape(p[cap * 4 * S :], 2, cap).T
-    E = ca.mtimes(Q, C) - Ce
-    g = [ca.reshape(D2.T, -1, 1), ca.sum2(E * E)]
-    if settings.keep_inside:
-        g.append(ca.reshape(P.T, -1, 1))
-    g = ca.vertcat(*g)
-
-    opts = {
-        "print_time": False,
-        "error_on_fail": False,
-        "ipopt.print_level": 0,
-        "ipopt.sb": "yes",
-        "ipopt.max_iter": settings.max_iter,
-        "ipopt.tol": settings.tol,
-        "ipopt.constr_viol_tol": 1e-10,
-        "ipopt.acceptable_iter": 0,  # no "solved to acceptable level": converge or fail
-    }
-    opts |= {f"ipopt.{k}": v for k, v in settings.ipopt_options}
+    f, length = _objective(ca, C, S, L, settings)
+    g, p, P, D2, sseg, st = _constraints(ca, C, S, centers, settings)
     nlp = {"x": x, "p": p, "f": f, "g": g}
-    solver = ca.nlpsol("refine", "ipopt", nlp, opts)
-    # Re-solves start from the last primal-dual solution, near the optimum: a small barrier
-    # parameter and small pushes off the bounds keep IPOPT there.
-    warm_opts = opts | {
-        "ipopt.warm_start_init_point": "yes",
-        "ipopt.mu_init": 1e-6,
-        "ipopt.warm_start_bound_push": 1e-9,
-        "ipopt.warm_start_bound_frac": 1e-9,
-        "ipopt.warm_start_slack_bound_push": 1e-9,
-        "ipopt.warm_start_slack_bound_frac": 1e-9,
-        "ipopt.warm_start_mult_bound_push": 1e-9,
-    }
-    warm = ca.nlpsol("refine_warm", "ipopt", nlp, warm_opts)
+    solver, warm = _solvers(ca, nlp, settings)
     return PathNLP(
         solver=solver,
         warm_solver=warm,
@@ -372,11 +308,89 @@ def _build(key: tuple, settings: IpoptSettings) -> PathNLP:
         lower=np.array(lower),
         upper=np.array(upper),
         n_samples=int(sseg.size),
-        n_obstacles=int(n_obs),
+        n_obstacles=int(radii.size),
         n_splines=int(S),
         settings=settings,
         build_time_s=time.perf_counter() - t0,
     )
+
+
+def _rows(ca: Any, S: int, seg: np.ndarray, t: np.ndarray, der: int) -> Any:
+    """Sparse matrix mapping the power coefficients ``C`` (4S, 2) to the ``der``-th
+    derivative at (segment, t) pairs."""
+    B = np.zeros((len(seg), S, 4))
+    for k in range(der, 4):
+        B[np.arange(len(seg)), seg, k] = math.perm(k, der) * t ** (k - der)
+    return ca.sparsify(ca.DM(B.reshape(len(seg), 4 * S)))
+
+
+def _objective(ca: Any, C: Any, S: int, L: float, settings: IpoptSettings) -> tuple[Any, Any]:
+    """Gauss-Legendre length plus the optional smoothness term; returns (f, length)."""
+    gx, gw = np.polynomial.legendre.leggauss(settings.length_nodes)
+    gx, gw = (gx + 1.0) / 2.0, np.tile(gw / 2.0, S)
+    qseg, qt = np.repeat(np.arange(S), gx.size), np.tile(gx, S)
+    V = ca.mtimes(_rows(ca, S, qseg, qt, 1), C)
+    eps = (_SPEED_EPS * L / S) ** 2
+    length = ca.dot(ca.DM(gw), ca.sqrt(ca.sum2(V * V) + eps))
+    f = length
+    if settings.smoothness > 0:
+        # S * integral |r'|^2 dt / L >= length^2 / L, with equality at constant speed:
+        # a convex quadratic that fixes the parametrisation.
+        f = f + settings.smoothness * S * ca.dot(ca.DM(gw), ca.sum2(V * V)) / L
+    return f, length
+
+
+def _constraints(ca: Any, C: Any, S: int, centers: np.ndarray, settings: IpoptSettings):
+    """Constraints at the fixed samples (segment-major), then at the certification points
+    (NLP parameters ``p``), then the samples' coordinates (``keep_inside``).
+
+    Returns ``(g, p, P, D2, sample_segment, sample_t)``."""
+    n_obs = len(centers)
+    M = settings.samples_per_segment
+    sseg = np.repeat(np.arange(S), M)
+    st = np.tile(np.arange(1, M + 1) / M, S)
+    sseg, st = sseg[:-1], st[:-1]  # the goal is fixed
+    P = ca.mtimes(_rows(ca, S, sseg, st, 0), C)  # (n, 2)
+    dx = ca.repmat(P[:, 0], 1, n_obs) - ca.repmat(ca.DM(centers[:, 0]).T, P.shape[0], 1)
+    dy = ca.repmat(P[:, 1], 1, n_obs) - ca.repmat(ca.DM(centers[:, 1]).T, P.shape[0], 1)
+    D2 = dx * dx + dy * dy  # (n, O)
+    cap = settings.capacity
+    p = ca.SX.sym("p", cap * (4 * S + 2))
+    Q = ca.reshape(p[: cap * 4 * S], 4 * S, cap).T
+    Ce = ca.reshape(p[cap * 4 * S :], 2, cap).T
+    E = ca.mtimes(Q, C) - Ce
+    g = [ca.reshape(D2.T, -1, 1), ca.sum2(E * E)]
+    if settings.keep_inside:
+        g.append(ca.reshape(P.T, -1, 1))
+    return ca.vertcat(*g), p, P, D2, sseg, st
+
+
+def _solvers(ca: Any, nlp: dict[str, Any], settings: IpoptSettings) -> tuple[Any, Any]:
+    """The IPOPT instances for a first solve and for warm-started re-solves."""
+    opts = {
+        "print_time": False,
+        "error_on_fail": False,
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "ipopt.max_iter": settings.max_iter,
+        "ipopt.tol": settings.tol,
+        "ipopt.constr_viol_tol": 1e-10,
+        "ipopt.acceptable_iter": 0,  # no "solved to acceptable level": converge or fail
+    }
+    opts |= {f"ipopt.{k}": v for k, v in settings.ipopt_options}
+    solver = ca.nlpsol("refine", "ipopt", nlp, opts)
+    # Re-solves start from the last primal-dual solution, near the optimum: a small barrier
+    # parameter and small pushes off the bounds keep IPOPT there.
+    warm_opts = opts | {
+        "ipopt.warm_start_init_point": "yes",
+        "ipopt.mu_init": 1e-6,
+        "ipopt.warm_start_bound_push": 1e-9,
+        "ipopt.warm_start_bound_frac": 1e-9,
+        "ipopt.warm_start_slack_bound_push": 1e-9,
+        "ipopt.warm_start_slack_bound_frac": 1e-9,
+        "ipopt.warm_start_mult_bound_push": 1e-9,
+    }
+    return solver, ca.nlpsol("refine_warm", "ipopt", nlp, warm_opts)
 
 
 # ----------------------------------------------------------------------------- the polish

@@ -23,7 +23,6 @@ obstacles are counted from 0 (``obstacles[0]`` is the first).
 from __future__ import annotations
 
 import json
-import math
 import os
 import tomllib
 from dataclasses import dataclass
@@ -33,10 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from planners.validation import InputError
+from planners.validation import InputError, integer, real
 from planners.validation import check_keys as _check_keys
 from planners.validation import fail as _fail
-from planners.validation import real
 
 from ._optimum import shortest_path
 
@@ -398,6 +396,21 @@ def scenario_to_toml(scn: Scenario) -> str:
 # ----------------------------------------------------------------------------- generator
 
 
+def _draw_obstacles(rng, n: int, ends, size: float, d_safe: float, radius_range, point_fraction):
+    """Obstacles ``(centers, radii)`` with none crowding start or goal, or None if the
+    centres kept landing there."""
+    r_lo, r_hi = radius_range
+    radii = np.where(rng.random(n) < point_fraction, 0.0, rng.uniform(r_lo, r_hi, n))
+    centers = rng.uniform(0.0, size, (n, 2))
+    for _ in range(1000):  # redraw only the centres that crowd start or goal
+        gap = np.linalg.norm(centers[:, None] - ends, axis=-1)
+        near = np.any(gap < (radii + d_safe + 0.1)[:, None], axis=1)
+        if not np.any(near):
+            return centers, radii
+        centers[near] = rng.uniform(0.0, size, (int(near.sum()), 2))
+    return None
+
+
 def generate_scenario(
     n_obstacles: int,
     rng: np.random.Generator | int | None,
@@ -439,10 +452,7 @@ def generate_scenario(
     """
     rng = np.random.default_rng(rng)
     where = "generate_scenario"
-    if isinstance(n_obstacles, bool) or not isinstance(n_obstacles, int) or n_obstacles < 0:
-        _fail(where, "n_obstacles", "must be an integer >= 0", n_obstacles)
-    if n_obstacles > MAX_GENERATED:
-        _fail(where, "n_obstacles", f"must be <= {MAX_GENERATED} on a generated map", n_obstacles)
+    integer(n_obstacles, where, "n_obstacles", minimum=0, maximum=MAX_GENERATED)
     r_lo, r_hi = radius_range
     if not (0 <= r_lo <= r_hi) or not (0 <= point_fraction <= 1) or not size > 3:
         _fail(
@@ -451,27 +461,16 @@ def generate_scenario(
             "out of range",
             (radius_range, point_fraction, size),
         )
-    if d_safe < 0:
-        _fail(where, "d_safe", "must be >= 0", d_safe)
+    real(d_safe, where, "d_safe", minimum=0.0)
     lower, upper = np.zeros(2), np.full(2, float(size))
     start = rng.uniform(0.5, 1.5, 2)
     goal = rng.uniform(size - 1.5, size - 0.5, 2)
     ends = np.stack([start, goal])
     for _ in range(max_attempts):
-        radii = np.where(
-            rng.random(n_obstacles) < point_fraction, 0.0, rng.uniform(r_lo, r_hi, n_obstacles)
-        )
-        centers = rng.uniform(0.0, size, (n_obstacles, 2))
-        for _ in range(1000):  # redraw only the centres that crowd start or goal
-            near = np.any(
-                np.linalg.norm(centers[:, None] - ends, axis=-1) < (radii + d_safe + 0.1)[:, None],
-                axis=1,
-            )
-            if not np.any(near):
-                break
-            centers[near] = rng.uniform(0.0, size, (int(near.sum()), 2))
-        else:
+        drawn = _draw_obstacles(rng, n_obstacles, ends, size, d_safe, radius_range, point_fraction)
+        if drawn is None:
             continue
+        centers, radii = drawn
         if shortest_path(start, goal, centers, radii, d_safe, lower, upper).feasible:
             return Scenario(
                 name=name or f"random-{n_obstacles}",
