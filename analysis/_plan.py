@@ -165,7 +165,7 @@ def track(
     The reference moves along the path at constant ``speed`` by arc length (a dense
     polyline of the spline, 400 points per segment). Returns (path points, result).
     """
-    from planners import PathReference, simulate
+    from planners.tracking import PathReference, simulate
 
     points = problem.sample(x, 400)
     ref = PathReference.from_points(points, speed=speed)

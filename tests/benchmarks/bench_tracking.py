@@ -20,7 +20,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from planners._tracking import PathReference, TrackingParams, simulate  # noqa: E402
+from planners.tracking import PathReference, TrackingParams, simulate  # noqa: E402
 
 ROBOTS, STEPS, DT = 10, 2000, 0.02
 TARGET_S = 0.1

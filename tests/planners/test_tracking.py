@@ -1,4 +1,4 @@
-"""Tests of the swarm tracking model, integrators and metrics (planners/_tracking.py)."""
+"""Tests of the swarm tracking model, integrators and metrics (planners/tracking/)."""
 
 from __future__ import annotations
 
@@ -13,20 +13,23 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from planners.validation import InputError
-from planners._tracking import (
+from planners.tracking import (
+    MAX_TRAJECTORY_BYTES,
     PathReference,
     Reference,
     TrackingParams,
-    _make_rhs,
+    _model,
     accelerations,
     equilibrium_spacing,
+    formation_margin,
     interaction_forces,
     pd_control,
     simulate,
     spawn_disc,
     tracking_metrics,
 )
+from planners.tracking._integrate import make_rhs
+from planners.validation import InputError
 
 COORD = st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False)
 
@@ -106,7 +109,7 @@ def test_integrator_rhs_matches_public_kernel(X, data, custom):
     vd = data.draw(arrays(float, (2,), elements=COORD))
     F = np.zeros((4, 1))
     F[2:, 0] = (p.k_p * xd + p.k_d * vd) / p.mass
-    D = _make_rhs(p)(np.concatenate([X.T, V.T]), F)
+    D = make_rhs(p)(np.concatenate([X.T, V.T]), F)
     np.testing.assert_allclose(D[:2].T, V, atol=0)
     np.testing.assert_allclose(D[2:].T, accelerations(X, V, xd, vd, p), atol=1e-12)
 
@@ -132,7 +135,7 @@ def test_coincident_robots_give_finite_forces(params):
         warnings.simplefilter("error")
         F = interaction_forces(X, params)
         free = replace(params, k_p=0.0, k_d=0.0)  # interaction only
-        D = _make_rhs(free)(np.concatenate([X.T, np.zeros((2, 4))]), np.zeros((4, 1)))
+        D = make_rhs(free)(np.concatenate([X.T, np.zeros((2, 4))]), np.zeros((4, 1)))
     assert np.all(np.isfinite(F)) and np.all(np.isfinite(D))
     # The coincident three feel each other not at all; only the fourth robot acts.
     np.testing.assert_allclose(F[0], F[1])
@@ -393,6 +396,9 @@ def test_metrics_against_brute_force():
     assert m.collision_free == (min(clear) > 0)
     radius = [math.dist(P[n, i], centre[n]) for n in range(N) for i in range(M)]
     assert m.max_swarm_radius == pytest.approx(max(radius))
+    assert m.final_swarm_radius == pytest.approx(max(radius[-M:]))
+    # Point robots (radius 0): today's rule, centres more than min_separation apart.
+    assert m.robots_separated == (min(pairs) > 0.05)
     first = next(n for n in range(N) if math.dist(centre[n], goal) <= 0.06)
     assert m.goal_time == pytest.approx(times[first])
 
@@ -485,3 +491,169 @@ def test_default_gains_keep_robots_safe_on_every_shipped_scenario():
         _, tr = track(problem, res.x, robots=6, seed=0)
         assert tr.metrics.collision_free and tr.metrics.robots_separated, (name, tr.metrics)
         assert tr.metrics.reached_goal
+
+
+# --------------------------------------------------------------------------- robot bodies
+
+
+def two_samples(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A two-sample trajectory holding the positions ``X``: (positions, reference, times)."""
+    P = np.stack([X, X])
+    return P, P.mean(axis=1), np.array([0.0, 0.1])
+
+
+def test_robot_radius_counts_in_the_obstacle_clearance():
+    # Centres 0.1 from the surface of an obstacle of radius 1 at the origin.
+    P, R, times = two_samples(np.array([[1.1, 0.0], [0.0, 1.6], [-2.0, 0.0]]))
+    kw = {"times": times, "centers": [[0.0, 0.0]], "radii": 1.0}
+    point = tracking_metrics(P, R, R[-1], **kw)
+    assert point.min_clearance == pytest.approx(0.1) and point.collision_free
+    body = tracking_metrics(P, R, R[-1], robot_radius=0.2, **kw)
+    assert body.min_clearance == pytest.approx(0.1 - 0.2) and not body.collision_free
+    assert tracking_metrics(P, R, R[-1], robot_radius=0.09, **kw).collision_free
+    assert tracking_metrics(P, R, R[-1], robot_radius=0.2, times=times).collision_free
+    with pytest.raises(InputError, match="robot_radius"):
+        tracking_metrics(P, R, R[-1], robot_radius=-0.1, **kw)
+
+
+def test_robot_radius_counts_in_the_separation():
+    # Two robots 0.5 apart, min_separation 0.05: the bodies' gap must exceed it.
+    P, R, times = two_samples(np.array([[0.0, 0.0], [0.5, 0.0]]))
+    for radius, separated in ((0.0, True), (0.2, True), (0.23, False), (0.25, False)):
+        m = tracking_metrics(P, R, R[-1], times=times, robot_radius=radius)
+        assert m.min_pair_distance == 0.5  # between centres, whatever the radius
+        assert m.robots_separated is separated, radius
+
+
+def test_robot_radius_changes_the_verdicts_not_the_dynamics():
+    ref = PathReference.from_points([[0.0, 0.0], [5.0, 0.0]], speed=1.0)
+    obstacle = {"centers": [[2.5, 1.0]], "radii": 0.4}
+    point = simulate(ref, robots=6, rng=0, **obstacle)
+    assert point.metrics.collision_free and point.metrics.robots_separated
+    m = point.metrics
+    below = 0.99 * min(m.min_clearance, (m.min_pair_distance - 0.05) / 2)
+    fits = simulate(ref, robots=6, rng=0, params=TrackingParams(robot_radius=below), **obstacle)
+    assert fits.metrics.collision_free and fits.metrics.robots_separated
+    radius = 1.01 * max(m.min_clearance, m.min_pair_distance / 2)
+    body = simulate(ref, robots=6, rng=0, params=TrackingParams(robot_radius=radius), **obstacle)
+    np.testing.assert_array_equal(body.positions, point.positions)
+    assert body.metrics.min_clearance == pytest.approx(m.min_clearance - radius)
+    assert body.metrics.min_pair_distance == m.min_pair_distance
+    assert not body.metrics.collision_free and not body.metrics.robots_separated
+    assert body.to_row()["robot_radius"] == radius and point.to_row()["robot_radius"] == 0.0
+
+
+def test_formation_margin_of_a_pair_in_closed_form():
+    # Two robots pulled to the reference settle where k_p y / 2 = (b_r e^{-y^2/c} - a) y.
+    p = TrackingParams()
+    y = math.sqrt(p.c * math.log(p.b_r / (p.a + p.k_p / 2)))
+    assert formation_margin(p, 2) == pytest.approx(y / 2, rel=1e-9)
+    # Free robots (no tracking force) settle at the equilibrium spacing.
+    free = TrackingParams(k_p=0.0, k_d=0.0, b=2.0, robot_radius=0.05)
+    assert formation_margin(free, 2) == pytest.approx(equilibrium_spacing(free) / 2 + 0.05)
+    assert formation_margin(TrackingParams(robot_radius=0.3), 1) == 0.3
+
+
+def test_formation_margin_is_the_steady_radius_of_a_tracking_run():
+    s = np.linspace(0.0, 1.0, 3000)
+    ref = PathReference.from_points(np.stack([10 * s, 2 * np.sin(2 * np.pi * s)], 1), speed=1)
+    for robots in (6, 10):
+        p = TrackingParams(robot_radius=0.04)
+        res = simulate(ref, robots=robots, rng=2, params=p)
+        m = res.metrics
+        steady = formation_margin(p, robots, rng=2, min_time=res.times[-1]) - 0.04
+        assert steady == pytest.approx(m.final_swarm_radius, rel=1e-3)
+        assert formation_margin(p, robots, rng=2) - 0.04 == pytest.approx(steady, rel=1e-2)
+        assert m.final_swarm_radius < m.max_swarm_radius  # the start transient is wider
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"robots": 0}, "robots"),
+        ({"robots": 2.5}, "robots"),
+        ({"dt": 0.0}, "dt"),
+        ({"min_time": -1.0}, "min_time"),
+        ({"min_time": 5.0, "max_time": 1.0}, "max_time"),
+    ],
+)
+def test_formation_margin_rejects_bad_input(kwargs, match):
+    with pytest.raises(InputError, match=match):
+        formation_margin(**kwargs)
+
+
+def test_formation_margin_says_when_it_does_not_settle():
+    with pytest.raises(InputError, match="did not settle"):
+        # Repulsion only, no damping: the robots drift apart for ever.
+        formation_margin(TrackingParams(k_p=0.0, k_d=0.0, a=0.0), 6, max_time=30.0, min_time=5.0)
+
+
+# --------------------------------------------------------------------------- memory
+
+
+def test_trajectory_too_large_for_memory_is_refused_up_front():
+    ref = PathReference.from_points([[0.0, 0.0], [1.0, 0.0]], speed=1.0)
+    with pytest.raises(InputError, match="GiB limit; use fewer robots") as err:
+        simulate(ref, robots=2000, rng=0, dt=0.02, t_end=0.02 * 1_000_000)
+    assert "\n" not in str(err.value)
+    # The smallest refused run: one sample more than fits (2000 x 32 bytes a sample).
+    samples = MAX_TRAJECTORY_BYTES // (2000 * 32) + 1
+    with pytest.raises(InputError, match=f"{samples} samples x 2000 robots"):
+        simulate(ref, robots=2000, rng=0, dt=0.02, t_end=0.02 * (samples - 1))
+
+
+@pytest.mark.parametrize("params", [TrackingParams(b=0.3), CUSTOM])
+def test_chunked_forces_equal_unchunked(params):
+    rng = np.random.default_rng(4)
+    X = rng.normal(scale=0.5, size=(53, 2))
+    whole = interaction_forces(X, params, chunk=53)
+    np.testing.assert_array_equal(whole, interaction_forces(X, params))  # one block
+    for chunk in (1, 7, 52):
+        np.testing.assert_allclose(interaction_forces(X, params, chunk=chunk), whole, atol=1e-12)
+    batch = rng.normal(size=(3, 20, 2))
+    np.testing.assert_allclose(
+        interaction_forces(batch, params, chunk=6), interaction_forces(batch, params), atol=1e-12
+    )
+    S = np.concatenate([X.T, rng.normal(size=(2, 53))])
+    F = rng.normal(size=(4, 1))
+    D = make_rhs(params)(S, F)
+    for chunk in (1, 7, 52):
+        np.testing.assert_allclose(make_rhs(params, chunk)(S, F), D, atol=1e-12)
+    with pytest.raises(InputError, match="chunk"):
+        interaction_forces(X, params, chunk=0)
+
+
+def test_runs_in_small_blocks_match_runs_in_one_block(monkeypatch):
+    ref = PathReference.from_points([[0.0, 0.0], [3.0, 1.0]], speed=1.0)
+    kw = {"robots": 30, "rng": 1, "t_end": 1.0, "centers": [[1.0, 1.0]], "radii": 0.3}
+    whole = simulate(ref, **kw)
+    # 12 floats x 8 bytes x 30 x 4 pairs: blocks of 4 robots, 2 samples in the metrics.
+    monkeypatch.setattr(_model, "PAIR_BLOCK_BYTES", 96 * 30 * 4)
+    assert _model.block_rows(30) == 4
+    blocks = simulate(ref, **kw)
+    np.testing.assert_allclose(blocks.positions, whole.positions, atol=1e-12)
+    np.testing.assert_allclose(blocks.velocities, whole.velocities, atol=1e-12)
+    same = tracking_metrics(
+        whole.positions,
+        whole.reference,
+        ref.position(ref.duration),
+        times=whole.times,
+        centers=kw["centers"],
+        radii=kw["radii"],
+    )
+    assert same == whole.metrics  # minima and maxima do not depend on the blocks
+
+
+def test_pairwise_temporaries_stay_bounded():
+    import tracemalloc
+
+    X = np.random.default_rng(0).normal(size=(2000, 2))
+    ref = PathReference.from_points([[0.0, 0.0], [1.0, 0.0]], speed=1.0)
+    tracemalloc.start()
+    try:
+        interaction_forces(X)
+        simulate(ref, robots=2000, rng=0, t_end=0.04, centers=[[3.0, 0.0]], radii=0.5)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 200 * 2**20  # one (M, M, 2) array alone would take 64 MB, four 256 MB
