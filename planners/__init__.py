@@ -12,7 +12,8 @@
 This package imports nothing from ``scenarios`` or ``analysis``.
 """
 
-from ._baselines import CMAES, DifferentialEvolution, NelderMead, RandomSearch
+from ._baselines import RandomSearch
+from ._cmaes import CMAES
 from ._contract import Counted, check_result
 from ._kinds import Metric, ProblemKind
 from ._polish import Polish, Polishable, Polished
@@ -43,6 +44,7 @@ from ._registry import (
     unregister_solver,
 )
 from ._result import OptimizeResult
+from ._scipy_baselines import DifferentialEvolution, NelderMead
 from .validation import InputError
 
 __all__ = [

@@ -1,0 +1,356 @@
+"""The scipy baselines: differential evolution and Nelder-Mead (the conventions they share
+with the other baselines are in :mod:`planners._baselines`)."""
+
+from __future__ import annotations
+
+import functools
+import inspect
+import math
+import time
+from dataclasses import asdict, dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ._baselines import (
+    _MAX_NFEV,
+    START_MODES,
+    _BudgetExhausted,
+    _check_target,
+    _optional,
+    _quiet,
+    _result,
+    _start,
+    _Tracker,
+    _verdict,
+)
+from ._problem import Problem, check_problem, resolve_rng
+from ._pso import MAX_ITERATIONS, MAX_PARTICLES
+from ._result import OptimizeResult
+from .validation import boolean, choice, fail, integer, real, real_pair
+
+__all__ = ["DifferentialEvolution", "NelderMead", "DE_STRATEGIES", "DE_INITS"]
+
+#: scipy's differential evolution strategies (the built-in ones, by name).
+DE_STRATEGIES = (
+    "best1bin",
+    "best1exp",
+    "rand1bin",
+    "rand1exp",
+    "rand2bin",
+    "rand2exp",
+    "randtobest1bin",
+    "randtobest1exp",
+    "currenttobest1bin",
+    "currenttobest1exp",
+    "best2exp",
+    "best2bin",
+)
+DE_INITS = ("latinhypercube", "sobol", "halton", "random")
+
+
+# ----------------------------------------------------------------------------- DE
+@functools.cache
+def _de_rng_keyword() -> str:
+    """``rng`` for scipy >= 1.15, else ``seed`` (which takes a Generator too)."""
+    from scipy.optimize import differential_evolution
+
+    return "rng" if "rng" in inspect.signature(differential_evolution).parameters else "seed"
+
+
+@dataclass(frozen=True)
+class DifferentialEvolution:
+    """Differential evolution: scipy's ``differential_evolution``, vectorised.
+
+    Parameters
+    ----------
+    popsize : int, default 15
+        Population size as a multiple of the dimension (scipy's meaning: the population
+        has ``max(5, popsize * dim)`` members, rounded up to a power of 2 for
+        ``init="sobol"``).
+    maxiter : int, default 1000
+        Maximum number of generations.
+    max_nfev : int, optional
+        Evaluation budget, at least one population. The generations are cut to
+        ``max_nfev // population - 1`` (the initial population counts), so that
+        ``population * (generations + 1) <= max_nfev``; the polish gets what is left
+        (it is stopped, keeping its best point, when the budget runs out).
+    strategy : str, default "best1bin"
+        One of scipy's strategies (:data:`DE_STRATEGIES`).
+    mutation : float or (float, float), default (0.5, 1.0)
+        Differential weight in [0, 2); a pair dithers it per generation.
+    recombination : float, default 0.7
+        Crossover probability in [0, 1].
+    tol, atol : float, default 0.01 and 0.0
+        scipy's convergence test ``std(energies) <= atol + tol * |mean(energies)|``.
+    init : {"latinhypercube", "sobol", "halton", "random"}, default "latinhypercube"
+        The initial population.
+    polish : bool, default False
+        Polish the best member with L-BFGS-B (scipy's own polish; its evaluations count).
+    target : float, optional
+        Stop after the generation that reaches a value ``<= target``.
+
+    Notes
+    -----
+    The objective is called once per generation with the whole population
+    (``vectorized=True``, so ``updating="deferred"``). The run's generator is scipy's
+    ``rng``. ``success``: scipy's convergence test, or the target.
+    """
+
+    popsize: int = 15
+    maxiter: int = 1000
+    max_nfev: int | None = None
+    strategy: str = "best1bin"
+    mutation: float | tuple[float, float] = (0.5, 1.0)
+    recombination: float = 0.7
+    tol: float = 0.01
+    atol: float = 0.0
+    init: str = "latinhypercube"
+    polish: bool = False
+    target: float | None = None
+
+    name: ClassVar[str] = "de"
+
+    def __post_init__(self) -> None:
+        n = self.name
+        integer(self.popsize, n, "popsize", minimum=1, maximum=MAX_PARTICLES)
+        integer(self.maxiter, n, "maxiter", minimum=1, maximum=MAX_ITERATIONS)
+        _optional(self.max_nfev, n, "max_nfev", minimum=1, maximum=_MAX_NFEV)
+        choice(self.strategy, DE_STRATEGIES, n, "strategy")
+        if isinstance(self.mutation, tuple | list | np.ndarray):
+            pair = real_pair(self.mutation, n, "mutation", minimum=0.0)
+            if max(pair) >= 2.0:
+                fail(n, "mutation", "must lie in [0, 2)", self.mutation)
+            if pair[0] > pair[1]:
+                fail(n, "mutation", "must be a pair (low, high) with low <= high", self.mutation)
+            object.__setattr__(self, "mutation", pair)
+        elif real(self.mutation, n, "mutation", minimum=0.0) >= 2.0:
+            fail(n, "mutation", "must lie in [0, 2)", self.mutation)
+        real(self.recombination, n, "recombination", minimum=0.0, maximum=1.0)
+        real(self.tol, n, "tol", minimum=0.0)
+        real(self.atol, n, "atol", minimum=0.0)
+        choice(self.init, DE_INITS, n, "init")
+        boolean(self.polish, n, "polish")
+        _check_target(self)
+
+    def params(self) -> dict[str, Any]:
+        """The configuration as a plain dict (for stores and reports)."""
+        return asdict(self)
+
+    def population(self, dim: int) -> int:
+        """Members of scipy's population in ``dim`` dimensions (evaluations per generation)."""
+        size = max(5, self.popsize * dim)
+        return 1 << (size - 1).bit_length() if self.init == "sobol" else size
+
+    def solve(
+        self, problem: Problem, *, rng: int | np.random.Generator | None = None
+    ) -> OptimizeResult:
+        """Minimise ``problem`` with scipy's differential evolution (same seed, same result)."""
+        from scipy.optimize import differential_evolution
+
+        lower, upper = check_problem(problem)
+        gen, seed = resolve_rng(rng)
+        t0 = time.perf_counter()
+        members = self.population(lower.size)
+        maxiter = self.maxiter
+        if self.max_nfev is not None:
+            if self.max_nfev < members:
+                fail(
+                    self.name,
+                    "max_nfev",
+                    f"must be >= the population of {members} on {problem.name}",
+                    self.max_nfev,
+                )
+            maxiter = min(maxiter, self.max_nfev // members - 1)
+        track = _Tracker(problem, cap=self.max_nfev)
+        target = self.target
+
+        def objective(x: np.ndarray) -> np.ndarray:  # scipy's layout: (dim, S)
+            return track(x.T)
+
+        def callback(intermediate_result: Any) -> bool:
+            return track.best <= target  # a target is set when this is passed
+
+        kwargs: dict[str, Any] = {_de_rng_keyword(): gen}
+        if target is not None:
+            kwargs["callback"] = callback
+        try:
+            res = differential_evolution(
+                objective,
+                list(zip(lower, upper, strict=True)),
+                strategy=self.strategy,
+                maxiter=maxiter,
+                popsize=self.popsize,
+                tol=self.tol,
+                atol=self.atol,
+                mutation=self.mutation,
+                recombination=self.recombination,
+                polish=self.polish,
+                init=self.init,
+                updating="deferred",
+                vectorized=True,
+                **kwargs,
+            )
+        except _BudgetExhausted:  # only in the polish: the generations fit by construction
+            res = None
+        # Generations: the calls that evaluated a whole population, less the initial one.
+        sizes = np.diff(track.axis, prepend=0)
+        nit = max(int(np.count_nonzero(sizes == members)) - 1, 0)
+        if res is None:
+            converged, reason = False, "maximum number of evaluations reached in the polish"
+        elif res.success:
+            converged, reason = True, str(res.message)
+        elif nit >= maxiter:
+            converged = False
+            reason = "maximum number of iterations reached"
+            if maxiter < self.maxiter:
+                reason = "maximum number of evaluations reached"
+        else:
+            converged, reason = False, str(res.message)
+        verdict = _verdict(track.best, target, converged, reason)
+        return _result(
+            self, problem, track, nit=nit, t0=t0, verdict=verdict, seed=seed, initial=track.first
+        )
+
+
+# ----------------------------------------------------------------------------- Nelder-Mead
+@dataclass(frozen=True)
+class NelderMead:
+    """Nelder-Mead simplex search: scipy's ``minimize(method="Nelder-Mead")`` with bounds.
+
+    Parameters
+    ----------
+    start : {"center", "random"}, default "center"
+        The initial point: the box centre, or a uniform point of the box drawn from the
+        run's generator.
+    maxiter, max_nfev : int, optional
+        Iteration and evaluation budgets (scipy's ``maxiter`` and ``maxfev``; with neither
+        set, both are ``200 * dim``). scipy never evaluates beyond ``maxfev``.
+    xatol, fatol : float, default 1e-4
+        scipy's convergence test (simplex size and value spread).
+    adaptive : bool, default False
+        Dimension-dependent coefficients (Gao and Han), better in high dimension.
+    initial_step : float, optional
+        Edge of the initial simplex as a fraction of each range (a step along each axis,
+        towards the side with more room). Default scipy's: 5% of each non-zero coordinate
+        of the start, 0.00025 for a zero one.
+    target : float, optional
+        Stop after the iteration that reaches a value ``<= target``.
+
+    Notes
+    -----
+    Nelder-Mead evaluates one point at a time: the history holds the best value after
+    every evaluation (``history_nfev = 1, 2, ..., nfev``). ``success``: scipy's
+    convergence test, or the target. scipy keeps the simplex in the box by clipping, so a
+    simplex pushed onto a bound can collapse there (bounded Nelder-Mead's known weakness;
+    more likely from a random start near a face).
+    """
+
+    start: str = "center"
+    maxiter: int | None = None
+    max_nfev: int | None = None
+    xatol: float = 1e-4
+    fatol: float = 1e-4
+    adaptive: bool = False
+    initial_step: float | None = None
+    target: float | None = None
+
+    name: ClassVar[str] = "nelder-mead"
+
+    def __post_init__(self) -> None:
+        n = self.name
+        choice(self.start, START_MODES, n, "start")
+        _optional(self.maxiter, n, "maxiter", minimum=1, maximum=MAX_ITERATIONS)
+        _optional(self.max_nfev, n, "max_nfev", minimum=1, maximum=_MAX_NFEV)
+        real(self.xatol, n, "xatol", minimum=0.0)
+        real(self.fatol, n, "fatol", minimum=0.0)
+        boolean(self.adaptive, n, "adaptive")
+        if self.initial_step is not None:
+            real(self.initial_step, n, "initial_step", minimum=0.0, strict=True, maximum=1.0)
+        _check_target(self)
+
+    def params(self) -> dict[str, Any]:
+        """The configuration as a plain dict (for stores and reports)."""
+        return asdict(self)
+
+    def _simplex(self, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+        step = self.initial_step * (upper - lower)
+        step = np.where(upper - x0 >= x0 - lower, step, -step)
+        sim = np.tile(x0, (x0.size + 1, 1))
+        sim[1:] += np.diag(step)
+        return np.clip(sim, lower, upper)
+
+    def solve(
+        self, problem: Problem, *, rng: int | np.random.Generator | None = None
+    ) -> OptimizeResult:
+        """Minimise ``problem`` from the start point (same seed, same result)."""
+        from scipy.optimize import Bounds, minimize
+
+        lower, upper = check_problem(problem)
+        gen, seed = resolve_rng(rng)
+        t0 = time.perf_counter()
+        x0 = _start(self.start, lower, upper, gen)
+        values: list[float] = []
+        best = [math.inf, x0]  # value and point of the best evaluation
+        target = self.target
+
+        def objective(x: np.ndarray) -> float:
+            f = problem.evaluate(x[None, :])
+            if np.shape(f) != (1,):
+                raise ValueError(
+                    f"problem {problem.name!r}: evaluate returned shape {np.shape(f)}, "
+                    "expected (1,)"
+                )
+            v = float(f[0])
+            if not math.isfinite(v):
+                v = math.inf
+            if v < best[0] or not values:
+                best[0], best[1] = v, x.copy()
+            values.append(v)
+            return v
+
+        def callback(intermediate_result: Any) -> None:
+            if best[0] <= target:  # a target is set when this is passed
+                raise StopIteration
+
+        options: dict[str, Any] = {
+            "maxiter": self.maxiter,
+            "maxfev": self.max_nfev,
+            "xatol": self.xatol,
+            "fatol": self.fatol,
+            "adaptive": self.adaptive,
+        }
+        if self.initial_step is not None:
+            options["initial_simplex"] = self._simplex(x0, lower, upper)
+        with _quiet(r"scipy\.optimize"):  # inf - inf in scipy's convergence test
+            res = minimize(
+                objective,
+                x0,
+                method="Nelder-Mead",
+                bounds=Bounds(lower, upper),
+                callback=callback if target is not None else None,
+                options=options,
+            )
+        if res.status == 1:
+            reason = "maximum number of evaluations reached"
+        elif res.status == 2:
+            reason = "maximum number of iterations reached"
+        else:
+            reason = str(res.message)
+        fun = float(best[0])
+        success, message = _verdict(fun, target, res.status == 0, reason)
+        nfev = len(values)
+        return OptimizeResult(
+            x=np.asarray(best[1], dtype=float),
+            fun=fun,
+            nfev=nfev,
+            nit=int(res.nit),
+            history=np.minimum.accumulate(values),
+            history_nfev=np.arange(1, nfev + 1),
+            wall_time_s=time.perf_counter() - t0,
+            solver=self.name,
+            problem=str(problem.name),
+            success=success,
+            message=message,
+            seed=seed,
+        )

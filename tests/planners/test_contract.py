@@ -1,0 +1,135 @@
+"""The solver contract, for every registered solver and a user's own: a seed replays the
+run, ``solve_many`` is ``solve`` per seed, ``nfev`` is what the problem evaluated and the
+history's evaluation axis ends there."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+import planners
+from planners import Counted, OptimizeResult, check_problem, check_result, resolve_rng
+from scenarios import IpoptSettings, SplinePathProblem, benchmark, load_scenario
+
+
+class UserSampler:
+    """A user's solver: three batches of five uniform points (a name and solve, no more)."""
+
+    name = "user-sampler"
+
+    def solve(self, problem, *, rng=None):
+        gen, seed = resolve_rng(rng)
+        lower, upper = check_problem(problem)
+        t0, best, x, history = time.perf_counter(), np.inf, lower, []
+        for _ in range(3):
+            X = lower + gen.random((5, lower.size)) * (upper - lower)
+            f = np.asarray(problem.evaluate(X), dtype=float)
+            if f.min() < best:
+                best, x = float(f.min()), X[np.argmin(f)]
+            history.append(best)
+        return OptimizeResult(
+            x=x, fun=best, nfev=15, nit=3, history=history, history_nfev=[5, 10, 15],
+            wall_time_s=time.perf_counter() - t0, solver=self.name, problem=problem.name,
+            success=False, message="three batches done", seed=seed,
+        )  # fmt: skip
+
+
+# Small budgets, by parameter name, so that every case takes well under a second.
+SMALL = {
+    "particles": 6,
+    "iterations": 4,
+    "maxiter": 4,
+    "popsize": 3,
+    "max_iter": 30,  # IPOPT's iterations
+    "rounds": 1,
+}
+USER = "user"
+NAMES = planners.solver_names()
+CASES = [(n, "sphere") for n in [*NAMES, USER]]
+CASES += [(n, "path") for n in NAMES if "+ipopt" in n]
+
+
+def _build(name: str):
+    if name == USER:
+        return UserSampler()
+    small = {p.name: SMALL[p.name] for p in planners.solver_parameters(name) if p.name in SMALL}
+    return planners.make_solver(name, **small)
+
+
+@pytest.fixture(scope="module")
+def problems():
+    return {
+        "sphere": benchmark("sphere", 4, 1),
+        "path": SplinePathProblem(load_scenario("single-disk")),
+    }
+
+
+def _same(a: OptimizeResult, b: OptimizeResult) -> None:
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.history, b.history)
+    np.testing.assert_array_equal(a.history_nfev, b.history_nfev)
+    assert (a.fun, a.nfev, a.nit, a.success, a.message, a.seed) == (
+        b.fun,
+        b.nfev,
+        b.nit,
+        b.success,
+        b.message,
+        b.seed,
+    )
+
+
+def _axis_ok(res: OptimizeResult, problem) -> None:
+    axis = res.history_nfev
+    assert axis is not None and axis.shape == res.history.shape and axis.size >= 1
+    assert np.all(np.diff(axis) >= 0) and axis[0] >= 1 and axis[-1] == res.nfev
+    assert np.all(np.diff(res.history) <= 0)  # the best so far
+    assert res.history[-1] == res.fun
+    assert res.x.shape == (problem.dim,)
+    assert np.all((res.x >= problem.lower) & (res.x <= problem.upper))
+
+
+def test_every_baseline_is_registered():
+    assert {"pso", "vpso", "pso+ipopt", "vpso+ipopt"} <= set(NAMES)
+    assert {"random-search", "de", "cmaes", "nelder-mead"} <= set(NAMES)
+
+
+@pytest.mark.parametrize("name, kind", CASES, ids=[f"{n}-{k}" for n, k in CASES])
+def test_contract(name, kind, problems):
+    solver, problem = _build(name), problems[kind]
+
+    counted = Counted(problem)
+    first = solver.solve(counted, rng=5)
+    check_result(first, counted.seen, where=name)
+    _axis_ok(first, problem)
+    assert first.seed == 5 and first.problem == problem.name
+    assert first.solver == solver.name
+
+    _same(solver.solve(problem, rng=5), first)  # same seed, same run
+
+    if hasattr(solver, "solve_many"):
+        seeds = [5, 6, 7]
+        counted = Counted(problem)
+        batch = solver.solve_many(counted, seeds)
+        own = sum(int(r.extra.get("polish_nfev", 0)) for r in batch)
+        assert counted.seen == sum(r.nfev for r in batch) - own
+        for seed, res in zip(seeds, batch, strict=True):
+            check_result(res, where=name)
+            _same(res, solver.solve(problem, rng=seed))
+
+
+def test_user_solver_through_the_polish(problems):
+    problem = problems["path"]
+    solver = planners.Polished(UserSampler(), IpoptSettings(max_iter=30, rounds=1))
+    assert solver.name == "user-sampler+ipopt"
+    counted = Counted(problem)
+    res = solver.solve(counted, rng=3)
+    check_result(res, counted.seen, where=solver.name)
+    _axis_ok(res, problem)
+    assert res.extra["polish_nfev"] > 0 and res.history.size == 4  # three batches + polish
+    assert res.fun <= res.extra["base_fun"]
+    _same(solver.solve(problem, rng=3), res)
+    batch = solver.solve_many(problem, [3, 4])  # the base has no solve_many: one run each
+    _same(batch[0], res)
+    _same(batch[1], solver.solve(problem, rng=4))
