@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
+import numpy as np
 import pytest
 
 from analysis.cli import main
@@ -72,6 +75,11 @@ def test_scenarios_list_and_generate(tmp_path, capsys):
     out = capsys.readouterr().out
     for name in ("paper", "single-disk", "corridor", "cluttered"):
         assert name in out
+    from scenarios import load_scenario
+
+    flat = " ".join(out.split())  # whole descriptions, however they are wrapped
+    for name in ("paper", "corridor"):
+        assert " ".join(load_scenario(name).description.split()) in flat
     toml = tmp_path / "g.toml"
     argv = ["scenarios", "generate", "--obstacles", "6", "--seed", "5", "--out", str(toml)]
     assert main(argv) == 0
@@ -83,6 +91,17 @@ def test_scenarios_list_and_generate(tmp_path, capsys):
     [
         (["plan", "nowhere", "--solver", "vpso"], "nowhere"),
         (["plan", "paper", "--solver", "nope"], "--solver"),
+        (["plan", "paper", "--solver", "nope+ipopt"], "--solver"),
+        (["plan", "paper", "--solver", "vpso", "--iterations", str(10**12)], "iterations"),
+        (["plan", "paper", "--solver", "vpso", "--json", "x" * 300 + ".json"], "--json"),
+        (["plan", "paper", "--solver", "vpso", "--set", "name=foo"], "--set"),
+        (["plan", "paper", "--solver", "vpso", "--set", "fitness=penalty"], "--fitness"),
+        (["track", "paper", "--robots", str(10**22)], "--robots"),
+        (["track", "paper", "--kp", "-1"], "--kp"),
+        (["track", "paper", "--dt", "0"], "--dt"),
+        (["track", "paper", "--method", "leapfrog"], "--method"),
+        (["scenarios", "list", "--seed", "1"], "--seed"),
+        (["scenarios", "generate", "--obstacles", "3"], "--seed"),
         (["plan", "paper", "--solver", "vpso", "--fitness", "x"], "--fitness"),
         (["plan", "paper", "--solver", "vpso", "--particles", "-3"], "--particles"),
         (["plan", "paper", "--solver", "vpso", "--plot", "/no/such/dir/p.png"], "--plot"),
@@ -95,7 +114,8 @@ def test_bad_input(argv, needle, capsys):
     rc = _rc(argv)
     assert rc == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and needle in err
+    assert len(err.splitlines()) == 1 and needle in err, err
+    assert err.startswith(f"swarmpath {argv[0]}") and "Traceback" not in err
 
 
 def test_bad_scenario_file(tmp_path, capsys):
@@ -120,8 +140,9 @@ def test_set_passes_any_solver_parameter(tmp_path):
     assert main([*argv, "--set", "max_iter=30", "--set", "smoothness=0.5", "--json", str(js)]) == 0
     data = json.loads(js.read_text())
     assert data["params"]["max_iter"] == 30 and data["params"]["smoothness"] == 0.5
-    assert data["refine"]["accepted"] in (True, False) and "reason" in data["refine"]
-    assert data["refine"]["ipopt_iterations"] <= 30 * 5
+    polish = data["polish"]  # the plan JSON's "refine" became "polish" with planners.Polished
+    assert polish["accepted"] in (True, False) and "reason" in polish
+    assert polish["nit"] <= 30 * 5  # max_iter per IPOPT solve, at most rounds + 1 = 5 solves
 
 
 @pytest.mark.parametrize("bad", ["max_iter", "=3", "smoothness=nan"])
@@ -226,7 +247,7 @@ def test_plan_from_relative_scenario_tracks_anywhere(tmp_path, monkeypatch, caps
                 "--set",
                 'w=["a", 1]',
             ],
-            "w must be a number",
+            "w: must be a number",
         ),
         (
             [
@@ -258,7 +279,7 @@ def test_plan_from_relative_scenario_tracks_anywhere(tmp_path, monkeypatch, caps
                 "--vmax",
                 "1e308",
             ],
-            "vmax must be <= 1",
+            "vmax: must be <= 1",
         ),
         (["scenarios", "generate", "--obstacles", "300", "--seed", "1"], "<= 100"),
     ],
@@ -269,3 +290,88 @@ def test_more_bad_input(tmp_path, monkeypatch, capsys, argv, needle):
     assert rc == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and needle in err, err
+
+
+@dataclass(frozen=True)
+class _Straight:
+    """Test solver: the box centre, one evaluation; it takes no swarm parameters."""
+
+    evaluations: int = 1
+    name: ClassVar[str] = "straight-test"
+
+    def solve(self, problem: Any, *, rng: Any = None) -> Any:
+        from planners import OptimizeResult
+
+        x = (np.asarray(problem.lower) + np.asarray(problem.upper)) / 2
+        f = float(problem.evaluate(x[None, :])[0])
+        return OptimizeResult(
+            x=x,
+            fun=f,
+            nfev=1,
+            nit=0,
+            history=[f],
+            wall_time_s=0.0,
+            solver=self.name,
+            problem=str(problem.name),
+            success=True,
+            message="centre of the box",
+            seed=rng,
+        )
+
+    def params(self) -> dict[str, Any]:
+        return {"evaluations": self.evaluations}
+
+
+@pytest.fixture
+def straight_solver():
+    from planners import register_solver
+
+    register_solver("straight-test", _Straight, overwrite=True)
+    return "straight-test"
+
+
+def test_plan_with_a_solver_without_swarm_parameters(straight_solver, tmp_path, capsys):
+    """Only the options given reach the solver: no boundary, particles, ... by default."""
+    js = tmp_path / "p.json"
+    argv = ["plan", "single-disk", "--solver", straight_solver, "--json", str(js)]
+    assert main(argv) == 0
+    assert "straight-test on single-disk" in capsys.readouterr().out
+    data = json.loads(js.read_text())
+    assert data["solver"] == "straight-test" and data["params"] == {"evaluations": 1}
+    assert main([*argv, "--set", "evaluations=2"]) == 0
+    assert json.loads(js.read_text())["params"] == {"evaluations": 2}
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize("option", [["--boundary", "clip"], ["--reset-range", "0.5:1"]])
+def test_an_option_the_solver_lacks_is_one_line(straight_solver, option, capsys):
+    assert main(["plan", "single-disk", "--solver", straight_solver, *option]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "unknown parameter" in err, err
+
+
+def test_track_passes_controller_and_robot_settings(tmp_path, capsys):
+    js = tmp_path / "p.json"
+    assert main(["plan", "paper", "--solver", "pso", "--iterations", "10", "--json", str(js)]) == 0
+    out = tmp_path / "t.json"
+    argv = ["track", "--path", str(js), "--robots", "3", "--kp", "4", "--kd", "4"]
+    argv += ["--dt", "0.05", "--spawn-radius", "0.2", "--robot-radius", "0.05"]
+    assert main([*argv, "--speed", "3", "--method", "euler", "--json", str(out)]) == 0
+    row = json.loads(out.read_text())
+    assert row["robots"] == 3 and row["dt"] == 0.05 and row["method"] == "euler"
+    assert row["k_p"] == 4 and row["k_d"] == 4 and row["spawn_radius"] == 0.2
+    assert row["robot_radius"] == 0.05
+    capsys.readouterr()
+
+
+def test_track_defaults_are_the_tracking_models(tmp_path, capsys):
+    from planners.tracking import TrackingParams
+
+    js = tmp_path / "p.json"
+    assert main(["plan", "paper", "--solver", "pso", "--iterations", "3", "--json", str(js)]) == 0
+    out = tmp_path / "t.json"
+    assert main(["track", "--path", str(js), "--robots", "2", "--json", str(out)]) == 0
+    row = json.loads(out.read_text())
+    defaults = TrackingParams()
+    assert row["k_p"] == defaults.k_p and row["spawn_radius"] == defaults.spawn_radius
+    capsys.readouterr()

@@ -1,0 +1,7 @@
+"""``python -m analysis.cli``: the ``swarmpath`` command."""
+
+import sys
+
+from . import main
+
+sys.exit(main())

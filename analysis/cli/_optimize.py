@@ -1,0 +1,115 @@
+"""``swarmpath optimize``: one solver, one seed, one test function."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from planners import InputError, make_solver, problem_kind
+
+from ._options import (
+    add_solver_options,
+    check_solver,
+    nonneg_int,
+    output_path,
+    positive_int,
+    seed_int,
+    solver_params,
+)
+from ._output import write_json
+
+__all__ = ["add_commands", "function_problem"]
+
+#: Whose parameter defaults the help of optimize shows.
+SHOWN_SOLVERS = ("pso", "vpso")
+
+
+def function_problem(name: str, dim: int, instance: int) -> Any:
+    """The problem ``--function NAME --dim D --instance K`` names.
+
+    ``NAME`` is a benchmark function (the problem kind ``function``), or ``KIND:REST`` for
+    another registered problem kind, e.g. ``bbob:f3``: the kind parses
+    ``{kind.key: REST, "dim": D, "instance": K}`` and builds the problem.
+
+    Raises
+    ------
+    InputError
+        For an unknown kind, or what the kind refuses.
+    """
+    prefix, sep, rest = name.partition(":")
+    try:
+        kind = problem_kind(prefix if sep else "function")
+    except InputError as exc:
+        raise InputError(f"--function {name}: {exc}") from None
+    entry = {kind.key or kind.name: rest if sep else name, "dim": dim, "instance": instance}
+    return kind.build(kind.parse(entry, "--function", Path(".")))
+
+
+def _cmd_optimize(args: argparse.Namespace) -> int:
+    check_solver(args.solver)
+    problem = function_problem(args.function, args.dim, args.instance)
+    params = solver_params(args)
+    solver = make_solver(args.solver, **params)
+    result = solver.solve(problem, rng=args.seed)
+    print(
+        f"{result.solver} on {result.problem}: best f = {result.fun:.6g} "
+        f"after {result.nit} iterations, {result.nfev} evaluations, "
+        f"{result.wall_time_s:.3f} s ({result.message})"
+    )
+    if args.json is not None:
+        payload = result.to_dict()
+        payload["params"] = solver.params() if hasattr(solver, "params") else params
+        payload["instance"] = args.instance
+        write_json(args.json, payload)
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _function_names() -> str:
+    from scenarios import BENCHMARKS
+
+    return ", ".join(BENCHMARKS)
+
+
+def add_commands(sub: Any) -> None:
+    """Add ``optimize`` to the subcommands ``sub``."""
+    p = sub.add_parser(
+        "optimize",
+        help="minimise a benchmark function with one solver and seed",
+        description="Minimise a benchmark function with any solver (PSO, VPSO, a registered "
+        "or plugin solver) and one seed; print the best value, optionally write the run.",
+    )
+    p.add_argument(
+        "--function",
+        required=True,
+        metavar="NAME",
+        help=f"a benchmark function ({_function_names()}), or KIND:NAME of another "
+        "problem kind (e.g. bbob:f3)",
+    )
+    p.add_argument(
+        "--dim",
+        required=True,
+        type=positive_int,
+        metavar="D",
+        help="dimension (>= 2 for rosenbrock)",
+    )
+    p.add_argument(
+        "--instance",
+        type=nonneg_int,
+        default=0,
+        metavar="K",
+        help="0 = the textbook function, K >= 1 = a seeded shift of the optimum",
+    )
+    p.add_argument(
+        "--solver",
+        required=True,
+        metavar="NAME",
+        help="a solver: a name listed by 'swarmpath solvers', NAME+ipopt or package.module:Name",
+    )
+    p.add_argument("--seed", required=True, type=seed_int, help="random seed")
+    add_solver_options(p, solvers=SHOWN_SOLVERS)
+    p.add_argument(
+        "--json", type=output_path, default=None, metavar="FILE", help="write the run here"
+    )
+    p.set_defaults(run=_cmd_optimize, prog=p.prog)

@@ -1,0 +1,317 @@
+"""``swarmpath plan`` and ``swarmpath track``: a path through a scenario, and a robot
+swarm following it."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import inspect
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from planners import InputError
+from planners.validation import json_scalar
+
+from ._options import (
+    add_solver_options,
+    check_solver,
+    figure_path,
+    gif_path,
+    nonneg,
+    output_path,
+    positive_float,
+    positive_int,
+    seed_int,
+    set_default_text,
+    solver_params,
+)
+from ._output import save_figure, write_json
+
+__all__ = ["add_commands"]
+
+#: Whose parameter defaults the help of plan and track shows.
+SHOWN_SOLVERS = ("pso", "vpso", "pso+ipopt", "vpso+ipopt")
+
+
+@dataclasses.dataclass(frozen=True)
+class _TrackOption:
+    """A track option: an argument of analysis._plan.track, or a TrackingParams field."""
+
+    flag: str
+    dest: str
+    type: Callable[[str], Any] | None
+    metavar: str | None
+    help: str
+    field: str | None = None  # the TrackingParams field; None: a keyword of track()
+    choices: tuple[str, ...] | None = None
+
+
+_TRACK_OPTIONS = (
+    _TrackOption("--robots", "robots", positive_int, "M", "number of robots"),
+    _TrackOption("--speed", "speed", positive_float, "V", "reference speed along the path"),
+    _TrackOption("--method", "method", None, None, "integrator", choices=("rk4", "euler")),
+    _TrackOption("--dt", "dt", positive_float, "SECONDS", "time step of the simulation"),
+    _TrackOption("--kp", "kp", nonneg, "KP", "PD controller: proportional gain", "k_p"),
+    _TrackOption("--kd", "kd", nonneg, "KD", "PD controller: derivative gain", "k_d"),
+    _TrackOption(
+        "--spawn-radius",
+        "spawn_radius",
+        nonneg,
+        "R",
+        "robots start at rest on a disc of this radius around the start",
+        "spawn_radius",
+    ),
+    # Each option is checked against TrackingParams' fields when given (one line if absent).
+    _TrackOption(
+        "--robot-radius",
+        "robot_radius",
+        nonneg,
+        "R",
+        "robots are discs of this radius (0: points); the safety metrics measure from "
+        "their surfaces",
+        "robot_radius",
+    ),
+)
+
+
+def _tracking_params_class() -> Any:
+    from planners.tracking import TrackingParams
+
+    return TrackingParams
+
+
+def _track_default(option: _TrackOption) -> str:
+    """The library's default of a track option, for --help."""
+    from ._options import show_value
+
+    if option.field is None:
+        from .._plan import track
+
+        return show_value(inspect.signature(track).parameters[option.dest].default)
+    for f in dataclasses.fields(_tracking_params_class()):
+        if f.name == option.field:
+            return show_value(f.default)
+    return "not supported by this version of the tracking model"
+
+
+def _tracking_params(args: argparse.Namespace) -> Any:
+    """The TrackingParams of the options given (None: the defaults)."""
+    chosen = {o.field: (o.flag, getattr(args, o.dest)) for o in _TRACK_OPTIONS if o.field}
+    chosen = {k: v for k, v in chosen.items() if v[1] is not None}
+    if not chosen:
+        return None
+    cls = _tracking_params_class()
+    fields = {f.name for f in dataclasses.fields(cls)}
+    for name, (flag, _) in chosen.items():
+        if name not in fields:
+            raise InputError(f"{flag}: not supported by this version of the tracking model")
+    return cls(**{name: value for name, (_, value) in chosen.items()})
+
+
+def _default_track_solver() -> str:
+    from planners import solver_names
+
+    return "vpso+ipopt" if "vpso+ipopt" in solver_names() else "vpso"
+
+
+def _plan_from_args(args: argparse.Namespace) -> Any:
+    from .._plan import plan
+
+    check_solver(args.solver)
+    params = solver_params(args)
+    return plan(args.scenario, args.solver, seed=args.seed, fitness=args.fitness, **params)
+
+
+def _number(value: Any) -> float | None:
+    """``value`` as a float, None when it is missing or not finite."""
+    return None if value is None or not math.isfinite(value) else float(value)
+
+
+def _print_plan(out: Any) -> None:
+    m, res = out.metrics, out.result
+    gap, optimum = _number(m["optimality_gap"]), _number(m["optimal_length"])
+    optimum_text = "none known" if optimum is None else f"{optimum:.4f}"
+    gap_text = "" if gap is None else f", gap {100 * gap:.2f}%"
+    print(
+        f"{res.solver} on {out.problem.name}: length {m['length']:.4f} "
+        f"(optimum {optimum_text}{gap_text}), "
+        f"clearance {m['clearance']:.4f} vs d_safe {out.problem.scenario.d_safe:g} "
+        f"({'feasible' if m['feasible'] else 'NOT feasible'}), "
+        f"{res.nfev} evaluations, {res.wall_time_s:.3f} s"
+    )
+    e = res.extra
+    accepted = e.get("polish_accepted", e.get("refine_accepted"))
+    if accepted is not None:
+        reason = e.get("polish_reason", e.get("refine_reason", ""))
+        base = e.get("base_fun", e.get("seed_length"))
+        base_text = "" if base is None else f"; the search's fitness {base:.4f}"
+        print(f"  polish {'accepted' if accepted else 'rejected'}: {reason}{base_text}")
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from .._plan import plan_record
+
+    out = _plan_from_args(args)
+    _print_plan(out)
+    if args.json is not None:
+        write_json(args.json, plan_record(out))
+        print(f"wrote {args.json}")
+    if args.plot is not None:
+        from .._pathplots import plan_plot
+
+        save_figure(plan_plot(out.problem, out.result), args.plot)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _cmd_track(args: argparse.Namespace) -> int:
+    from planners.tracking import MAX_ROBOTS
+
+    from .._plan import load_plan, track
+
+    # every check before any planning work
+    if args.robots is not None and args.robots > MAX_ROBOTS:
+        raise InputError(f"--robots: at most {MAX_ROBOTS}, got {args.robots}")
+    tracking = _tracking_params(args)
+    if args.path is not None:
+        problem, x = load_plan(args.path)
+        if args.scenario is not None:
+            from scenarios import load_scenario
+
+            if load_scenario(args.scenario) != problem.scenario:
+                raise InputError(
+                    f"--path {args.path}: plans scenario {problem.scenario.name!r}, "
+                    f"not {args.scenario!r}; drop SCENARIO or give the matching one"
+                )
+    elif args.scenario is None:
+        raise InputError("give a SCENARIO to plan, or --path PLAN.json")
+    else:
+        out = _plan_from_args(args)
+        _print_plan(out)
+        problem, x = out.problem, out.result.x
+    given = {o.dest: getattr(args, o.dest) for o in _TRACK_OPTIONS if o.field is None}
+    given = {k: v for k, v in given.items() if v is not None}
+    points, result = track(problem, x, seed=args.seed, params=tracking, **given)
+    met = result.metrics
+    print(
+        f"{result.robots} robots on {problem.scenario.name} ({result.method}, dt {result.dt:g}, "
+        f"{len(result.times) - 1} steps): centre error RMS {met.centre_rms_error:.4f} "
+        f"max {met.centre_max_error:.4f}; min spacing {met.min_pair_distance:.3f}; "
+        f"min robot clearance {met.min_clearance:.3f}; max swarm radius "
+        f"{met.max_swarm_radius:.3f}; goal reached at {met.goal_time:.2f} s"
+    )
+    verdict = [
+        "collision-free" if met.collision_free else "COLLISION with an obstacle",
+        "robots kept apart" if met.robots_separated else "robots came too close",
+    ]
+    print("  " + ", ".join(verdict))
+    if args.json is not None:
+        row = {k: json_scalar(v) for k, v in result.to_row().items()}
+        row["scenario"] = problem.scenario.name
+        row["path"] = points[:: max(1, len(points) // 500)].tolist()
+        write_json(args.json, row)
+        print(f"wrote {args.json}")
+    if args.plot is not None:
+        from .._pathplots import tracking_plot
+
+        save_figure(tracking_plot(problem.scenario, points, result), args.plot)
+        print(f"wrote {args.plot}")
+    if args.animate is not None:
+        from .._pathplots import animate_tracking
+
+        animate_tracking(problem.scenario, points, result, args.animate)
+        print(f"wrote {args.animate}")
+    return 0
+
+
+def _add_plan_options(
+    p: argparse.ArgumentParser, *, solver_default: str | None, optional: bool = False
+) -> None:
+    from scenarios import FITNESSES
+
+    p.add_argument(
+        "scenario",
+        nargs="?" if optional else None,
+        help="a shipped scenario name (see 'swarmpath scenarios list') or a TOML file"
+        + (" (optional with --path)" if optional else ""),
+    )
+    p.add_argument(
+        "--solver",
+        default=solver_default,
+        required=solver_default is None,
+        metavar="NAME",
+        help="a solver: a name listed by 'swarmpath solvers', NAME+ipopt or package.module:Name",
+    )
+    p.add_argument("--seed", type=seed_int, default=0, help="random seed")
+    p.add_argument(
+        "--fitness",
+        choices=FITNESSES,
+        default="paper",
+        help="paper: f1*f2 as in the paper; penalty: length plus a large violation penalty",
+    )
+    add_solver_options(p, solvers=SHOWN_SOLVERS)
+
+
+def add_commands(sub: Any) -> None:
+    """Add ``plan`` and ``track`` to the subcommands ``sub``."""
+    p = sub.add_parser(
+        "plan",
+        help="plan a path through an obstacle scenario",
+        description="Plan a string of Ferguson splines from start to goal with a solver; "
+        "report its exact length, clearance, feasibility and optimality gap.",
+    )
+    _add_plan_options(p, solver_default=None)
+    p.add_argument(
+        "--json", type=output_path, default=None, metavar="FILE", help="write the plan here"
+    )
+    p.add_argument(
+        "--plot",
+        type=figure_path,
+        default=None,
+        metavar="FILE",
+        help="write a figure here (PNG, PDF, SVG, ...)",
+    )
+    p.set_defaults(run=_cmd_plan, prog=p.prog)
+
+    p = sub.add_parser(
+        "track",
+        help="plan a path (or read one) and simulate a robot swarm tracking it",
+        description="Robots under PD control with attraction/repulsion follow the planned "
+        "centre path at constant speed; prints the tracking and safety metrics.",
+    )
+    _add_plan_options(p, solver_default=_default_track_solver(), optional=True)
+    p.add_argument(
+        "--path", type=Path, default=None, metavar="PLAN.json", help="a plan from 'plan --json'"
+    )
+    g = p.add_argument_group(
+        "robots and controller",
+        "Passed to the simulation only when given; the defaults "
+        "shown are the tracking model's own.",
+    )
+    for o in _TRACK_OPTIONS:
+        action = g.add_argument(
+            o.flag,
+            dest=o.dest,
+            type=o.type,
+            choices=o.choices,
+            default=None,
+            metavar=o.metavar,
+            help=o.help,
+        )
+        set_default_text(action, lambda o=o: _track_default(o))
+    p.add_argument(
+        "--json", type=output_path, default=None, metavar="FILE", help="write the metrics here"
+    )
+    p.add_argument(
+        "--plot",
+        type=figure_path,
+        default=None,
+        metavar="FILE",
+        help="write a figure here (PNG, PDF, SVG, ...)",
+    )
+    p.add_argument(
+        "--animate", type=gif_path, default=None, metavar="FILE", help="write a GIF here"
+    )
+    p.set_defaults(run=_cmd_track, prog=p.prog)

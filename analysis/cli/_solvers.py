@@ -1,0 +1,93 @@
+"""``swarmpath solvers [NAME]``: the available solvers, or one solver's parameters."""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import json
+from typing import Any
+
+from planners import solver_description, solver_names, solver_parameters
+
+from ._options import SOLVER_OPTIONS, one_line
+from ._output import wrap
+
+__all__ = ["add_commands", "toml_value"]
+
+
+def toml_value(value: Any) -> str:
+    """A default as a study file (and ``--set``) would write it; ``none`` when unset."""
+    if value is inspect.Parameter.empty:
+        return "(required)"
+    if value is None:
+        return "none"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float | str):
+        return json.dumps(value) if isinstance(value, str) else repr(value)
+    if isinstance(value, tuple | list):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {toml_value(v)}" for k, v in value.items()) + "}"
+    return repr(value)
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    names = solver_names()
+    width = max(len(n) for n in names) + 2
+    for line in wrap(((n, solver_description(n)) for n in names), indent=width):
+        print(line)
+    print()
+    note = (
+        "Also: BASE+METHOD (a solver, then a polish method such as ipopt) and "
+        "package.module:Name (a class or factory). 'swarmpath solvers NAME' shows one."
+    )
+    for line in wrap([("", note)], indent=0):
+        print(line)
+    return 0
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    name = args.name
+    params = solver_parameters(name)  # an unknown name is one line (InputError)
+    description = one_line(solver_description(name))
+    print(f"{name}: {description}" if description else name)
+    if not params:
+        print("no declared parameters (the factory takes any keyword)")
+        return 0
+    flags = {o.param: o.flag for o in SOLVER_OPTIONS}
+    composite = any(p.part != "base" for p in params)
+    base = name.rpartition("+")[0] or "base"
+    rows = [("parameter", "default", "part", "option")]
+    for p in params:
+        part = base if p.part == "base" else p.part
+        rows.append((p.name, toml_value(p.default), part, flags.get(p.name, "--set")))
+    widths = [max(len(r[i]) for r in rows) for i in range(4)]
+    for row in rows:
+        cells = [row[0], row[1]] + ([row[2]] if composite else []) + [row[3]]
+        sizes = [widths[0], widths[1]] + ([widths[2]] if composite else []) + [0]
+        print("  " + "  ".join(f"{c:<{w}}" for c, w in zip(cells, sizes, strict=True)).rstrip())
+    note = (
+        "Set a parameter with its option or --set KEY=VALUE (VALUE in TOML syntax); "
+        "in a study file, as a key of its [[solvers]] entry."
+    )
+    for line in wrap([("", note)], indent=0):
+        print(line)
+    return 0
+
+
+def _cmd_solvers(args: argparse.Namespace) -> int:
+    return _cmd_list(args) if args.name is None else _cmd_show(args)
+
+
+def add_commands(sub: Any) -> None:
+    """Add ``solvers`` to the subcommands ``sub``."""
+    p = sub.add_parser(
+        "solvers",
+        help="list the available solvers, or show one with its parameters",
+        description="Without NAME: every registered solver (plugins included) with its "
+        "description. With NAME (a registered name, BASE+METHOD such as vpso+ipopt, or "
+        "package.module:Name): its parameters and their defaults.",
+    )
+    p.add_argument("name", nargs="?", default=None, metavar="NAME", help="a solver to show")
+    p.set_defaults(run=_cmd_solvers, prog=p.prog)

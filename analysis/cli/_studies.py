@@ -1,0 +1,294 @@
+"""``swarmpath report``, ``study``, ``studies``, ``table`` and ``plot``: experiments in a
+resumable store, and what is drawn from it."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from planners import InputError
+
+from ._options import MAX_WORKERS, integer, output_path, positive_int
+from ._output import wrap, write_text
+
+__all__ = ["add_commands"]
+
+_workers = integer(1, MAX_WORKERS)
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    from .._study import WorkerLost, run_study
+    from .._studyfile import load_study
+
+    config = load_study(args.study)
+    if args.runs is not None or args.iterations is not None:
+        config = config.with_overrides(runs=args.runs, iterations=args.iterations)
+    try:
+        out = run_study(
+            config,
+            args.db,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            batch=args.batch,
+            progress=not args.quiet,
+            recompute_stale=args.recompute_stale,
+            wait=args.wait,
+        )
+    except KeyboardInterrupt:
+        print(
+            f"swarmpath study: interrupted; finished runs are kept in {args.db}, "
+            "run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 130
+    except WorkerLost as exc:
+        print(
+            f"swarmpath study: {exc}; finished runs are kept in {args.db}, "
+            "run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 1
+    cells = f", {out.new_cells} new cells" if out.new_cells else ""
+    stale = f", {out.stale} stale recomputed" if out.stale else ""
+    tracked = f", {out.tracked} flights tracked" if out.tracked else ""
+    print(
+        f"study {config.name!r}: {out.ran} runs done, {out.skipped} already stored, "
+        f"{out.failed} failed{stale}{cells}{tracked}, {out.wall_time_s:.1f} s -> {args.db}"
+    )
+    if out.ran and out.failed == out.ran:
+        print(f"swarmpath study: error: every run failed (see {args.db})", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _study_description(name: str) -> str:
+    """The ``description`` of the shipped study ``name``, read from its TOML only (a
+    listing must not fail because one study does not validate here)."""
+    import tomllib
+    from importlib.resources import files
+
+    try:
+        data = tomllib.loads(files("analysis").joinpath("studies", f"{name}.toml").read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        return f"(unreadable: {exc})"
+    description = data.get("description", "")
+    return description if isinstance(description, str) else ""
+
+
+def _cmd_studies(args: argparse.Namespace) -> int:
+    from .._studyfile import list_studies
+
+    names = list_studies()
+    width = max((len(n) for n in names), default=0) + 2
+    for line in wrap(((n, _study_description(n)) for n in names), indent=width):
+        print(line)
+    return 0
+
+
+def _cmd_table(args: argparse.Namespace) -> int:
+    from .._store import read_history, read_runs
+    from .._tables import comparison_table, summary_table, to_csv, to_latex, to_markdown
+
+    runs = read_runs(args.db)
+    if runs.empty:
+        raise InputError(f"--db {args.db}: holds no finished runs")
+    if args.kind == "summary":
+        table = summary_table(runs, read_history(args.db))
+    else:
+        if args.metric not in runs.columns or not _numeric(runs[args.metric]):
+            numeric = [c for c in runs.columns if _numeric(runs[c]) and c not in ("run", "seed")]
+            raise InputError(
+                f"--metric {args.metric!r}: not a numeric column of runs; "
+                f"choose from {', '.join(numeric)}"
+            )
+        table = comparison_table(runs, metric=args.metric)
+    text = {"markdown": to_markdown, "latex": to_latex, "csv": to_csv}[args.format](table)
+    if args.out is not None:
+        write_text(args.out, text)
+        print(f"wrote {args.out}")
+    else:
+        print(text)
+    return 0
+
+
+def _numeric(column: Any) -> bool:
+    import pandas as pd
+
+    return bool(pd.api.types.is_numeric_dtype(column) and not pd.api.types.is_bool_dtype(column))
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from .._plots import save_figures
+    from .._store import read_history, read_runs
+
+    runs = read_runs(args.db)
+    if runs.empty:
+        raise InputError(f"--db {args.db}: holds no finished runs")
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out {args.out}: cannot create ({exc.strerror})") from None
+    paths = save_figures(runs, read_history(args.db), args.out)
+    for p in paths:
+        print(p)
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .._report import build_report
+    from .._study import WorkerLost
+
+    argv = ["swarmpath", "report", "--out", str(args.out)] + (["--quick"] if args.quick else [])
+    try:
+        outcome = build_report(
+            args.out,
+            quick=args.quick,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=not args.quiet,
+            command=" ".join(argv),
+        )
+    except KeyboardInterrupt:
+        print(
+            f"swarmpath report: interrupted; finished runs are kept in {args.out}, "
+            "run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 130
+    except WorkerLost as exc:
+        print(
+            f"swarmpath report: {exc}; finished runs are kept in {args.out}, "
+            "run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 1
+    for name, ran, skipped in outcome.studies:
+        print(f"study {name}: {ran} runs computed, {skipped} already stored")
+    for claim in outcome.claims:
+        print(f"  {claim.verdict:>13}: {claim.claim}")
+    print(f"wrote {outcome.readme}")
+    return 0
+
+
+def _db_path(text: str) -> Path:
+    return Path(text)
+
+
+def _add_workers(p: argparse.ArgumentParser) -> None:
+    ex = p.add_mutually_exclusive_group()
+    ex.add_argument(
+        "--workers",
+        type=_workers,
+        default=None,
+        metavar="N",
+        help="local worker processes (default: the number of cores; 1 = serial)",
+    )
+    ex.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="Dask distributed scheduler address, tcp://HOST:PORT",
+    )
+
+
+def add_commands(sub: Any) -> None:
+    """Add ``report``, ``study``, ``studies``, ``table`` and ``plot`` to ``sub``."""
+    p = sub.add_parser(
+        "report",
+        help="reproduce the paper's experiments and write a report (the main job)",
+        description="Run the shipped paper studies (resuming what is stored in DIR) and write "
+        "DIR/README.md with figures, tables and a verdict on each of the paper's claims.",
+    )
+    p.add_argument(
+        "--out", type=Path, default=Path("reports/paper"), metavar="DIR", help="report folder"
+    )
+    p.add_argument("--quick", action="store_true", help="few runs and iterations (~1 minute)")
+    _add_workers(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(run=_cmd_report, prog=p.prog)
+
+    p = sub.add_parser(
+        "study",
+        help="run a study (many seeds x solvers x problems) into a resumable SQLite store",
+        description="Run every run of a study not yet in the store. Killed or interrupted, "
+        "it keeps the finished runs; the same command resumes.",
+    )
+    p.add_argument("study", help="a study file (TOML) or a shipped study name (see 'studies')")
+    p.add_argument(
+        "--db", required=True, type=_db_path, metavar="FILE", help="the study's SQLite store"
+    )
+    _add_workers(p)
+    p.add_argument(
+        "--batch",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="runs per task (default: automatic)",
+    )
+    p.add_argument(
+        "--runs", type=positive_int, default=None, metavar="N", help="override the study's runs"
+    )
+    p.add_argument(
+        "--iterations",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="override every solver's iterations",
+    )
+    p.add_argument(
+        "--recompute-stale",
+        action="store_true",
+        help="recompute stored runs computed by other code (see 'table': stale rows)",
+    )
+    p.add_argument(
+        "--wait",
+        action="store_true",
+        help="if another study is writing to the store, wait for it (default: refuse)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=_cmd_study, prog=p.prog)
+
+    p = sub.add_parser(
+        "studies",
+        help="list the shipped studies with their descriptions",
+        description="The studies shipped with swarmpath, by the name 'study' accepts.",
+    )
+    p.set_defaults(run=_cmd_studies, prog=p.prog)
+
+    p = sub.add_parser(
+        "table",
+        help="summary or pairwise comparison table of a study store",
+        description="Tables from the store only: per (problem, solver) statistics, or the "
+        "pairwise Mann-Whitney U comparison with Holm correction and A12 effect sizes.",
+    )
+    p.add_argument(
+        "--db", required=True, type=_db_path, metavar="FILE", help="the study's SQLite store"
+    )
+    p.add_argument(
+        "--kind", choices=["summary", "comparison"], default="summary", help="which table"
+    )
+    p.add_argument(
+        "--format", choices=["markdown", "latex", "csv"], default="markdown", help="output format"
+    )
+    p.add_argument("--metric", default="fun", help="the comparison's metric column")
+    p.add_argument(
+        "--out",
+        type=output_path,
+        default=None,
+        metavar="FILE",
+        help="write to FILE (default: print the table)",
+    )
+    p.set_defaults(run=_cmd_table, prog=p.prog)
+
+    p = sub.add_parser(
+        "plot",
+        help="convergence, ECDF and box-plot figures of a study store",
+        description="Figures from the store only, one set per problem, as PNG files.",
+    )
+    p.add_argument(
+        "--db", required=True, type=_db_path, metavar="FILE", help="the study's SQLite store"
+    )
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output directory")
+    p.set_defaults(run=_cmd_plot, prog=p.prog)
