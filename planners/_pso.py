@@ -64,7 +64,7 @@ def velocity_update(
     out: np.ndarray | None = None,
     scratch: np.ndarray | None = None,
 ) -> np.ndarray:
-    """The standard PSO velocity update (NOTES.md section 1), before any limit.
+    """The standard PSO velocity update (``docs/model.md``, section 1), before any limit.
 
     ``V' = w V + c1 r1 (P - X) + c2 r2 (G - X)``, element-wise.
 
@@ -110,7 +110,7 @@ def reset_velocity(
     high: float = 0.75,
     out: np.ndarray | None = None,
 ) -> np.ndarray:
-    """VPSO limit (NOTES.md section 2): a random reset that keeps the sign.
+    """VPSO limit (``docs/model.md``, section 2): a random reset that keeps the sign.
 
     A component with ``|V| > vmax`` becomes ``sign(V) * (low + (high - low) u) * vmax``;
     every other component is unchanged. The default range [0.25, 0.75] is the

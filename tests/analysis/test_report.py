@@ -32,7 +32,7 @@ def test_quick_report_then_resume(tmp_path, capsys):
     assert len(rows) == 4
     for row in rows:
         assert re.search(r"\*\*(supported|not supported|mixed)\*\*", row), row
-    assert "configuration hash" in text and "numpy" in text and "master seed 2026" in text
+    assert "cells (hashes" in text and "numpy" in text and "master seed 2026" in text
 
     before = {db.name: _rowids(db) for db in out.glob("*.db")}
     again = build_report(out, quick=True, workers=1, progress=False)

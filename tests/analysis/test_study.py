@@ -202,7 +202,10 @@ BAD_STUDIES = [
     (SMALL.format(runs=2, iterations=0), "iterations: must be >= 1"),
     (SMALL.format(runs=2, iterations=5) + "bogus = 1\n", "unknown parameter 'bogus'"),
     ("bogus = 1\n" + SMALL.format(runs=2, iterations=5), "bogus: unknown key"),
-    (SMALL.format(runs=2, iterations=5).replace('"sphere"', '"ackley"'), "function: must be one of"),
+    (
+        SMALL.format(runs=2, iterations=5).replace('"sphere"', '"ackley"'),
+        "function: must be one of",
+    ),
     (SMALL.format(runs=2, iterations=5).replace('name = "pso"', 'name = "foo"'), "unknown solver"),
     (SMALL.format(runs=2, iterations=5).replace("dim = 5", "dim = 5\nwidth = 3"), "width"),
     (SMALL.format(runs=2, iterations=5).replace('name = "vpso"', 'name = "pso"'), "label"),

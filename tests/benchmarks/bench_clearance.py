@@ -18,13 +18,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from scenarios._spline import (  # noqa: E402
+from scenarios import (  # noqa: E402
     clearance,
-    length_and_clearance,
     path_length,
     sampled_clearance,
     segment_coefficients,
 )
+from scenarios._clearance import length_and_clearance  # noqa: E402
 
 N_PATHS, N_SPLINES, N_OBSTACLES = 20, 5, 7
 

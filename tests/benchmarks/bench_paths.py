@@ -17,8 +17,7 @@ import time
 import numpy as np
 
 from planners import PSO, VPSO
-from scenarios import SplinePathProblem, load_scenario
-from scenarios._spline import path_length, sampled_clearance
+from scenarios import SplinePathProblem, load_scenario, path_length, sampled_clearance
 
 
 class SampledPathProblem(SplinePathProblem):

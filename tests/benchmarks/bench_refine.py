@@ -31,9 +31,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from planners._refine import VPSOIpopt, path_nlp  # noqa: E402
-from scenarios._path_problem import SplinePathProblem  # noqa: E402
-from scenarios._scenario import generate_scenario, list_scenarios, load_scenario  # noqa: E402
+from planners import make_solver  # noqa: E402
+from scenarios import (  # noqa: E402
+    SplinePathProblem,
+    generate_scenario,
+    list_scenarios,
+    load_scenario,
+    path_nlp,
+)
 
 
 def scenarios(n_generated: int, seed: int = 2024) -> list:
@@ -44,12 +49,28 @@ def scenarios(n_generated: int, seed: int = 2024) -> list:
     return out
 
 
-def run_scenario(scn, seeds: list[int], solver: VPSOIpopt) -> dict:
+def run_scenario(scn, seeds: list[int], solver) -> dict:
     problem = SplinePathProblem(scn)
     t = time.perf_counter()
-    path_nlp(problem, solver.settings())  # build once, timed apart from the solves
+    path_nlp(problem, solver.settings)  # build once, timed apart from the solves
     build = time.perf_counter() - t
-    rows = [r.to_row() for r in solver.solve_many(problem, seeds)]
+    rows = []
+    bases = solver.base.solve_many(problem, seeds)  # the same swarm runs as inside the solver
+    for base, run in zip(bases, solver.solve_many(problem, seeds), strict=True):
+        mb, mr, e = problem.metrics(base.x), problem.metrics(run.x), run.extra
+        rows.append(
+            {
+                "seed_feasible": mb["feasible"],
+                "seed_length": mb["length"],
+                "feasible": mr["feasible"],
+                "length": mr["length"],
+                "optimality_gap": mr["optimality_gap"],
+                "refine_accepted": e["polish_accepted"],
+                "refine_reason": e["polish_reason"],
+                "refine_time_s": e["polish_time_s"],
+                "swarm_time_s": e["base_time_s"],
+            }
+        )
     return {"name": scn.name, "obstacles": scn.n_obstacles, "build_s": build, "rows": rows}
 
 
@@ -65,9 +86,10 @@ def main() -> None:
     args = ap.parse_args()
     n_seeds, n_gen = (4, 5) if args.quick else (args.seeds, args.generated)
     seeds = list(range(n_seeds))
-    solver = VPSOIpopt()
+    solver = make_solver("vpso+ipopt")
+    swarm = solver.base
     print(
-        f"vpso+ipopt, {solver.particles} particles, {solver.iterations} iterations, {n_seeds} seeds"
+        f"vpso+ipopt, {swarm.particles} particles, {swarm.iterations} iterations, {n_seeds} seeds"
     )
     head = ["scenario", "O", "seed ok", "final ok", "cert|ok", "gap0 med", "gap med", "gap max"]
     head += ["refine s", "build s", "ref/swarm"]

@@ -14,7 +14,6 @@ from hypothesis import strategies as st
 from planners import Polished, make_solver, solver_parameters
 from planners.validation import InputError
 from scenarios import (
-    FEASIBILITY_TOL,
     IpoptSettings,
     SplinePathProblem,
     benchmark,

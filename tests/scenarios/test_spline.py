@@ -10,19 +10,19 @@ from scipy.integrate import quad
 from scipy.optimize import minimize_scalar
 
 from planners.validation import InputError
-from scenarios._spline import (
+from scenarios import (
     ClearanceResult,
     bending_energy,
     clearance,
     clearance_where,
     curvature,
     evaluate,
-    length_and_clearance,
     max_curvature,
     path_length,
     sampled_clearance,
     segment_coefficients,
 )
+from scenarios._clearance import length_and_clearance
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
 
@@ -47,7 +47,7 @@ def smooth_path(rng, S=5):
 
 
 def hermite_point(K, T, i, t):
-    """NOTES.md section 3 basis functions, one segment, one parameter."""
+    """The basis functions of docs/model.md, section 3, one segment, one parameter."""
     f1, f2 = 2 * t**3 - 3 * t**2 + 1, -2 * t**3 + 3 * t**2
     f3, f4 = t**3 - 2 * t**2 + t, t**3 - t**2
     return K[i] * f1 + K[i + 1] * f2 + T[i] * f3 + T[i + 1] * f4
@@ -336,7 +336,7 @@ def test_max_curvature_is_never_below_dense_sampling(seed, smooth):
 
 
 def _descartes_reference(dd):
-    """The sign rule of ``scenarios._spline._classify`` written out directly."""
+    """The sign rule of ``scenarios._bernstein._classify`` written out directly."""
     sg = np.sign(dd)
     jumps = sg[:, 1:] - sg[:, :-1]
     nondecreasing = jumps.min(axis=1) >= 0.0
@@ -348,7 +348,7 @@ def _descartes_reference(dd):
 @given(seeds)
 @settings(max_examples=30, deadline=None)
 def test_sign_table_matches_the_direct_descartes_rule(seed):
-    from scenarios._spline import _classify, _polygon_root
+    from scenarios._bernstein import _classify, _polygon_root
 
     rng = np.random.default_rng(seed)
     dd = rng.integers(-2, 3, (400, 6)) * rng.uniform(0.1, 3.0, (400, 6))  # zeros included
