@@ -99,13 +99,21 @@ def _run(
 
 # -------------------------------------------------------------------------- functions
 def _checkpoint_values(history: pd.DataFrame, frac: float) -> pd.DataFrame:
-    """Best-so-far of every run at ``frac`` of its iterations, as a runs-like frame."""
-    h = history.copy()
-    last = h.groupby(["problem", "solver", "run"])["iteration"].transform("max")
-    at = h[h["iteration"] == np.floor(frac * last)]
-    return at.rename(columns={"best": "fun"})[["problem", "solver", "run", "fun"]].assign(
-        status="ok"
-    )
+    """Best-so-far of every run after ``frac`` of its iterations, as a runs-like frame.
+
+    A swarm run's history starts at ``n0`` evaluations (the initial swarm) and grows by
+    ``n0`` per iteration, so iteration ``floor(frac * iterations)`` is at
+    ``n0 * (floor(frac * iterations) + 1)`` evaluations; its best is the last stored
+    point at or before that count (the history keeps the points where the best improved).
+    """
+    keys = ["problem", "solver", "run"]
+    g = history.groupby(keys)["nfev"]
+    n0, last = g.transform("min"), g.transform("max")
+    at = n0 * (np.floor(frac * (last / n0 - 1)) + 1)
+    before = history[history["nfev"] <= at]  # in study order, nfev increasing per run
+    final = before.groupby(keys, sort=False).tail(1)
+    out = final.rename(columns={"best": "fun"})[[*keys, "fun"]].assign(status="ok")
+    return out.reset_index(drop=True)
 
 
 def _function_claims(runs: pd.DataFrame, history: pd.DataFrame) -> list[Claim]:
@@ -182,7 +190,7 @@ def _ecdf_figure(history: pd.DataFrame, runs: pd.DataFrame, out: Path) -> str:
     fig = Figure(figsize=(4.2 * cols, 3.1 * rows), layout="constrained")
     axes = fig.subplots(rows, cols, squeeze=False)
     for ax, problem in zip(axes.flat, problems, strict=False):
-        start = history.loc[(history["problem"] == problem) & (history["iteration"] == 0), "best"]
+        start = history.loc[(history["problem"] == problem) & (history["point"] == 0), "best"]
         top = float(np.median(start))
         f_opt = float(runs.loc[runs["problem"] == problem, "f_opt"].iloc[0])
         targets = f_opt + np.geomspace(max(top - f_opt, 1e-8), 1e-8, 21)

@@ -12,18 +12,22 @@ Schema (every table readable with ``sqlite3`` or pandas alone)
     (``[{"name", "type", "lower_is_better"}, ...]``). A study adds cells; a cell whose
     configuration changed is refused.
 ``runs``
-    One row per finished run, key ``(problem, solver, run)``: ``seed``, ``status``
+    One row per finished run, with an integer ``id`` and the unique key
+    ``(problem, solver, run)``: ``seed``, ``status``
     (``"ok"`` or ``"failed: ..."``), ``fun``, ``f_opt``, ``nfev``, ``nit``, ``budget``
     (the study's ``max_nfev``, NULL if none), ``wall_time_s``, ``success``, ``message``,
     ``x`` (JSON list), ``extra`` (JSON object of the solver's other scalars), ``initial``
     (JSON, the initial swarm of run 0, for figures) and ``code`` (fingerprint of the code
     that computed the run: version and source digests; see ``_study.code_fingerprint``).
-``metrics(problem, solver, run, name, value)``
-    The problem kind's metrics of each run (booleans as 0/1); :func:`read_runs` restores
-    their types and puts them in columns.
-``history(problem, solver, run, point, nfev, best)``
-    The convergence history of each run, one row per point: evaluations spent and best
-    value so far.
+``metrics(run_id, name, value)``
+    The problem kind's metrics of each run (``run_id`` is ``runs.id``; booleans as 0/1);
+    :func:`read_runs` restores their types and puts them in columns.
+``history(run_id, point, nfev, best)``
+    The convergence history of each run: evaluations spent and best value so far, one
+    row per point at which the best improved (plus the first and the last point), so the
+    best-so-far at any evaluation count is the row at or before it.
+Views ``history_rows`` and ``metric_rows`` show the last two with ``problem``, ``solver``
+and ``run`` spelled out: ``SELECT * FROM history_rows`` is the long table.
 ``tracking(problem, solver, run, spawn, row)``
     The tracking stage: one row per (path, spawn seed), the metrics as JSON.
 
@@ -87,19 +91,25 @@ CREATE TABLE IF NOT EXISTS cells (
     config TEXT NOT NULL, metrics TEXT NOT NULL, PRIMARY KEY (problem, solver)
 );
 CREATE TABLE IF NOT EXISTS runs (
+    id INTEGER PRIMARY KEY,
     problem TEXT NOT NULL, solver TEXT NOT NULL, run INTEGER NOT NULL, seed TEXT NOT NULL,
     status TEXT NOT NULL, fun REAL, f_opt REAL, nfev INTEGER, nit INTEGER, budget INTEGER,
     wall_time_s REAL, success INTEGER, message TEXT, x TEXT, extra TEXT, initial TEXT,
-    code TEXT, PRIMARY KEY (problem, solver, run)
+    code TEXT, UNIQUE (problem, solver, run)
 );
 CREATE TABLE IF NOT EXISTS metrics (
-    problem TEXT NOT NULL, solver TEXT NOT NULL, run INTEGER NOT NULL, name TEXT NOT NULL,
-    value REAL, PRIMARY KEY (problem, solver, run, name)
+    run_id INTEGER NOT NULL, name TEXT NOT NULL, value REAL, PRIMARY KEY (run_id, name)
 ) WITHOUT ROWID;
 CREATE TABLE IF NOT EXISTS history (
-    problem TEXT NOT NULL, solver TEXT NOT NULL, run INTEGER NOT NULL, point INTEGER NOT NULL,
-    nfev INTEGER NOT NULL, best REAL, PRIMARY KEY (problem, solver, run, point)
+    run_id INTEGER NOT NULL, point INTEGER NOT NULL, nfev INTEGER NOT NULL, best REAL,
+    PRIMARY KEY (run_id, point)
 ) WITHOUT ROWID;
+CREATE VIEW IF NOT EXISTS history_rows AS
+    SELECT r.problem, r.solver, r.run, h.point, h.nfev, h.best
+    FROM history h JOIN runs r ON r.id = h.run_id;
+CREATE VIEW IF NOT EXISTS metric_rows AS
+    SELECT r.problem, r.solver, r.run, m.name, m.value
+    FROM metrics m JOIN runs r ON r.id = m.run_id;
 CREATE TABLE IF NOT EXISTS tracking (
     problem TEXT NOT NULL, solver TEXT NOT NULL, run INTEGER NOT NULL, spawn INTEGER NOT NULL,
     row TEXT NOT NULL, PRIMARY KEY (problem, solver, run, spawn)
@@ -109,9 +119,9 @@ CREATE TABLE IF NOT EXISTS tracking (
 _TABLES = {
     "meta": {"key", "value"},
     "cells": {"problem", "solver", "hash", "kind", "config", "metrics"},
-    "runs": set(RUN_COLUMNS),
-    "metrics": {"problem", "solver", "run", "name", "value"},
-    "history": {"problem", "solver", "run", "point", "nfev", "best"},
+    "runs": {"id", *RUN_COLUMNS},
+    "metrics": {"run_id", "name", "value"},
+    "history": {"run_id", "point", "nfev", "best"},
     "tracking": {"problem", "solver", "run", "spawn", "row"},
 }
 
@@ -273,37 +283,48 @@ class Store:
         return {(p, s, r) for p, s, r, c in rows if stale_codes.get((p, s), c) == c}
 
     def write(self, records: Iterable[dict[str, Any]]) -> int:
-        """Store finished runs (one transaction). Each record is a ``runs`` row plus
-        ``metrics`` (dict) and ``history_nfev``/``history_best`` arrays."""
-        rows, metric_rows, hist, keys = [], [], [], []
-        for rec in records:
-            key = (rec["problem"], rec["solver"], int(rec["run"]))
-            keys.append(key)
-            row = dict(rec)
-            for col in ("x", "extra", "initial"):
-                value = row.get(col)
-                row[col] = None if value is None else _json(_jsonable(value))
-            row["seed"] = str(row["seed"])
-            rows.append(tuple(sql_value(row.get(c)) for c in RUN_COLUMNS))
-            for name, value in (rec.get("metrics") or {}).items():
-                value = None if value is None else float(value)
-                metric_rows.append((*key, name, sql_value(value)))
-            nfev = np.asarray(rec.get("history_nfev", []), dtype=np.int64)
-            best = np.asarray(rec.get("history_best", []), dtype=float)
-            hist += [
-                (*key, i, int(n), sql_value(float(b)))
-                for i, (n, b) in enumerate(zip(nfev, best, strict=True))
-            ]
+        """Store finished runs (one transaction), replacing earlier rows of the same key.
+        Each record is a ``runs`` row plus ``metrics`` (dict) and ``history_nfev`` /
+        ``history_best`` arrays."""
         marks = ", ".join("?" * len(RUN_COLUMNS))
+        insert = f"INSERT INTO runs ({', '.join(RUN_COLUMNS)}) VALUES ({marks})"
+        n = 0
         with self._con:
-            for table in ("metrics", "history"):
-                self._con.executemany(
-                    f"DELETE FROM {table} WHERE problem = ? AND solver = ? AND run = ?", keys
+            con = self._con
+            for rec in records:
+                key = (rec["problem"], rec["solver"], int(rec["run"]))
+                old = con.execute(
+                    "SELECT id FROM runs WHERE problem = ? AND solver = ? AND run = ?", key
+                ).fetchone()
+                if old is not None:
+                    for table in ("history", "metrics"):
+                        con.execute(f"DELETE FROM {table} WHERE run_id = ?", old)
+                    con.execute("DELETE FROM runs WHERE id = ?", old)
+                row = dict(rec)
+                for col in ("x", "extra", "initial"):
+                    value = row.get(col)
+                    row[col] = None if value is None else _json(_jsonable(value))
+                row["seed"] = str(row["seed"])
+                rid = con.execute(insert, [sql_value(row.get(c)) for c in RUN_COLUMNS]).lastrowid
+                metrics = rec.get("metrics") or {}
+                con.executemany(
+                    "INSERT INTO metrics VALUES (?, ?, ?)",
+                    [
+                        (rid, k, None if v is None else sql_value(float(v)))
+                        for k, v in metrics.items()
+                    ],
                 )
-            self._con.executemany(f"INSERT OR REPLACE INTO runs VALUES ({marks})", rows)
-            self._con.executemany("INSERT INTO metrics VALUES (?, ?, ?, ?, ?)", metric_rows)
-            self._con.executemany("INSERT INTO history VALUES (?, ?, ?, ?, ?, ?)", hist)
-        return len(rows)
+                nfev = np.asarray(rec.get("history_nfev", []), dtype=np.int64)
+                best = np.asarray(rec.get("history_best", []), dtype=float)
+                con.executemany(
+                    "INSERT INTO history VALUES (?, ?, ?, ?)",
+                    [
+                        (rid, i, int(a), sql_value(float(b)))
+                        for i, (a, b) in enumerate(zip(nfev, best, strict=True))
+                    ],
+                )
+                n += 1
+        return n
 
     def tracked(self) -> set[tuple[str, str, int, int]]:
         """Keys of the stored tracking rows."""
@@ -406,8 +427,8 @@ def read_runs(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
     frames = []
     for path in _paths(paths):
         with closing(_open_read(path)) as con:
-            runs = pd.read_sql_query("SELECT * FROM runs ORDER BY rowid", con)
-            metrics = pd.read_sql_query("SELECT * FROM metrics", con)
+            runs = pd.read_sql_query("SELECT * FROM runs ORDER BY id", con).drop(columns="id")
+            metrics = pd.read_sql_query("SELECT * FROM metric_rows", con)
         if len(metrics):
             wide = metrics.pivot_table(
                 index=["problem", "solver", "run"], columns="name", values="value", dropna=False
@@ -463,8 +484,9 @@ def _merge(frames: list[pd.DataFrame]) -> pd.DataFrame:
     return runs.drop(columns="_store")
 
 
-def _study_order(df: pd.DataFrame, cells: pd.DataFrame) -> pd.DataFrame:
-    """Sort by the cells' order (problems, then solvers, as first stored), then run."""
+def _study_order(df: pd.DataFrame, cells: pd.DataFrame, *last: str) -> pd.DataFrame:
+    """Sort by the cells' order (problems, then solvers, as first stored), then run (and
+    the columns ``last``)."""
     problems = list(dict.fromkeys(cells["problem"]))
     solvers = list(dict.fromkeys(cells["solver"]))
     prank = {p: i for i, p in enumerate(problems)}
@@ -479,23 +501,24 @@ def _study_order(df: pd.DataFrame, cells: pd.DataFrame) -> pd.DataFrame:
 
 
 def read_history(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
-    """The convergence histories in long form: problem, solver, run, iteration (the
-    point's index), nfev (evaluations spent) and best (best value so far)."""
+    """The convergence histories in long form: problem, solver, run, point (its index in
+    the stored history), nfev (evaluations spent) and best (best value so far; stored at
+    the points where it improved, so it holds until the next row)."""
     frames = []
     for path in _paths(paths):
         with closing(_open_read(path)) as con:
             frames.append(
                 pd.read_sql_query(
-                    "SELECT problem, solver, run, point AS iteration, nfev, best FROM history "
+                    "SELECT problem, solver, run, point, nfev, best FROM history_rows "
                     "ORDER BY problem, solver, run, point",
                     con,
                 )
             )
     hist = pd.concat(frames, ignore_index=True)
     if len(frames) > 1:
-        hist = hist.drop_duplicates(["problem", "solver", "run", "iteration"])
+        hist = hist.drop_duplicates(["problem", "solver", "run", "point"])
     hist["best"] = hist["best"].astype(float)
-    return hist.reset_index(drop=True)
+    return _study_order(hist, read_cells(paths), "point").reset_index(drop=True)
 
 
 def read_tracking(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:

@@ -198,15 +198,30 @@ def execute_task(task: Task) -> list[dict[str, Any]]:
     return records
 
 
+def _improvements(best: np.ndarray, nfev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The points of a best-so-far history where it improved, plus the first and the last:
+    the same step function in far fewer rows."""
+    if best.size <= 2:
+        return best, nfev
+    keep = np.empty(best.size, dtype=bool)
+    keep[0] = keep[-1] = True
+    np.less(best[1:-1], best[:-2], out=keep[1:-1])
+    return best[keep], nfev[keep]
+
+
 def _record(task: Task, r: int, s: int, res: Any, problem: Any, kind: Any, code: str) -> dict:
     """The stored record of one finished run."""
     row = res.to_row()
     extra = {k: v for k, v in row.items() if k not in _ROW_KEYS}
     hist, axis = res.history, res.history_nfev
+    fun, message = row["fun"], row["message"]
     if task.budget is not None and axis[-1] > task.budget:
-        # A solver that overshot its budget: the stored history stops at the budget.
+        # A solver that overshot its budget: what is stored stops at the budget.
         keep = axis <= task.budget
         hist, axis = hist[keep], axis[keep]
+        fun = float(hist[-1]) if hist.size else float("nan")
+        message += f"; over the budget of {task.budget}: fun is the best within it"
+    hist, axis = _improvements(hist, axis)
     f_opt = getattr(problem, "f_opt", None)
     initial = res.initial_swarm if r == 0 and res.initial_swarm is not None else None
     return {
@@ -215,14 +230,14 @@ def _record(task: Task, r: int, s: int, res: Any, problem: Any, kind: Any, code:
         "run": r,
         "seed": s,
         "status": "ok",
-        "fun": row["fun"],
+        "fun": fun,
         "f_opt": None if f_opt is None else float(f_opt),
         "nfev": row["nfev"],
         "nit": row["nit"],
         "budget": task.budget,
         "wall_time_s": row["wall_time_s"],
         "success": int(bool(row["success"])),
-        "message": row["message"],
+        "message": message,
         "x": np.asarray(res.x, dtype=float),
         "extra": {k: json_scalar(v) for k, v in extra.items()} or None,
         "initial": initial,

@@ -44,7 +44,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from planners import make_solver, problem_kind, problem_kinds
+from planners import make_solver, problem_kind, problem_kinds, solver_parameters
 from planners.validation import InputError, check_keys, fail, integer, shown, string
 
 __all__ = [
@@ -250,7 +250,12 @@ def _parse_solver(entry: Any, i: int, where: str, max_nfev: int | None) -> Solve
             fail(
                 where, prefix + "max_nfev", "differs from the study's max_nfev", params["max_nfev"]
             )
-        params["max_nfev"] = max_nfev
+        try:
+            takes_budget = any(p.name == "max_nfev" for p in solver_parameters(name))
+        except InputError as exc:
+            raise InputError(f"{where}: solvers[{i}] ({shown(label)}): {exc}") from None
+        if takes_budget:  # others are truncated at the budget when stored
+            params["max_nfev"] = max_nfev
     spec = SolverSpec(name, label, tuple(sorted(params.items())))
     try:
         spec.build()

@@ -5,12 +5,13 @@
   splines, exact clearance, the exact shortest path;
 - the path problem's polish capability (IPOPT with certified clearance, settings
   :class:`IpoptSettings`), which ``planners.Polished`` composes with any solver;
-- the problem kinds ``function`` and ``scenario`` for study files (:data:`FUNCTION`,
-  :data:`SCENARIO`), registered with ``planners`` on import.
+- the problem kinds ``function``, ``scenario`` and ``bbob`` (COCO's BBOB suite through
+  the optional ``ioh`` package) for study files, registered with ``planners`` on import.
 """
 
 from planners import register_polisher, register_problem_kind
 
+from ._bbob import BBOB, BBOB_FUNCTIONS, BBOBKind, BBOBProblem, bbob_problem
 from ._clearance import ClearanceResult, clearance, clearance_where, sampled_clearance
 from ._functions import BENCHMARKS, BenchmarkFunction, benchmark
 from ._kinds import FUNCTION, SCENARIO, FunctionKind, ScenarioKind
@@ -39,6 +40,10 @@ from ._spline import (
 )
 
 __all__ = [
+    "BBOB",
+    "BBOBKind",
+    "BBOBProblem",
+    "BBOB_FUNCTIONS",
     "BENCHMARKS",
     "FEASIBILITY_TOL",
     "FITNESSES",
@@ -56,6 +61,7 @@ __all__ = [
     "ShortestPath",
     "SplinePathProblem",
     "bending_energy",
+    "bbob_problem",
     "benchmark",
     "clearance",
     "clearance_where",
@@ -81,4 +87,5 @@ __all__ = [
 
 register_problem_kind(FUNCTION)
 register_problem_kind(SCENARIO)
+register_problem_kind(BBOB)
 register_polisher("ipopt", IpoptSettings)

@@ -25,12 +25,13 @@ __all__ = ["add_commands", "function_problem"]
 SHOWN_SOLVERS = ("pso", "vpso")
 
 
-def function_problem(name: str, dim: int, instance: int) -> Any:
+def function_problem(name: str, dim: int, instance: int | None = None) -> Any:
     """The problem ``--function NAME --dim D --instance K`` names.
 
     ``NAME`` is a benchmark function (the problem kind ``function``), or ``KIND:REST`` for
     another registered problem kind, e.g. ``bbob:f3``: the kind parses
-    ``{kind.key: REST, "dim": D, "instance": K}`` and builds the problem.
+    ``{kind.key: REST, "dim": D, "instance": K}`` and builds the problem (without
+    ``instance`` when it is None: each kind has its own default).
 
     Raises
     ------
@@ -42,7 +43,9 @@ def function_problem(name: str, dim: int, instance: int) -> Any:
         kind = problem_kind(prefix if sep else "function")
     except InputError as exc:
         raise InputError(f"--function {name}: {exc}") from None
-    entry = {kind.key or kind.name: rest if sep else name, "dim": dim, "instance": instance}
+    entry = {kind.key or kind.name: rest if sep else name, "dim": dim}
+    if instance is not None:
+        entry["instance"] = instance
     return kind.build(kind.parse(entry, "--function", Path(".")))
 
 
@@ -52,15 +55,17 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     params = solver_params(args)
     solver = make_solver(args.solver, **params)
     result = solver.solve(problem, rng=args.seed)
+    f_opt = getattr(problem, "f_opt", None)
+    gap = f" (f - f* = {result.fun - f_opt:.6g})" if f_opt else ""
     print(
-        f"{result.solver} on {result.problem}: best f = {result.fun:.6g} "
+        f"{result.solver} on {result.problem}: best f = {result.fun:.6g}{gap} "
         f"after {result.nit} iterations, {result.nfev} evaluations, "
         f"{result.wall_time_s:.3f} s ({result.message})"
     )
     if args.json is not None:
         payload = result.to_dict()
         payload["params"] = solver.params() if hasattr(solver, "params") else params
-        payload["instance"] = args.instance
+        payload["instance"] = getattr(problem, "instance", args.instance)
         write_json(args.json, payload)
         print(f"wrote {args.json}")
     return 0
@@ -97,9 +102,10 @@ def add_commands(sub: Any) -> None:
     p.add_argument(
         "--instance",
         type=nonneg_int,
-        default=0,
+        default=None,
         metavar="K",
-        help="0 = the textbook function, K >= 1 = a seeded shift of the optimum",
+        help="the instance (default: the kind's own; benchmark functions: 0 = the textbook "
+        "function, K >= 1 = a seeded shift of the optimum; bbob: 1)",
     )
     p.add_argument(
         "--solver",

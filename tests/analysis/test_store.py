@@ -12,7 +12,8 @@ import pytest
 from analysis._store import Store, read_cells, read_history, read_runs
 from analysis._study import run_study
 from analysis._studyfile import load_study
-from planners import InputError
+from planners import InputError, make_solver
+from scenarios import benchmark
 
 BASE = """
 name = "grow"
@@ -94,14 +95,21 @@ def test_read_back_types(tmp_path):
     np.testing.assert_allclose(runs["error"], runs["fun"] - runs["f_opt"])
     hist = read_history(db)
     h0 = hist[(hist["run"] == 0)]
-    assert list(h0["nfev"]) == [6 * (k + 1) for k in range(16)]
-    assert (np.diff(h0["best"]) <= 0).all()
+    # Stored at the improvements only (plus first and last): the same step function.
+    direct = make_solver("pso", particles=6, iterations=15).solve(
+        benchmark("sphere", 3), rng=int(runs["seed"][0])
+    )
+    nfev, best = direct.history_nfev, direct.history
+    keep = np.r_[True, best[1:-1] < best[:-2], True]
+    assert list(h0["nfev"]) == list(nfev[keep]) and list(h0["best"]) == list(best[keep])
     cells = read_cells(db)
     assert cells["config"][0]["solver"]["params"]["particles"] == 6
     # Plain SQL reads the same history without swarmpath.
     with sqlite3.connect(db) as con:
-        n = con.execute("SELECT COUNT(*) FROM history WHERE run = 0").fetchone()[0]
-    assert n == 16
+        rows = con.execute(
+            "SELECT nfev FROM history_rows WHERE problem = 'sphere-3d' AND run = 0 ORDER BY point"
+        ).fetchall()
+    assert [r[0] for r in rows] == list(h0["nfev"])
 
 
 def test_scenario_metrics_are_typed(tmp_path):

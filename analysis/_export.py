@@ -1,0 +1,285 @@
+"""Export runs and convergence histories for other tools: IOHprofiler folders, tidy CSV.
+
+Both functions are pure with respect to the store: they take the ``runs`` and ``history``
+frames (as the store's readers return them, or built by hand) and write files, nothing
+else.
+
+IOHprofiler format
+------------------
+:func:`export_ioh` writes what ``ioh.logger.Analyzer`` writes and what IOHanalyzer and
+``iohinspector.DataManager.add_folder`` read, one folder per solver::
+
+    OUT/SOLVER/IOHprofiler_f3_Rastrigin.json              meta data of (solver, function)
+    OUT/SOLVER/data_f3_Rastrigin/IOHprofiler_f3_DIM10.dat  one block per run
+
+The JSON file lists, per dimension (a *scenario*), every run's instance, evaluations and
+best value, in the order of the blocks in the ``.dat`` file. Each block is the header line
+``evaluations raw_y`` and one row per improvement of the best-so-far value, plus the last
+evaluation. Like ``ioh``'s logger, ``raw_y`` is the best-so-far value *minus* the
+problem's ``f_opt`` when it is known (its precision; the raw value otherwise).
+
+Readers split the blocks of a ``.dat`` file at ``evaluations == 1`` (iohinspector) or at
+the header lines (IOHanalyzer). A swarm's history starts after its first swarm, at
+``n_particles`` evaluations, when the value after one evaluation is unknown: the block then
+starts with the row ``1 Inf`` (nothing reached yet), so no target counts as reached before
+the solver reported it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from planners.validation import InputError, json_scalar, shown
+
+__all__ = ["export_ioh", "export_csv", "IOH_VERSION"]
+
+#: The ``ioh`` version whose ``Analyzer`` output :func:`export_ioh` reproduces.
+IOH_VERSION = "0.4.2"
+
+RUN_KEYS = ["problem", "solver", "run"]
+_RUN_COLUMNS = ("problem", "solver", "run", "fun", "f_opt", "status")
+_META_COLUMNS = ("function_id", "function_name", "dim", "instance")
+_HISTORY_COLUMNS = ("problem", "solver", "run", "nfev", "best")
+
+
+def _require(frame: Any, columns: tuple[str, ...], what: str) -> None:
+    if not isinstance(frame, pd.DataFrame):
+        raise InputError(f"{what}: must be a pandas DataFrame, got {type(frame).__name__}")
+    missing = [c for c in columns if c not in frame.columns]
+    if missing:
+        raise InputError(
+            f"{what}: missing column(s) {', '.join(missing)} (has {shown(list(frame.columns))})"
+        )
+
+
+def _safe(text: str) -> str:
+    """A file-name-safe form of a solver or function name."""
+    return re.sub(r"[^A-Za-z0-9._+-]+", "_", str(text)).strip("_") or "unnamed"
+
+
+def _ok_runs(runs: pd.DataFrame, columns: tuple[str, ...]) -> pd.DataFrame:
+    """The finished runs (``status == "ok"``), checked for duplicate keys."""
+    _require(runs, columns, "runs")
+    ok = runs[runs["status"].astype(str) == "ok"].copy()
+    dup = ok.duplicated(RUN_KEYS)
+    if dup.any():
+        key = tuple(ok.loc[dup, RUN_KEYS].iloc[0])
+        raise InputError(f"runs: duplicate run {shown(key)} (problem, solver, run)")
+    return ok
+
+
+def _history(history: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
+    """The history of the given runs, sorted by run and evaluations, best-so-far enforced."""
+    _require(history, _HISTORY_COLUMNS, "history")
+    h = history.loc[:, list(_HISTORY_COLUMNS)].merge(runs[RUN_KEYS], on=RUN_KEYS, how="inner")
+    h = h.sort_values([*RUN_KEYS, "nfev"], kind="stable").reset_index(drop=True)
+    nfev = h["nfev"].to_numpy()
+    if h.empty:
+        return h.assign(nfev=nfev.astype(np.int64))
+    if not np.all(np.isfinite(nfev.astype(float))) or np.any(nfev < 1):
+        raise InputError("history: nfev must be evaluation counts >= 1")
+    h["nfev"] = nfev.astype(np.int64)
+    # The format wants best-so-far values (a history of current values is made one); NaN,
+    # no value found, ranks worst as in the solvers.
+    h["best"] = pd.to_numeric(h["best"], errors="coerce").fillna(np.inf)
+    h["best"] = h.groupby(RUN_KEYS, sort=False)["best"].cummin()
+    have = set(map(tuple, h[RUN_KEYS].drop_duplicates().itertuples(index=False)))
+    lacking = [k for k in map(tuple, runs[RUN_KEYS].itertuples(index=False)) if k not in have]
+    if lacking:
+        raise InputError(f"history: no points for the run {shown(lacking[0])}")
+    return h
+
+
+def _block(evals: np.ndarray, y: np.ndarray, end: int) -> str:
+    """One run's block: the header, ``1 Inf`` if the history starts later, a row per
+    improvement and a row at the run's last evaluation ``end``, as ioh writes it."""
+    keep = np.ones(evals.size, dtype=bool)
+    keep[1:] = y[1:] < y[:-1]  # the rows where the best-so-far improves
+    keep[-1] = True
+    rows = ["evaluations raw_y"]
+    if evals[0] > 1:
+        rows.append("1 Inf")
+    rows += [f"{int(e)} {_number(v)}" for e, v in zip(evals[keep], y[keep], strict=True)]
+    if end > evals[-1]:
+        rows.append(f"{end} {_number(y[-1])}")
+    return "\n".join(rows) + "\n"
+
+
+def _number(v: float) -> str:
+    """A value as IOHanalyzer (R) and iohinspector (polars) both read it, exactly."""
+    v = float(v)
+    if math.isfinite(v):
+        return repr(v)
+    return "NaN" if math.isnan(v) else ("Inf" if v > 0 else "-Inf")
+
+
+def _position(x: Any) -> list[Any]:
+    """The best position as a JSON list (``[]`` when unknown)."""
+    if isinstance(x, str):
+        try:
+            x = json.loads(x)
+        except ValueError:
+            return []
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return []
+    return [json_scalar(float(v)) for v in np.ravel(np.asarray(x, dtype=float))]
+
+
+def _info(algorithm_info: str | Mapping[str, str] | None, solver: str) -> str:
+    if algorithm_info is None:
+        return f"swarmpath {solver}"
+    if isinstance(algorithm_info, str):
+        return algorithm_info
+    return str(algorithm_info.get(solver, f"swarmpath {solver}"))
+
+
+def export_ioh(
+    runs: pd.DataFrame,
+    history: pd.DataFrame,
+    out_dir: str | Path,
+    *,
+    algorithm_info: str | Mapping[str, str] | None = None,
+    suite: str = "unknown_suite",
+) -> list[Path]:
+    """Write runs and histories as IOHprofiler data (see the module docstring).
+
+    Parameters
+    ----------
+    runs : DataFrame
+        One row per run: ``problem, solver, run, fun, f_opt, status`` and the problem's
+        ``function_id`` (int), ``function_name`` (str), ``dim`` (int), ``instance`` (int);
+        optional ``nfev`` (the run's evaluations; default: its history's last point) and
+        ``x`` (the best position; default ``[]``). For non-BBOB problems give a running
+        ``function_id``. Only runs with ``status == "ok"`` are written.
+    history : DataFrame
+        ``problem, solver, run, nfev, best``: the best-so-far value after ``nfev``
+        evaluations, at least one point per written run.
+    out_dir : path-like
+        Created if needed; one sub-folder per solver (files there are overwritten).
+    algorithm_info : str or mapping solver -> str, optional
+        The ``algorithm.info`` field (default ``"swarmpath SOLVER"``).
+    suite : str, default "unknown_suite"
+        The ``suite`` field (``ioh`` writes ``"unknown_suite"`` for single problems).
+
+    Returns
+    -------
+    list of Path
+        The files written, JSON files first.
+
+    Raises
+    ------
+    InputError
+        On a missing column, a duplicate run, a run without history, a function id with two
+        names for one solver, or bad evaluation counts.
+    """
+    ok = _ok_runs(runs, _RUN_COLUMNS + _META_COLUMNS)
+    hist = _history(history, ok)
+    out = Path(out_dir)
+    for col in ("function_id", "dim", "instance"):
+        values = pd.to_numeric(ok[col], errors="coerce")
+        if values.isna().any() or (values != values.round()).any():
+            raise InputError(f"runs: {col} must be integers, got {shown(ok[col].tolist())}")
+        ok[col] = values.astype(np.int64)
+    names = ok.groupby(["solver", "function_id"])["function_name"].nunique()
+    if (names > 1).any():
+        solver, fid = names[names > 1].index[0]
+        raise InputError(f"runs: solver {solver!r}, function_id {fid}: more than one name")
+
+    f_opt = pd.to_numeric(ok["f_opt"], errors="coerce").to_numpy(dtype=float)
+    ok["ioh_shift"] = np.where(np.isfinite(f_opt), f_opt, 0.0)
+    hist = hist.merge(ok[[*RUN_KEYS, "ioh_shift"]], on=RUN_KEYS, how="left")
+    hist["raw_y"] = hist["best"].to_numpy(dtype=float) - hist["ioh_shift"].to_numpy()
+    blocks = {k: g for k, g in hist.groupby(RUN_KEYS, sort=False)}
+
+    written_json: list[Path] = []
+    written_dat: list[Path] = []
+    ok = ok.sort_values(["solver", "function_id", "dim", "instance", "problem", "run"])
+    for (solver, fid), cell in ok.groupby(["solver", "function_id"], sort=False):
+        fname = str(cell["function_name"].iloc[0])
+        stem = f"f{fid}_{_safe(fname)}"
+        folder = out / _safe(solver)
+        (folder / f"data_{stem}").mkdir(parents=True, exist_ok=True)
+        scenarios = []
+        for dim, scen in cell.groupby("dim", sort=True):
+            rel = f"data_{stem}/IOHprofiler_f{fid}_DIM{dim}.dat"
+            text, meta_runs = [], []
+            for row in scen.itertuples(index=False):
+                key = (row.problem, row.solver, row.run)
+                g = blocks[key]
+                evals = g["nfev"].to_numpy()
+                y = g["raw_y"].to_numpy(dtype=float)
+                n_evals = pd.to_numeric(getattr(row, "nfev", evals[-1]), errors="coerce")
+                n_evals = int(evals[-1]) if pd.isna(n_evals) else max(int(n_evals), evals[-1])
+                text.append(_block(evals, y, n_evals))
+                best_y = float(row.fun) - float(row.ioh_shift)
+                hit = np.flatnonzero(y <= best_y)
+                meta_runs.append(
+                    {
+                        "instance": int(row.instance),
+                        "evals": int(n_evals),
+                        "best": {
+                            "evals": int(evals[hit[0]] if hit.size else evals[-1]),
+                            "y": json_scalar(best_y),
+                            "x": _position(getattr(row, "x", None)),
+                        },
+                    }
+                )
+            path = folder / rel
+            path.write_text("".join(text), encoding="utf-8")
+            written_dat.append(path)
+            scenarios.append({"dimension": int(dim), "path": rel, "runs": meta_runs})
+        meta = {
+            "version": IOH_VERSION,
+            "suite": suite,
+            "function_id": int(fid),
+            "function_name": fname,
+            "maximization": False,
+            "algorithm": {"name": str(solver), "info": _info(algorithm_info, str(solver))},
+            "attributes": ["evaluations", "raw_y"],
+            "scenarios": scenarios,
+        }
+        path = folder / f"IOHprofiler_{stem}.json"
+        path.write_text(json.dumps(meta, indent="\t"), encoding="utf-8")
+        written_json.append(path)
+    return written_json + written_dat
+
+
+def export_csv(runs: pd.DataFrame, history: pd.DataFrame, path: str | Path) -> pd.DataFrame:
+    """Write the histories as one tidy CSV, a row per history point.
+
+    Parameters
+    ----------
+    runs : DataFrame
+        ``problem, solver, run, status, dim`` and, optionally, ``instance`` (else empty);
+        only runs with ``status == "ok"`` are written.
+    history : DataFrame
+        ``problem, solver, run, nfev, best`` (best-so-far value after ``nfev`` evaluations).
+    path : path-like
+        The CSV file (overwritten).
+
+    Returns
+    -------
+    DataFrame
+        What was written: ``problem, dim, instance, solver, run, evaluations, best``.
+    """
+    ok = _ok_runs(runs, ("problem", "solver", "run", "status", "dim"))
+    if "instance" not in ok.columns:
+        ok = ok.assign(instance=pd.NA)
+    _require(history, _HISTORY_COLUMNS, "history")
+    h = history.loc[:, list(_HISTORY_COLUMNS)].merge(
+        ok[[*RUN_KEYS, "dim", "instance"]], on=RUN_KEYS, how="inner"
+    )
+    h = h.sort_values([*RUN_KEYS, "nfev"], kind="stable").rename(columns={"nfev": "evaluations"})
+    tidy = h[["problem", "dim", "instance", "solver", "run", "evaluations", "best"]]
+    tidy = tidy.reset_index(drop=True)
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    tidy.to_csv(path, index=False, float_format=None)
+    return tidy

@@ -1,0 +1,430 @@
+"""Comparing solvers over many problems: mean ranks, Friedman and post-hoc tests, CD
+diagrams, COCO's aggregated runtime ECDF.
+
+The unit of these comparisons is the *problem*, not the run (Demšar, 2006): every solver
+is summarised on every problem by the median of its runs, solvers are ranked on each
+problem, and the tests ask whether the ranks differ over the problems.
+
+- :func:`ranking_table`: mean ranks, the omnibus test (Friedman for three solvers or more,
+  the Wilcoxon signed-rank test for two) and pairwise Wilcoxon signed-rank tests over the
+  problems with Holm's correction.
+- :func:`critical_difference_plot`: the mean ranks on an axis, solvers that the post-hoc
+  tests do not tell apart joined by bars.
+- :func:`aggregated_ecdf` (and its numbers, :func:`runtime_ecdf`): the share of
+  (problem, run, target) triples reached against evaluations, per solver.
+
+Figures are drawn without pyplot (see :mod:`analysis._plots`).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping
+from itertools import combinations
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from scipy import stats
+
+from planners.validation import InputError, real, shown
+
+from ._stats import RUN_KEYS, holm
+
+__all__ = ["aggregated_ecdf", "critical_difference_plot", "ranking_table", "runtime_ecdf"]
+
+
+def _finished(runs: pd.DataFrame, metric: str) -> pd.DataFrame:
+    if not isinstance(runs, pd.DataFrame):
+        raise InputError(f"ranking_table: runs must be a DataFrame, got {type(runs).__name__}")
+    missing = [c for c in ("problem", "solver", metric) if c not in runs.columns]
+    if missing:
+        raise InputError(f"ranking_table: runs lacks column(s) {', '.join(missing)}")
+    rows = runs
+    if "status" in rows.columns:
+        rows = rows[rows["status"].astype(str) == "ok"]
+    values = pd.to_numeric(rows[metric], errors="coerce").astype(float)
+    return rows.assign(**{metric: values}).dropna(subset=[metric])
+
+
+def _wilcoxon(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """Two-sided Wilcoxon signed-rank test of paired ``x``, ``y`` (scipy, zero differences
+    dropped); ``(0, 1)`` when every difference is zero, NaN for fewer than 2 pairs."""
+    d = x - y
+    if d.size < 2:
+        return float("nan"), float("nan")
+    if np.all(d == 0):
+        return 0.0, 1.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = stats.wilcoxon(x, y)
+    return float(res.statistic), float(res.pvalue)
+
+
+def _friedman(scores: np.ndarray) -> tuple[float, float]:
+    """Friedman's chi-square test over the rows (problems) of ``scores`` (problems x
+    solvers); ``(0, 1)`` when every problem ties all solvers, NaN for one problem."""
+    if scores.shape[0] < 2:
+        return float("nan"), float("nan")
+    if np.all(scores == scores[:, :1]):
+        return 0.0, 1.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = stats.friedmanchisquare(*scores.T)
+    return float(res.statistic), float(res.pvalue)
+
+
+def ranking_table(
+    runs: pd.DataFrame,
+    metric: str = "fun",
+    lower_is_better: bool = True,
+    *,
+    alpha: float = 0.05,
+) -> pd.DataFrame:
+    """Mean rank of each solver over the problems, with the omnibus and post-hoc tests.
+
+    On every problem each solver is summarised by the median ``metric`` of its finished
+    runs (``status == "ok"`` when the column exists; NaN values dropped) and the solvers are
+    ranked, 1 the best, ties sharing the average rank. Only problems on which every solver
+    has a value take part (a complete block design); the others are listed in
+    ``attrs["dropped"]``.
+
+    Parameters
+    ----------
+    runs : DataFrame
+        Columns ``problem``, ``solver``, ``metric`` (optionally ``status``).
+    metric : str, default "fun"
+        The column to compare (``fun``, ``error``, ``length``, ...).
+    lower_is_better : bool, default True
+        Direction of ``metric``.
+    alpha : float, default 0.05
+        Level of the post-hoc decisions (``significant``) and of the CD diagram.
+
+    Returns
+    -------
+    DataFrame
+        ``solver, mean_rank, n_problems``, best mean rank first, with ``attrs``:
+
+        ``test`` : dict
+            ``name`` ("friedman" for three solvers or more, "wilcoxon" for two: the
+            signed-rank test over problems, as Friedman's test needs three),
+            ``statistic``, ``pvalue``, ``n_problems``, ``n_solvers``, ``note``.
+        ``pairwise`` : DataFrame
+            One row per pair: ``solver_a, solver_b, mean_rank_a, mean_rank_b, statistic,
+            pvalue, pvalue_holm, significant`` (Wilcoxon signed-rank tests of the
+            per-problem medians, Holm-adjusted over all pairs; ``significant`` is
+            ``pvalue_holm < alpha``).
+        ``ranks``, ``medians`` : DataFrame
+            Per problem (rows) and solver (columns).
+        ``metric``, ``lower_is_better``, ``alpha``, ``dropped`` (list of problems).
+
+    Raises
+    ------
+    InputError
+        On a missing column, or fewer than two solvers with data.
+
+    Notes
+    -----
+    The tests treat problems as independent samples, so they speak about this set of
+    problems. With few problems (fewer than about 10) their p-values are coarse.
+    """
+    alpha = real(alpha, "ranking_table", "alpha", minimum=0.0, maximum=1.0, strict=True)
+    rows = _finished(runs, metric)
+    medians = rows.pivot_table(index="problem", columns="solver", values=metric, aggfunc="median")
+    if medians.shape[1] < 2:
+        raise InputError(
+            f"ranking_table: needs at least 2 solvers with finished runs, got "
+            f"{shown(list(medians.columns))}"
+        )
+    complete = medians.notna().all(axis=1)
+    dropped = [str(p) for p in medians.index[~complete]]
+    medians = medians[complete]
+    solvers = [str(s) for s in medians.columns]
+    scores = medians.to_numpy(float) * (1.0 if lower_is_better else -1.0)
+    ranks = pd.DataFrame(
+        stats.rankdata(scores, axis=1, method="average") if scores.size else scores,
+        index=medians.index,
+        columns=medians.columns,
+    )
+    n, k = scores.shape
+    mean_rank = ranks.mean(axis=0) if n else pd.Series(np.nan, index=medians.columns)
+
+    if k >= 3:
+        stat, p = _friedman(scores)
+        test = {"name": "friedman", "note": "Friedman chi-square test over problems"}
+    else:
+        stat, p = _wilcoxon(scores[:, 0], scores[:, 1])
+        test = {
+            "name": "wilcoxon",
+            "note": "2 solvers: Wilcoxon signed-rank test over problems (Friedman needs 3)",
+        }
+    test |= {"statistic": stat, "pvalue": p, "n_problems": n, "n_solvers": k}
+
+    pairs = list(combinations(range(k), 2))
+    tested = [_wilcoxon(scores[:, i], scores[:, j]) for i, j in pairs]
+    pvalues = np.array([t[1] for t in tested], dtype=float)
+    adjusted = holm(pvalues) if pairs else pvalues
+    pairwise = pd.DataFrame(
+        {
+            "solver_a": [solvers[i] for i, _ in pairs],
+            "solver_b": [solvers[j] for _, j in pairs],
+            "mean_rank_a": [float(mean_rank.iloc[i]) for i, _ in pairs],
+            "mean_rank_b": [float(mean_rank.iloc[j]) for _, j in pairs],
+            "statistic": [t[0] for t in tested],
+            "pvalue": pvalues,
+            "pvalue_holm": adjusted,
+            "significant": adjusted < alpha,
+        }
+    )
+
+    table = pd.DataFrame(
+        {
+            "solver": solvers,
+            "mean_rank": mean_rank.to_numpy(float),
+            "n_problems": np.full(k, n, dtype=np.int64),
+        }
+    )
+    table = table.sort_values(["mean_rank", "solver"], kind="stable").reset_index(drop=True)
+    table.attrs = {
+        "metric": metric,
+        "lower_is_better": bool(lower_is_better),
+        "alpha": alpha,
+        "test": test,
+        "pairwise": pairwise,
+        "ranks": ranks,
+        "medians": medians,
+        "dropped": dropped,
+    }
+    return table
+
+
+def _cliques(order: list[str], same: set[frozenset[str]]) -> list[tuple[int, int]]:
+    """Maximal runs ``[i, j]`` (``j > i``) of consecutive solvers in ``order`` that are
+    pairwise not significantly different."""
+    spans = []
+    for i in range(len(order)):
+        j = i
+        while j + 1 < len(order) and all(
+            frozenset((order[m], order[j + 1])) in same for m in range(i, j + 1)
+        ):
+            j += 1
+        if j > i and not any(a <= i and j <= b for a, b in spans):
+            spans.append((i, j))
+    return spans
+
+
+def critical_difference_plot(ranking: pd.DataFrame, ax: Axes | None = None) -> Axes:
+    """A critical-difference-style diagram of a :func:`ranking_table`.
+
+    The solvers' mean ranks are marked on an axis from 1 (best, left) to the number of
+    solvers; the better half is labelled on the left, the other on the right. A thick
+    bar joins every maximal group of solvers, consecutive in rank, whose pairwise
+    Holm-adjusted p-values are all ``>= alpha`` (not significantly different). The title
+    gives the omnibus test.
+
+    Parameters
+    ----------
+    ranking : DataFrame
+        The result of :func:`ranking_table` (its ``attrs`` hold the post-hoc tests).
+    ax : Axes, optional
+        Where to draw; a new Figure is made otherwise.
+
+    Returns
+    -------
+    Axes
+        ``ax.figure`` is its Figure; the joining bars are the lines whose ``get_gid()`` is
+        ``"cd-bar"``.
+    """
+    if not isinstance(ranking, pd.DataFrame) or "pairwise" not in ranking.attrs:
+        raise InputError("critical_difference_plot: ranking must come from ranking_table")
+    table = ranking.sort_values("mean_rank", kind="stable")
+    order = [str(s) for s in table["solver"]]
+    ranks = table["mean_rank"].to_numpy(float)
+    k = len(order)
+    alpha = float(ranking.attrs.get("alpha", 0.05))
+    pw = ranking.attrs["pairwise"]
+    same = {
+        frozenset((str(a), str(b)))
+        for a, b, q in zip(pw["solver_a"], pw["solver_b"], pw["pvalue_holm"], strict=True)
+        if not q < alpha  # NaN (untestable) counts as not different
+    }
+    spans = _cliques(order, same)
+
+    half = (k + 1) // 2
+    rows = max(half, k - half)
+    if ax is None:
+        ax = Figure(
+            figsize=(6.4, 1.2 + 0.32 * (rows + len(spans))), layout="constrained"
+        ).subplots()
+    lo, hi = 1.0, float(max(k, 2))
+    ax.set_xlim(lo - 0.6, hi + 0.6)
+    axis_y = 0.0
+    ax.hlines(axis_y, lo, hi, color="black", lw=1.2)
+    for r in range(1, int(hi) + 1):
+        ax.vlines(r, axis_y, axis_y + 0.12, color="black", lw=1.0)
+        ax.text(r, axis_y + 0.18, str(r), ha="center", va="bottom", fontsize=9)
+    step = 0.35
+    bar_y = [-(0.25 + 0.18 * m) for m in range(len(spans))]
+    label_top = (bar_y[-1] if bar_y else -0.1) - 0.2
+    for idx, (name, r) in enumerate(zip(order, ranks, strict=True)):
+        left = idx < half
+        level = idx if left else k - 1 - idx
+        y = label_top - step * level
+        x_text = lo - 0.5 if left else hi + 0.5
+        ax.plot([r, r, x_text], [axis_y, y, y], color="0.25", lw=0.9)
+        ax.plot([r], [axis_y], "o", color="0.25", ms=3)
+        ax.text(
+            x_text + (-0.05 if left else 0.05),
+            y,
+            f"{name} ({r:.2f})",
+            ha="right" if left else "left",
+            va="center",
+            fontsize=9,
+        )
+    for m, (i, j) in enumerate(spans):
+        ax.plot(
+            [ranks[i] - 0.03, ranks[j] + 0.03],
+            [bar_y[m], bar_y[m]],
+            color="tab:red",
+            lw=3.0,
+            solid_capstyle="round",
+            label="not significantly different" if m == 0 else "_nolegend_",
+            gid="cd-bar",
+        )
+    bottom = label_top - step * (rows - 1) - 0.3
+    ax.set_ylim(bottom, axis_y + 0.5)
+    ax.set_axis_off()
+    test = ranking.attrs.get("test", {})
+    p = test.get("pvalue", float("nan"))
+    ax.set_title(
+        f"mean rank over {test.get('n_problems', '?')} problems; {test.get('name', '?')} "
+        f"p = {p:.3g}; bars: Holm-adjusted p >= {alpha:g}",
+        fontsize=9,
+    )
+    return ax
+
+
+def _targets(targets_per_problem: Any) -> dict[str, np.ndarray]:
+    if not isinstance(targets_per_problem, Mapping) or not targets_per_problem:
+        raise InputError("aggregated_ecdf: targets_per_problem must be a non-empty dict")
+    out = {}
+    for problem, values in targets_per_problem.items():
+        t = np.asarray(values, dtype=float).ravel()
+        if t.size == 0 or np.isnan(t).any():
+            raise InputError(
+                f"aggregated_ecdf: targets of {problem!r} must be non-empty numbers, got "
+                f"{shown(values)}"
+            )
+        out[str(problem)] = np.sort(t)[::-1]  # hardest last
+    return out
+
+
+def runtime_ecdf(history: pd.DataFrame, targets_per_problem: Mapping[str, Any]) -> pd.DataFrame:
+    """The numbers of :func:`aggregated_ecdf`: first hitting times of every triple.
+
+    Parameters
+    ----------
+    history : DataFrame
+        ``problem, solver, run, nfev, best`` (best-so-far, or current values: the running
+        minimum is taken).
+    targets_per_problem : dict
+        Problem -> absolute target values. Problems of ``history`` not in it are left out.
+
+    Returns
+    -------
+    DataFrame
+        One row per (solver, problem, run, target): ``solver, problem, run, target,
+        evaluations`` (the first ``nfev`` with ``best <= target``; ``inf`` if never).
+
+    Raises
+    ------
+    InputError
+        If a problem of ``targets_per_problem`` has no history for some solver.
+    """
+    targets = _targets(targets_per_problem)
+    missing = [c for c in ("problem", "solver", "run", "nfev", "best") if c not in history]
+    if missing:
+        raise InputError(f"aggregated_ecdf: history lacks column(s) {', '.join(missing)}")
+    hist = history[history["problem"].astype(str).isin(targets)]
+    hist = hist.assign(problem=hist["problem"].astype(str))
+    solvers = sorted(map(str, pd.unique(history["solver"])))
+    have = hist.groupby("problem")["solver"].unique()
+    for problem in targets:
+        got = set(map(str, have.get(problem, [])))
+        if got != set(solvers):
+            lack = sorted(set(solvers) - got)
+            raise InputError(f"aggregated_ecdf: no history of {problem!r} for {shown(lack)}")
+    hist = hist.sort_values([*RUN_KEYS, "nfev"], kind="stable")
+    best = pd.to_numeric(hist["best"], errors="coerce").fillna(np.inf)
+    best = best.groupby([hist[c] for c in RUN_KEYS], sort=False).cummin().to_numpy(float)
+    nfev = hist["nfev"].to_numpy(float)
+    keys = hist[RUN_KEYS].to_numpy(object)
+    # Run boundaries of the sorted frame; within a run the best-so-far never rises, so a
+    # target's first hit is a binary search in the negated values.
+    change = np.ones(len(hist), dtype=bool)
+    change[1:] = (keys[1:] != keys[:-1]).any(axis=1)
+    starts = np.flatnonzero(change)
+    ends = np.append(starts[1:], len(hist))
+    parts = []
+    for a, b in zip(starts, ends, strict=True):
+        problem, solver, run = keys[a]
+        t = targets[problem]
+        idx = np.searchsorted(-best[a:b], -t, side="left")
+        hit = np.where(idx < b - a, nfev[a:b][np.minimum(idx, b - a - 1)], np.inf)
+        parts.append(
+            pd.DataFrame(
+                {"solver": solver, "problem": problem, "run": run, "target": t, "evaluations": hit}
+            )
+        )
+    cols = ["solver", "problem", "run", "target", "evaluations"]
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=cols)
+
+
+def aggregated_ecdf(
+    history: pd.DataFrame, targets_per_problem: Mapping[str, Any], ax: Axes | None = None
+) -> Axes:
+    """COCO's runtime distribution aggregated over problems and targets, per solver.
+
+    For each solver the curve at ``n`` evaluations is the share of all its (problem, run,
+    target) triples whose target the run had reached (``best <= target``) within ``n``
+    evaluations; a problem weighs by its runs times its targets. The x axis is
+    logarithmic, from the first to the last recorded evaluation count; a curve's final
+    height is the solver's overall share of triples reached.
+
+    Parameters
+    ----------
+    history : DataFrame
+        ``problem, solver, run, nfev, best``.
+    targets_per_problem : dict
+        Problem -> absolute target values (e.g. ``f_opt + 10.0 ** np.arange(2, -9, -1)``).
+        Only these problems count; every solver needs a history on each.
+    ax : Axes, optional
+        Where to draw; a new Figure is made otherwise.
+
+    Returns
+    -------
+    Axes
+        One step line per solver (``ax.lines``, labelled with the solver).
+    """
+    first = runtime_ecdf(history, targets_per_problem)
+    nfev = pd.to_numeric(history["nfev"], errors="coerce")
+    start, budget = max(float(nfev.min()), 1.0), float(nfev.max())
+    if ax is None:
+        ax = Figure(figsize=(6.0, 4.0), layout="constrained").subplots()
+    n_problems = first["problem"].nunique()
+    for solver, rows in first.groupby("solver", sort=True):
+        evals = rows["evaluations"].to_numpy(float)
+        reached = np.sort(evals[np.isfinite(evals)])
+        share = np.arange(1, reached.size + 1) / evals.size
+        xs = np.concatenate([[start], reached, [budget]])
+        ys = np.concatenate([[0.0], share, share[-1:] if share.size else [0.0]])
+        ax.step(xs, ys, where="post", label=str(solver))
+    ax.set_xscale("log")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("function evaluations")
+    ax.set_ylabel("share of (problem, run, target) triples")
+    ax.set_title(f"runtime ECDF over {n_problems} problems")
+    ax.legend(loc="lower right")
+    return ax
