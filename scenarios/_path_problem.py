@@ -44,9 +44,8 @@ from typing import Any
 
 import numpy as np
 
-from planners.validation import InputError
-
 from planners import Polish
+from planners.validation import InputError
 
 from . import _clearance, _spline
 from ._optimum import scenario_optimum
