@@ -11,6 +11,7 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -224,20 +225,39 @@ def _f_opt(runs: pd.DataFrame, problem: str) -> float | None:
     return float(known.iloc[0]) if len(known) else None
 
 
-def default_targets(
-    runs: pd.DataFrame, history: pd.DataFrame, problem: str, n: int = 11
-) -> np.ndarray:
-    """Targets for :func:`ecdf_plot` when none are given.
+#: Default ECDF targets: this many, log-spaced precisions (``best - f*``) from the median
+#: best of the initial swarms down to ``FINEST``; the same in ``plot`` and the report.
+N_TARGETS = 21
+FINEST = 1e-8
 
-    With a known ``f_opt``: ``f_opt + 10**k`` for ``n`` values of ``k`` evenly spaced from
-    2 down to -8 (COCO-like precisions). Otherwise: ``n`` quantiles (0 to 1) of the final
-    values of all runs on the problem, so every target is reached by some run.
+
+def default_targets(
+    runs: pd.DataFrame,
+    history: pd.DataFrame,
+    problem: str,
+    precisions: Sequence[float] | None = None,
+) -> np.ndarray:
+    """Targets for :func:`ecdf_plot`.
+
+    With a known ``f_opt``: ``f_opt + precisions``, by default :data:`N_TARGETS` values
+    log-spaced from the median best of the initial swarms (the history's first point of
+    each run) down to :data:`FINEST`, so that even on multimodal functions, where few runs
+    get near ``f*``, the curves separate. Without ``f_opt``: ``precisions`` as absolute
+    values if given, else ``N_TARGETS`` quantiles (0 to 1) of the final values of all runs
+    on the problem, so every target is reached by some run.
     """
     f_opt = _f_opt(runs, problem)
+    hist = _select(history, problem, "default_targets")
     if f_opt is not None:
-        return f_opt + 10.0 ** np.linspace(2, -8, n)
-    final = _select(history, problem, "default_targets").groupby(RUN_KEYS)["best"].min()
-    return np.quantile(final.to_numpy(float), np.linspace(0, 1, n))
+        if precisions is None:
+            first = hist.sort_values("nfev").groupby(RUN_KEYS, sort=False)["best"].first()
+            top = max(float(np.median(first.to_numpy(float))) - f_opt, FINEST)
+            precisions = np.geomspace(top, FINEST, N_TARGETS) if top > FINEST else [FINEST]
+        return f_opt + np.asarray(precisions, dtype=float)
+    if precisions is not None:
+        return np.asarray(precisions, dtype=float)
+    final = hist.groupby(RUN_KEYS)["best"].min()
+    return np.quantile(final.to_numpy(float), np.linspace(0, 1, N_TARGETS))
 
 
 def _slug(name: str) -> str:
@@ -245,13 +265,19 @@ def _slug(name: str) -> str:
 
 
 def save_figures(
-    runs: pd.DataFrame, history: pd.DataFrame, out_dir: str | Path, *, dpi: int = 120
+    runs: pd.DataFrame,
+    history: pd.DataFrame,
+    out_dir: str | Path,
+    *,
+    dpi: int = 120,
+    precisions: Sequence[float] | None = None,
 ) -> list[Path]:
     """Write convergence, ECDF and box-plot PNGs for every problem of a study.
 
     Files are ``<out_dir>/<kind>_<problem>.png`` with ``kind`` in ``convergence``,
     ``ecdf`` and ``box`` (problem names made file-safe). The convergence plot uses
-    ``f_opt`` from ``runs`` when it is known, the ECDF :func:`default_targets`.
+    ``f_opt`` from ``runs`` when it is known, the ECDF :func:`default_targets` (with
+    ``precisions`` when given).
 
     Returns
     -------
@@ -264,7 +290,7 @@ def save_figures(
     for problem in pd.unique(runs["problem"]):
         if not (history["problem"] == problem).any():
             continue  # a problem whose runs all failed before recording history
-        targets = default_targets(runs, history, problem)
+        targets = default_targets(runs, history, problem, precisions)
         axes = {
             "convergence": convergence_plot(history, problem, f_opt=_f_opt(runs, problem)),
             "ecdf": ecdf_plot(history, problem, targets),
@@ -274,4 +300,42 @@ def save_figures(
             path = out / f"{kind}_{_slug(str(problem))}.png"
             ax.figure.savefig(path, dpi=dpi)
             paths.append(path)
+    return paths
+
+
+def summary_figures(
+    results: Any,
+    out_dir: str | Path,
+    *,
+    precisions: Sequence[float] | None = None,
+    save: Any = None,
+    dpi: int = 120,
+) -> list[Path]:
+    """Figures across the problems of a study: the runtime ECDF aggregated over problems
+    and targets (``ecdf_all_problems.png``) and the critical-difference diagram of the
+    ranking (``critical_difference.png``, on ``error`` where the problems declare it, else
+    ``fun``); each only when there are at least two problems (and two solvers)."""
+    from ._ranking import aggregated_ecdf, critical_difference_plot, ranking_table
+
+    runs, history, out = results.runs, results.history, Path(out_dir)
+    problems = [p for p in pd.unique(runs["problem"]) if (history["problem"] == p).any()]
+    paths: list[Path] = []
+    if len(problems) < 2:
+        return paths
+    targets = {p: default_targets(runs, history, p, precisions) for p in problems}
+    axes = {"ecdf_all_problems": aggregated_ecdf(history, targets)}
+    metric = "error" if "error" in runs.columns and runs["error"].notna().any() else "fun"
+    if runs["solver"].nunique() >= 2:
+        try:
+            ranking = ranking_table(runs.assign(**{metric: runs[metric].astype(float)}), metric)
+            axes["critical_difference"] = critical_difference_plot(ranking)
+        except InputError:
+            pass  # fewer than two solvers with data on common problems
+    for name, ax in axes.items():
+        path = out / f"{name}.png"
+        if save is not None:
+            save(ax, path, dpi=dpi)
+        else:
+            ax.figure.savefig(path, dpi=dpi)
+        paths.append(path)
     return paths

@@ -29,7 +29,7 @@ from matplotlib.figure import Figure
 
 from planners import InputError
 
-from ._plots import convergence_plot, ecdf_plot
+from ._plots import convergence_plot, default_targets, ecdf_plot
 from ._store import read_history, read_meta, read_runs, read_tracking
 from ._study import run_study
 from ._studyfile import StudyConfig, load_study
@@ -190,10 +190,7 @@ def _ecdf_figure(history: pd.DataFrame, runs: pd.DataFrame, out: Path) -> str:
     fig = Figure(figsize=(4.2 * cols, 3.1 * rows), layout="constrained")
     axes = fig.subplots(rows, cols, squeeze=False)
     for ax, problem in zip(axes.flat, problems, strict=False):
-        start = history.loc[(history["problem"] == problem) & (history["point"] == 0), "best"]
-        top = float(np.median(start))
-        f_opt = float(runs.loc[runs["problem"] == problem, "f_opt"].iloc[0])
-        targets = f_opt + np.geomspace(max(top - f_opt, 1e-8), 1e-8, 21)
+        targets = default_targets(runs, history, problem)
         ecdf_plot(history, problem, targets, ax=ax)
         ax.set_title(problem, fontsize="medium")
     for ax in list(axes.flat)[len(problems) :]:

@@ -89,6 +89,17 @@ class ProblemKind:
         """The declared metrics of a finished run (missing ones are stored as NULL)."""
         return {}
 
+    def suite_entry(self, options: dict[str, Any]) -> dict[str, Any]:
+        """The problem as a benchmark suite names it, for exports (IOHprofiler):
+        ``function_id``, ``function_name``, ``dim``, ``instance``; None where the kind has no
+        such notion (the exporter then numbers problems and takes the problem's name)."""
+        return {
+            "function_id": None,
+            "function_name": None,
+            "dim": options.get("dim"),
+            "instance": options.get("instance", 0),
+        }
+
     def metric(self, name: str) -> Metric | None:
         """The declared metric ``name``, if any."""
         return next((m for m in self.metrics if m.name == name), None)

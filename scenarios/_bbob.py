@@ -327,5 +327,14 @@ class BBOBKind(ProblemKind):
     def measure(self, problem: Any, result: Any) -> dict[str, Any]:
         return {"error": float(result.fun) - float(problem.f_opt)}
 
+    def suite_entry(self, options: dict[str, Any]) -> dict[str, Any]:
+        fid = int(options["bbob"])
+        return {
+            "function_id": fid,
+            "function_name": IOH_NAMES[fid],
+            "dim": int(options["dim"]),
+            "instance": int(options.get("instance", 1)),
+        }
+
 
 BBOB = BBOBKind()

@@ -53,6 +53,9 @@ class FunctionKind(ProblemKind):
     def measure(self, problem: Any, result: Any) -> dict[str, Any]:
         return {"error": float(result.fun) - float(problem.f_opt)}
 
+    def suite_entry(self, options: dict[str, Any]) -> dict[str, Any]:
+        return super().suite_entry(options) | {"function_name": options["function"]}
+
 
 class ScenarioKind(ProblemKind):
     """Obstacle scenarios planned as Ferguson-spline paths (:class:`SplinePathProblem`).

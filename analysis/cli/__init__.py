@@ -8,8 +8,9 @@ command quietly.
 
 The commands live in one module per group: :mod:`._optimize` (``optimize``),
 :mod:`._paths` (``plan``, ``track``), :mod:`._scenarios` (``scenarios list|generate``),
-:mod:`._solvers` (``solvers``) and :mod:`._studies` (``report``, ``study``, ``studies``,
-``table``, ``plot``); :mod:`._options` holds the option types and groups they share.
+:mod:`._solvers` (``solvers``), :mod:`._studies` (``report``, ``study``, ``studies``) and
+:mod:`._results` (``table``, ``plot``, ``export``: from one or more stores);
+:mod:`._options` holds the option types and groups they share.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from collections.abc import Callable, Sequence
 
 from planners import InputError
 
-from . import _optimize, _paths, _scenarios, _solvers, _studies
+from . import _optimize, _paths, _results, _scenarios, _solvers, _studies
 from ._options import Parser, one_line
 
 __all__ = ["main", "build_parser"]
@@ -64,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
-    for group in (_optimize, _paths, _scenarios, _solvers, _studies):
+    for group in (_optimize, _paths, _scenarios, _solvers, _studies, _results):
         group.add_commands(sub)
     return parser
 

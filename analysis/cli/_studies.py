@@ -1,5 +1,5 @@
-"""``swarmpath report``, ``study``, ``studies``, ``table`` and ``plot``: experiments in a
-resumable store, and what is drawn from it."""
+"""``swarmpath report``, ``study`` and ``studies``: experiments in a resumable store
+(what is drawn from stores: :mod:`._results`)."""
 
 from __future__ import annotations
 
@@ -8,10 +8,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from planners import InputError
-
-from ._options import MAX_WORKERS, integer, output_path, positive_int
-from ._output import wrap, write_text
+from ._options import MAX_WORKERS, integer, positive_int
+from ._output import wrap
 
 __all__ = ["add_commands"]
 
@@ -87,55 +85,6 @@ def _cmd_studies(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_table(args: argparse.Namespace) -> int:
-    from .._store import read_history, read_runs
-    from .._tables import comparison_table, summary_table, to_csv, to_latex, to_markdown
-
-    runs = read_runs(args.db)
-    if runs.empty:
-        raise InputError(f"--db {args.db}: holds no finished runs")
-    if args.kind == "summary":
-        table = summary_table(runs, read_history(args.db))
-    else:
-        if args.metric not in runs.columns or not _numeric(runs[args.metric]):
-            numeric = [c for c in runs.columns if _numeric(runs[c]) and c not in ("run", "seed")]
-            raise InputError(
-                f"--metric {args.metric!r}: not a numeric column of runs; "
-                f"choose from {', '.join(numeric)}"
-            )
-        table = comparison_table(runs, metric=args.metric)
-    text = {"markdown": to_markdown, "latex": to_latex, "csv": to_csv}[args.format](table)
-    if args.out is not None:
-        write_text(args.out, text)
-        print(f"wrote {args.out}")
-    else:
-        print(text)
-    return 0
-
-
-def _numeric(column: Any) -> bool:
-    import pandas as pd
-
-    return bool(pd.api.types.is_numeric_dtype(column) and not pd.api.types.is_bool_dtype(column))
-
-
-def _cmd_plot(args: argparse.Namespace) -> int:
-    from .._plots import save_figures
-    from .._store import read_history, read_runs
-
-    runs = read_runs(args.db)
-    if runs.empty:
-        raise InputError(f"--db {args.db}: holds no finished runs")
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"--out {args.out}: cannot create ({exc.strerror})") from None
-    paths = save_figures(runs, read_history(args.db), args.out)
-    for p in paths:
-        print(p)
-    return 0
-
-
 def _cmd_report(args: argparse.Namespace) -> int:
     from .._report import build_report
     from .._study import WorkerLost
@@ -194,7 +143,7 @@ def _add_workers(p: argparse.ArgumentParser) -> None:
 
 
 def add_commands(sub: Any) -> None:
-    """Add ``report``, ``study``, ``studies``, ``table`` and ``plot`` to ``sub``."""
+    """Add ``report``, ``study`` and ``studies`` to ``sub``."""
     p = sub.add_parser(
         "report",
         help="reproduce the paper's experiments and write a report (the main job)",
@@ -256,39 +205,3 @@ def add_commands(sub: Any) -> None:
         description="The studies shipped with swarmpath, by the name 'study' accepts.",
     )
     p.set_defaults(run=_cmd_studies, prog=p.prog)
-
-    p = sub.add_parser(
-        "table",
-        help="summary or pairwise comparison table of a study store",
-        description="Tables from the store only: per (problem, solver) statistics, or the "
-        "pairwise Mann-Whitney U comparison with Holm correction and A12 effect sizes.",
-    )
-    p.add_argument(
-        "--db", required=True, type=_db_path, metavar="FILE", help="the study's SQLite store"
-    )
-    p.add_argument(
-        "--kind", choices=["summary", "comparison"], default="summary", help="which table"
-    )
-    p.add_argument(
-        "--format", choices=["markdown", "latex", "csv"], default="markdown", help="output format"
-    )
-    p.add_argument("--metric", default="fun", help="the comparison's metric column")
-    p.add_argument(
-        "--out",
-        type=output_path,
-        default=None,
-        metavar="FILE",
-        help="write to FILE (default: print the table)",
-    )
-    p.set_defaults(run=_cmd_table, prog=p.prog)
-
-    p = sub.add_parser(
-        "plot",
-        help="convergence, ECDF and box-plot figures of a study store",
-        description="Figures from the store only, one set per problem, as PNG files.",
-    )
-    p.add_argument(
-        "--db", required=True, type=_db_path, metavar="FILE", help="the study's SQLite store"
-    )
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output directory")
-    p.set_defaults(run=_cmd_plot, prog=p.prog)

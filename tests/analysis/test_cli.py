@@ -279,5 +279,6 @@ def test_build_parser_has_every_command():
         "study",
         "table",
         "plot",
+        "export",
         "report",
     }

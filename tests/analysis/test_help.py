@@ -115,7 +115,7 @@ def test_examples_of_shown_defaults():
     assert "(default: 20 for pso, vpso)" in shown(("optimize",), "particles")
     assert "1000 for pso, vpso; 100 for pso+ipopt, vpso+ipopt" in shown(("plan",), "iterations")
     assert "0.25:0.75 for vpso" in shown(("optimize",), "reset_range")
-    assert "(default: 0)" in shown(("optimize",), "instance")
+    assert "(default: the kind's own" in shown(("optimize",), "instance")
     assert "(default: reports/paper)" in shown(("report",), "out")
     assert "(required)" in shown(("scenarios", "generate"), "obstacles")
     assert "(required)" in shown(("scenarios", "generate"), "seed")

@@ -117,10 +117,13 @@ def test_box_plot(runs):
 
 
 def test_default_targets(runs, history):
-    t = default_targets(runs, history, "f", n=3)
-    np.testing.assert_allclose(t, [100.0, 1e-3, 1e-8])
-    t = default_targets(runs, history, "g b/c", n=2)
-    np.testing.assert_allclose(t, [-2.0, -2.0])  # one run: min and max of its final value
+    # Known f* = 0: 21 precisions from the median first best (4, 2, 1, 2 -> 2) down to 1e-8.
+    t = default_targets(runs, history, "f")
+    np.testing.assert_allclose(t, np.geomspace(2.0, 1e-8, 21))
+    np.testing.assert_allclose(default_targets(runs, history, "f", [1.0, 0.1]), [1.0, 0.1])
+    t = default_targets(runs, history, "g b/c")
+    np.testing.assert_allclose(t, np.full(21, -2.0))  # one run: quantiles of its final value
+    np.testing.assert_allclose(default_targets(runs, history, "g b/c", [0.5]), [0.5])
 
 
 def test_save_figures(runs, history, tmp_path):

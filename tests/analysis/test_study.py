@@ -191,7 +191,8 @@ def test_cli_study_table_plot(tmp_path, capsys):
     assert "\\begin{tabular}" in capsys.readouterr().out
     assert main(["plot", "--db", str(db), "--out", str(tmp_path / "figs")]) == 0
     pngs = sorted(p.name for p in (tmp_path / "figs").glob("*.png"))
-    assert "convergence_sphere-5d.png" in pngs and len(pngs) == 6
+    assert "convergence_sphere-5d.png" in pngs and len(pngs) == 6 + 2
+    assert {"ecdf_all_problems.png", "critical_difference.png"} <= set(pngs)
 
 
 BAD_STUDIES = [

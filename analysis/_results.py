@@ -1,0 +1,133 @@
+"""What ``table``, ``plot`` and ``export`` read: the runs of one or more stores, with the
+metrics their problem kinds declare, which rows are stale, and suite metadata.
+
+The commands stay thin; this module is the library side they call.
+"""
+
+from __future__ import annotations
+
+import glob
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from planners import make_solver, problem_kind
+from planners.validation import InputError, shown
+
+from ._store import metric_types, read_cells, read_history, read_runs
+from ._study import code_fingerprint
+
+__all__ = ["Results", "load_results", "expand_stores", "stale_mask", "suite_metadata"]
+
+
+def expand_stores(patterns: Sequence[str | Path]) -> list[Path]:
+    """Store paths from ``--db`` values: plain paths, or glob patterns (``runs/*.db``)."""
+    out: list[Path] = []
+    for pattern in patterns:
+        text = str(pattern)
+        if any(ch in text for ch in "*?["):
+            found = sorted(glob.glob(text))
+            if not found:
+                raise InputError(f"--db {shown(text)}: no store matches the pattern")
+            out += [Path(f) for f in found]
+        else:
+            out.append(Path(text))
+    return list(dict.fromkeys(out))
+
+
+@dataclass(frozen=True)
+class Results:
+    """Runs, histories and cells of one or more stores (see :func:`load_results`)."""
+
+    runs: pd.DataFrame
+    history: pd.DataFrame
+    cells: pd.DataFrame
+    stores: tuple[Path, ...]
+
+    @property
+    def metrics(self) -> dict[str, dict[str, Any]]:
+        """Declared metrics: name -> ``{"type", "lower_is_better"}``."""
+        return metric_types(self.cells)
+
+    def lower_is_better(self, metric: str) -> bool:
+        """The direction of ``metric``: declared by its problem kind, ``fun`` lower."""
+        decl = self.metrics.get(metric)
+        if decl is None or decl.get("lower_is_better") is None:
+            return True
+        return bool(decl["lower_is_better"])
+
+
+def load_results(patterns: Sequence[str | Path], *, history: bool = True) -> Results:
+    """Read the stores named by ``patterns`` (see :func:`expand_stores`).
+
+    Raises
+    ------
+    InputError
+        No finished run, an unreadable store, or conflicting duplicate runs.
+    """
+    stores = expand_stores(patterns)
+    runs = read_runs(stores)
+    if runs.empty:
+        raise InputError(f"--db {', '.join(map(str, stores))}: holds no finished runs")
+    hist = read_history(stores) if history else pd.DataFrame()
+    return Results(runs, hist, read_cells(stores), tuple(stores))
+
+
+def stale_mask(results: Results) -> pd.Series:
+    """Which stored runs were computed by code other than today's (their ``code``
+    fingerprint differs from the one their cell's solver and problem kind give now)."""
+    current: dict[tuple[str, str], str | None] = {}
+    for cell in results.cells.itertuples(index=False):
+        solver = cell.config["solver"]
+        try:
+            built = make_solver(solver["name"], **_params(solver["params"]))
+            code = code_fingerprint(built, problem_kind(cell.kind))
+        except InputError:  # a solver or kind no longer available: cannot tell
+            code = None
+        current[(cell.problem, cell.solver)] = code
+    keys = zip(results.runs["problem"], results.runs["solver"], strict=True)
+    today = pd.Series([current.get(k) for k in keys], index=results.runs.index)
+    ok = results.runs["status"].eq("ok")
+    return ok & today.notna() & (today != results.runs["code"])
+
+
+def _params(params: dict[str, Any]) -> dict[str, Any]:
+    return {k: tuple(_tuple(x) for x in v) if isinstance(v, list) else v for k, v in params.items()}
+
+
+def _tuple(v: Any) -> Any:
+    return tuple(v) if isinstance(v, list) else v
+
+
+def suite_metadata(results: Results) -> pd.DataFrame:
+    """Per problem: ``function_id``, ``function_name``, ``dim``, ``instance`` as its kind
+    names them for suites (problems without suite ids are numbered after the largest id,
+    in store order; names default to the problem's, dimensions to the length of ``x``)."""
+    x_dim = results.runs.groupby("problem")["x"].first()
+    rows = []
+    for cell in results.cells.drop_duplicates("problem").itertuples(index=False):
+        ident = {k: v for k, v in cell.config["problem"].items() if k != "kind"}
+        try:
+            entry = problem_kind(cell.kind).suite_entry(ident)
+        except (InputError, KeyError):
+            entry = {}
+        x = x_dim.get(cell.problem)
+        rows.append(
+            {
+                "problem": cell.problem,
+                "function_id": entry.get("function_id"),
+                "function_name": entry.get("function_name") or cell.problem,
+                "dim": entry.get("dim") or (len(x) if x is not None else 0),
+                "instance": entry.get("instance") or 0,
+            }
+        )
+    meta = pd.DataFrame(rows)
+    ids = pd.to_numeric(meta["function_id"], errors="coerce")
+    free = ids.isna().to_numpy()
+    start = int(np.nanmax(ids.to_numpy(float), initial=0)) + 1
+    ids[free] = np.arange(start, start + int(free.sum()))
+    return meta.assign(function_id=ids.astype(np.int64))
