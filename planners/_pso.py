@@ -156,14 +156,18 @@ def apply_bounds(
 
     Modes
     -----
-    ``"clip"`` (default)
-        The position is clipped to the nearest bound (in place); the velocity is
-        kept, so the particle is pulled back by its attractors. Cheapest.
-    ``"absorb"``
-        As ``"clip"``, and the velocity component that crossed is set to zero.
-    ``"reflect"``
+    ``"reflect"`` (the solvers' default)
         The position is mirrored at the bound it crossed and that velocity
         component reversed (then clipped, for steps longer than the box).
+    ``"absorb"``
+        The position is clipped to the bound and the velocity component that crossed
+        is set to zero.
+    ``"clip"``
+        The position is clipped to the nearest bound (in place); the velocity is
+        kept. Cheapest, but a coordinate clipped to a bound where the personal and
+        global bests also sit stays there: the only force left is the inertia, which
+        points out again and is clipped again (measured: PSO on shifted 30-D Sphere ends
+        near 2e3 with ``clip`` against 2e-3 with ``absorb`` or ``reflect``).
     """
     if mode == "clip":
         np.maximum(X, lower, out=X)
@@ -176,27 +180,7 @@ def apply_bounds(
     return np.clip(X, lower, upper), np.where(out, -V, V)
 
 
-@dataclass(frozen=True)
-class SwarmParameters:
-    """The parameters every swarm solver shares, declared once (documented at :class:`PSO`)."""
-
-    particles: int = 20
-    iterations: int = 1000
-    w: float | tuple[float, float] = (0.9, 0.4)
-    c1: float = 2.0
-    c2: float = 2.0
-    vmax: float = 0.2
-    boundary: str = "clip"
-    max_nfev: int | None = None
-    target: float | None = None
-
-
-@dataclass(frozen=True)
-class PSO(SwarmParameters):
-    """Standard particle swarm optimisation with the velocity clamped to ``+-Vmax``.
-
-    Parameters
-    ----------
+_PARAMETERS = """\
     particles : int, default 20
         Swarm size ``n``.
     iterations : int, default 1000
@@ -208,20 +192,60 @@ class PSO(SwarmParameters):
         Cognitive and social acceleration coefficients (the paper's c1 = c2 = 2).
     vmax : float, default 0.2
         Velocity limit as a fraction of each dimension's range ``upper - lower``.
-    boundary : {"clip", "absorb", "reflect"}, default "clip"
+    boundary : {"reflect", "absorb", "clip"}, default "reflect"
         How positions that leave the box are handled, see :func:`apply_bounds`.
+        ``"clip"`` freezes coordinates on the bound (position, personal and global best
+        tie there and the inertia keeps pointing out), so shifted optima near a bound
+        are not reached; it is kept to reproduce studies that used it.
     max_nfev : int, optional
         Stop before an iteration would exceed this many evaluations (whole
         swarms only: at most ``max_nfev // particles - 1`` iterations).
     target : float, optional
         Stop a run as soon as its best value is ``<= target``; ``success`` then
-        says whether the target was reached.
+        says whether the target was reached."""
+
+_NOTES = """\
+    The initial positions are uniform in the box and the initial velocities
+    uniform in ``[-Vmax, Vmax]``. A non-finite objective value (NaN, +-inf)
+    ranks worst: it never becomes a personal or global best. ``success`` is True only
+    when ``target`` was reached (a stop by the iteration or evaluation budget is not a
+    success, as in scipy). The model: ``docs/model.md``, sections 1 and 2."""
+
+
+@dataclass(frozen=True)
+class SwarmParameters:
+    """The parameters every swarm solver shares, declared once (documented at :class:`PSO`)."""
+
+    particles: int = 20
+    iterations: int = 1000
+    w: float | tuple[float, float] = (0.9, 0.4)
+    c1: float = 2.0
+    c2: float = 2.0
+    vmax: float = 0.2
+    boundary: str = "reflect"
+    max_nfev: int | None = None
+    target: float | None = None
+
+
+@dataclass(frozen=True)
+class PSO(SwarmParameters):
+    __doc__ = f"""Standard particle swarm optimisation with the velocity clamped to ``+-Vmax``.
+
+    Parameters
+    ----------
+{_PARAMETERS}
 
     Notes
     -----
-    The initial positions are uniform in the box and the initial velocities
-    uniform in ``[-Vmax, Vmax]``. A non-finite objective value (NaN, +-inf)
-    ranks worst: it never becomes a personal or global best.
+{_NOTES}
+
+    Examples
+    --------
+    >>> from planners import PSO
+    >>> from scenarios import benchmark
+    >>> res = PSO(iterations=200).solve(benchmark("sphere", 5), rng=1)
+    >>> res.fun < 1e-6, res.nfev
+    (True, 4020)
     """
 
     name: ClassVar[str] = "pso"
@@ -437,14 +461,31 @@ def _initial_swarm(gens, n: int, lower, span, vmax) -> tuple[np.ndarray, np.ndar
 
 @dataclass(frozen=True)
 class VPSO(PSO):
-    """The paper's improved PSO: a random velocity reset instead of the clamp.
+    __doc__ = f"""The improved PSO ("VPSO") of *Path Planning and Tracking for Multi-Robot System
+    Based on Improved PSO Algorithm*: a random velocity reset instead of the clamp.
 
-    All parameters of :class:`PSO`, plus
+    A velocity component beyond ``+-Vmax`` is not clamped to ``+-Vmax`` but reset to
+    ``+-U(lo, hi) * Vmax`` with its sign (:func:`reset_velocity`); everything else is
+    :class:`PSO`, and PSO and VPSO given the same seed start from the same swarm.
 
+    Parameters
+    ----------
+{_PARAMETERS}
     reset_range : (float, float), default (0.25, 0.75)
-        A velocity component beyond ``+-Vmax`` becomes ``+-U(lo, hi) * Vmax`` with
-        its sign (:func:`reset_velocity`). (0.5, 1.0) is the other reading of the
-        paper's formula.
+        The range ``(lo, hi)`` of the reset factor: the reading ``(0.5 + R) / 2`` of the
+        paper's formula; (0.5, 1.0) is the other reading, ``0.5 + R / 2``.
+
+    Notes
+    -----
+{_NOTES}
+
+    Examples
+    --------
+    >>> from planners import VPSO
+    >>> from scenarios import benchmark
+    >>> res = VPSO(iterations=200, reset_range=(0.5, 1.0)).solve(benchmark("sphere", 5), rng=1)
+    >>> res.nfev, res.solver
+    (4020, 'vpso')
     """
 
     reset_range: tuple[float, float] = (0.25, 0.75)
