@@ -8,23 +8,25 @@ one primary measure fixed before the runs (in the study file):
   mean over the targets of how early, on a log scale, the run reached each target; see
   :func:`ecdf_area`).
 
-Per problem, runs of the two solvers with the same index share their seed and so their
-initial swarm: the test is the paired Wilcoxon signed-rank test, the effect the
-Vargha-Delaney A12 *that the treatment is better* (0.5: no effect), with a bootstrap
-interval. Holm's correction runs over the family's problems, exactly the tests the
-verdict counts (:func:`compare`):
+The effect is the Vargha-Delaney A12 *that the treatment is better* (0.5: no effect),
+averaged over the family's problems, with a 95% bootstrap interval (runs resampled in
+pairs: runs of the two solvers with the same index share their seed and so their initial
+swarm). Per problem the test is the paired Wilcoxon signed-rank test, with Holm's
+correction over the family's problems: exactly the tests the verdict counts
+(:func:`compare`):
 
-- ``supported``: at least ``min_share`` of the family's problems show a significant
-  advantage for the treatment, and none a significant disadvantage;
+- ``supported``: the interval lies above 0.5, no problem shows a significant disadvantage
+  for the treatment, and at least ``min_share`` of them (default 0) a significant advantage;
 - ``contradicted``: the same the other way round;
 - ``mixed``: significant differences both ways;
-- ``not supported``: otherwise.
+- ``not supported``: otherwise (the interval holds 0.5, or too few problems).
 
 A claim is then judged against its controls and across boundary modes
-(:func:`judge`): supported under every boundary mode against the plain control, and also
-against the step-size controls (a PSO whose Vmax matches VPSO's mean reset magnitude, a
-PSO with Vmax tuned on other instances), or it is ``explained by step size``; supported
-under some boundary modes only, it is ``not robust``.
+(:func:`judge`): where it is supported against the plain control, it must also be against
+the step-size controls (a PSO whose Vmax matches VPSO's mean reset magnitude, a PSO with
+Vmax tuned on other instances), or it is ``explained by step size``; supported under some
+boundary modes only, it is ``not robust``; under all and against every control,
+``supported``.
 """
 
 from __future__ import annotations
@@ -50,7 +52,11 @@ __all__ = [
     "ecdf_area",
     "better_a12",
     "bootstrap_pooled_a12",
+    "pooled_a12_samples",
     "VERDICTS",
+    "ClaimSpec",
+    "parse_claims",
+    "MEASURES",
 ]
 
 VERDICTS = ("supported", "contradicted", "mixed", "not supported")
@@ -98,7 +104,7 @@ def paired_table(
     return pd.DataFrame(rows)
 
 
-def bootstrap_pooled_a12(
+def pooled_a12_samples(
     values: pd.DataFrame,
     treatment: str,
     control: str,
@@ -106,10 +112,10 @@ def bootstrap_pooled_a12(
     higher_is_better: bool,
     n_boot: int = 1000,
     rng: int | np.random.Generator | None = 0,
-    level: float = 0.95,
-) -> tuple[float, float, float]:
-    """The mean over problems of the treatment-better A12, and a percentile bootstrap
-    interval (runs resampled in pairs within each problem)."""
+) -> tuple[float, np.ndarray]:
+    """The mean over problems of the treatment-better A12 and ``n_boot`` bootstrap
+    replicates of it (runs resampled in pairs within each problem); ``(nan, [])`` without
+    paired runs."""
     gen = np.random.default_rng(rng)
     wide = values.pivot_table(index=["problem", "run"], columns="solver", values="value")
     sign = 1.0 if higher_is_better else -1.0
@@ -122,15 +128,33 @@ def bootstrap_pooled_a12(
             continue
         point.append(better_a12(t, c, True))
         idx = gen.integers(0, n, (n_boot, n))
-        tb, cb = t[idx], c[idx]  # (B, n): paired resamples
-        diff = tb[:, :, None] - cb[:, None, :]
+        diff = t[idx][:, :, None] - c[idx][:, None, :]  # (B, n, n): paired resamples
         boots.append(((diff > 0).sum(axis=(1, 2)) + 0.5 * (diff == 0).sum(axis=(1, 2))) / n**2)
     if not point:
+        return math.nan, np.zeros(0)
+    return float(np.mean(point)), np.mean(boots, axis=0)
+
+
+def bootstrap_pooled_a12(
+    values: pd.DataFrame,
+    treatment: str,
+    control: str,
+    *,
+    higher_is_better: bool,
+    n_boot: int = 1000,
+    rng: int | np.random.Generator | None = 0,
+    level: float = 0.95,
+) -> tuple[float, float, float]:
+    """The mean over problems of the treatment-better A12, and a percentile bootstrap
+    interval (see :func:`pooled_a12_samples`)."""
+    point, samples = pooled_a12_samples(
+        values, treatment, control, higher_is_better=higher_is_better, n_boot=n_boot, rng=rng
+    )
+    if not samples.size:
         return math.nan, math.nan, math.nan
-    pooled = np.mean(boots, axis=0)
     tail = (1 - level) / 2 * 100
-    lo, hi = np.percentile(pooled, [tail, 100 - tail])
-    return float(np.mean(point)), float(lo), float(hi)
+    lo, hi = np.percentile(samples, [tail, 100 - tail])
+    return point, float(lo), float(hi)
 
 
 @dataclass(frozen=True)
@@ -171,7 +195,7 @@ def compare(
     measure: str = "value",
     higher_is_better: bool,
     alpha: float = 0.05,
-    min_share: float = 0.5,
+    min_share: float = 0.0,
     n_boot: int = 1000,
     rng: int | np.random.Generator | None = 0,
 ) -> Comparison:
@@ -184,18 +208,18 @@ def compare(
     sig = table["p_holm"] < alpha
     wins = int((sig & (table["a12"] > 0.5)).sum())
     losses = int((sig & (table["a12"] < 0.5)).sum())
-    n = max(len(fam), 1)
-    if wins and losses:
-        verdict = "mixed"
-    elif wins >= min_share * n and wins:
-        verdict = "supported"
-    elif losses >= min_share * n and losses:
-        verdict = "contradicted"
-    else:
-        verdict = "not supported"
     effect, lo, hi = bootstrap_pooled_a12(
         sub, treatment, control, higher_is_better=higher_is_better, n_boot=n_boot, rng=rng
     )
+    need = min_share * max(len(fam), 1)
+    if wins and losses:
+        verdict = "mixed"
+    elif lo > 0.5 and not losses and wins >= need:
+        verdict = "supported"
+    elif hi < 0.5 and not wins and losses >= need:
+        verdict = "contradicted"
+    else:
+        verdict = "not supported"
     ci = (lo, hi)
     return Comparison(treatment, control, fam, measure, verdict, wins, losses, effect, ci, table)
 
@@ -232,8 +256,9 @@ def judge(
     -------
     Judgement
         ``supported`` only if supported under every mode against the plain control and
-        against every step-size control; ``not robust`` if supported under some modes
-        only; ``explained by step size`` if robust but not supported against a control;
+        against every step-size control; ``explained by step size`` if, under a mode where
+        it is supported against the plain control, it is not against a step-size control;
+        ``not robust`` if supported under some modes only (and the controls agree there);
         otherwise the default mode's verdict.
     """
     if default not in primary:
@@ -250,19 +275,20 @@ def judge(
         same = len(set(by_mode.values())) == 1
         where = "under every boundary mode" if same else f"under the default boundary {default}"
         return Judgement(main.verdict, f"{main.verdict} {where}", main, by_mode, summary)
-    if len(supported) < len(by_mode):
-        failed = ", ".join(f"{m}: {v}" for m, v in by_mode.items() if v != "supported")
-        reason = f"supported only under {', '.join(supported)} ({failed})"
-        return Judgement("not robust", reason, main, by_mode, summary)
+    # Where the effect is there, is it the reset rule or only a smaller step?
     weak = [
         f"{name} ({mode}: {v})"
         for name, modes in ctrl.items()
         for mode, v in modes.items()
-        if v != "supported"
+        if mode in supported and v != "supported"
     ]
     if weak:
         reason = "supported against plain PSO, not against " + ", ".join(weak)
         return Judgement("explained by step size", reason, main, by_mode, summary)
+    if len(supported) < len(by_mode):
+        failed = ", ".join(f"{m}: {v}" for m, v in by_mode.items() if v != "supported")
+        reason = f"supported only under {', '.join(supported)} ({failed})"
+        return Judgement("not robust", reason, main, by_mode, summary)
     reason = "supported under every boundary mode and against every control"
     return Judgement("supported", reason, main, by_mode, summary)
 
@@ -323,3 +349,118 @@ def ecdf_area(
     if not out:
         return pd.DataFrame(columns=[*keys, "value"])
     return pd.concat(out, ignore_index=True)
+
+
+# ----------------------------------------------------------------------------- study files
+#: The primary measures a claim can name, and whether larger values are better.
+MEASURES = {
+    "auc": True,
+    "final": False,
+    "feasible-rate": True,
+    "tracking": True,
+}
+_CLAIM_KEYS = {
+    "id", "text", "measure", "treatment", "control", "controls", "boundaries", "family",
+    "contrast", "alpha", "min_share", "threshold", "solver",
+}  # fmt: skip
+_FAMILY_KEYS = {"instances", "functions", "dims", "problems"}
+
+
+@dataclass(frozen=True)
+class ClaimSpec:
+    """A claim as a study file fixes it before the runs (see the module docstring)."""
+
+    id: str
+    text: str
+    measure: str
+    treatment: str = "vpso"
+    control: str = "pso"
+    controls: tuple[str, ...] = ()
+    boundaries: tuple[str, ...] = ()
+    family: tuple[tuple[str, tuple], ...] = ()
+    contrast: tuple[tuple[str, tuple], ...] | None = None
+    alpha: float = 0.05
+    min_share: float = 0.0
+    threshold: float | None = None
+
+    def label(self, solver: str, boundary: str | None) -> str:
+        """The study's solver label of ``solver`` under ``boundary`` (``NAME-MODE``)."""
+        return f"{solver}-{boundary}" if boundary else solver
+
+    def selects(self, identity: Mapping[str, object], problem: str, which: str = "family"):
+        """Whether a problem (its cell identity and name) belongs to the family/contrast."""
+        filters = dict(self.family if which == "family" else self.contrast or ())
+        checks = {
+            "instances": identity.get("instance"),
+            "functions": identity.get("function", identity.get("scenario")),
+            "dims": identity.get("dim"),
+            "problems": problem,
+        }
+        return all(checks[k] in v for k, v in filters.items())
+
+
+def _threshold(value: object, where: str, at: str) -> float | None:
+    from planners.validation import real
+
+    return None if value is None else real(value, where, at + "threshold", minimum=0, maximum=1)
+
+
+def parse_claims(data: object, where: str) -> tuple[ClaimSpec, ...]:
+    """Validate the ``[[claims]]`` tables of a study file (one line per error)."""
+    from planners.validation import check_keys, choice, fail, real, string
+
+    if not isinstance(data, list):
+        fail(where, "claims", "must be an array of tables ([[claims]])", data)
+    out = []
+    for i, entry in enumerate(data):
+        at = f"claims[{i}]."
+        check_keys(entry, _CLAIM_KEYS, ("id", "text", "measure"), where, at)
+        lists = {}
+        for key in ("controls", "boundaries"):
+            value = entry.get(key, [])
+            if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+                fail(where, at + key, "must be a list of strings", value)
+            lists[key] = tuple(value)
+        families = {}
+        for key in ("family", "contrast"):
+            if key not in entry:
+                continue
+            table = entry[key]
+            check_keys(table, _FAMILY_KEYS, (), where, f"{at}{key}.")
+            for k, v in table.items():
+                if not isinstance(v, list) or not v:
+                    fail(where, f"{at}{key}.{k}", "must be a non-empty list", v)
+            families[key] = tuple(sorted((k, tuple(v)) for k, v in table.items()))
+        threshold = entry.get("threshold")
+        out.append(
+            ClaimSpec(
+                id=string(entry["id"], where, at + "id"),
+                text=string(entry["text"], where, at + "text"),
+                measure=choice(entry["measure"], MEASURES, where, at + "measure"),
+                treatment=string(
+                    entry.get("treatment", entry.get("solver", "vpso")), where, at + "treatment"
+                ),  # fmt: skip
+                control=string(entry.get("control", "pso"), where, at + "control"),
+                controls=lists["controls"],
+                boundaries=lists["boundaries"],
+                family=families.get("family", ()),
+                contrast=families.get("contrast"),
+                alpha=real(
+                    entry.get("alpha", 0.05),
+                    where,
+                    at + "alpha",
+                    minimum=0.0,
+                    maximum=0.5,
+                    strict=True,
+                ),  # fmt: skip
+                min_share=real(
+                    entry.get("min_share", 0.0), where, at + "min_share", minimum=0.0, maximum=1.0
+                ),
+                threshold=_threshold(threshold, where, at),
+            )
+        )
+    ids = [c.id for c in out]
+    for i, cid in enumerate(ids):
+        if cid in ids[:i]:
+            fail(where, f"claims[{i}].id", "duplicates an earlier claim", cid)
+    return tuple(out)

@@ -43,10 +43,32 @@ def _trajectory(points: np.ndarray, result: Any) -> dict[str, Any]:
     }
 
 
+def _row(problem: Any, run: Any, result: Any, stage: Any) -> dict[str, Any]:
+    """The stored figures of one flight: the simulation's row, the path's, and whether the
+    formation kept the robots' safe distance (``base_d_safe``: the scenario's own, not the
+    planning margin) and fitted the margin the path was planned with."""
+    scn = problem.scenario
+    m = result.metrics
+    planned = float(scn.d_safe) - float(scn.base_d_safe)
+    footprint = float(m.max_swarm_radius) + float(stage.robot_radius)
+    return result.to_row() | {
+        "path_feasible": bool(run.get("feasible")),
+        "path_clearance": float(run.get("clearance", np.nan)),
+        "d_safe": float(scn.base_d_safe),
+        "planned_margin": planned,
+        "formation_footprint": footprint,
+        "margin_covered": bool(footprint <= planned),
+        "kept_d_safe": bool(m.min_clearance >= scn.base_d_safe),
+    }
+
+
 def run_tracking_stage(config: StudyConfig, store: Any) -> int:
     """Track the stored paths of ``config.tracking.solver`` not yet tracked; returns the
     number of rows written."""
+    from planners.tracking import TrackingParams
+
     stage = config.tracking
+    params = TrackingParams(robot_radius=stage.robot_radius) if stage.robot_radius else None
     done = store.tracked()
     runs = read_runs(store.path)
     written = 0
@@ -68,16 +90,11 @@ def run_tracking_stage(config: StudyConfig, store: Any) -> int:
                     robots=stage.robots,
                     seed=spawn_seed(int(run["seed"]), k),
                     speed=stage.speed,
+                    params=params,
                 )
-                row = {k2: v for k2, v in result.to_row().items()}
-                row |= {
-                    "path_feasible": bool(run.get("feasible")),
-                    "path_clearance": float(run.get("clearance", np.nan)),
-                    "d_safe": float(problem.scenario.d_safe),
-                }
+                rows.append((*key, _row(problem, run, result, stage)))
                 if first == 0 and k == 0:
-                    row["trajectory"] = _trajectory(points, result)
-                rows.append((*key, row))
+                    rows[-1][-1]["trajectory"] = _trajectory(points, result)
         store.write_tracking(rows)
         written += len(rows)
     return written

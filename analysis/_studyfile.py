@@ -17,6 +17,10 @@ A study is a TOML file::
     label = "vpso"         # optional, defaults to name; must be unique in the study
     particles = 20
     iterations = 1000      # any other parameter of that solver
+    [[claims]]             # optional: claims with their pre-specified measures (_claims)
+    id = "faster"
+    text = "VPSO converges faster than PSO."
+    measure = "auc"
     [tracking]             # optional: a stage that flies robots along stored paths
     solver = "vpso+ipopt"  # the label whose paths are tracked
     runs = 1               # the first RUNS runs of every path problem
@@ -45,7 +49,7 @@ from pathlib import Path
 from typing import Any
 
 from planners import make_solver, problem_kind, problem_kinds, solver_parameters
-from planners.validation import InputError, check_keys, fail, integer, shown, string
+from planners.validation import InputError, check_keys, fail, integer, real, shown, string
 
 __all__ = [
     "StudyConfig",
@@ -60,7 +64,8 @@ __all__ = [
 ]
 
 _TOP = {"name", "description", "seed", "runs", "problems", "solvers", "max_nfev", "tracking"}
-_TRACKING = {"solver", "runs", "spawn_seeds", "robots", "speed"}
+_TOP |= {"claims"}
+_TRACKING = {"solver", "runs", "spawn_seeds", "robots", "speed", "robot_radius"}
 #: Most runs per cell a study may ask for (seeds are derived per run up front).
 MAX_RUNS = 100_000
 #: Longest study file read (bytes).
@@ -136,6 +141,7 @@ class TrackingStage:
     spawn_seeds: int = 10
     robots: int = 6
     speed: float = 1.0
+    robot_radius: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -161,6 +167,7 @@ class StudyConfig:
     source: str = "<string>"
     max_nfev: int | None = None
     tracking: TrackingStage | None = None
+    claims: tuple[Any, ...] = ()
 
     @property
     def problem_names(self) -> tuple[str, ...]:
@@ -183,6 +190,15 @@ class StudyConfig:
                 digest = hashlib.sha256(text.encode()).hexdigest()[:16]
                 out.append(Cell(p.name, s.label, config, digest))
         return out
+
+    def with_solver(self, name: str, label: str, **params: Any) -> StudyConfig:
+        """A copy with one more solver (validated like a study file's; the study's
+        ``max_nfev`` applied as to the others)."""
+        entry = {"name": name, "label": label, **params}
+        spec = _parse_solver(entry, len(self.solvers), self.source, self.max_nfev)
+        if label in {s.label for s in self.solvers}:
+            raise InputError(f"{self.source}: solver label {label!r} is already in the study")
+        return replace(self, solvers=(*self.solvers, spec))
 
     def with_overrides(self, *, runs: int | None = None, iterations: int | None = None):
         """A copy with other runs or iterations (for quick reports and smoke tests)."""
@@ -281,7 +297,16 @@ def _parse_tracking(data: Any, where: str, labels: list[str]) -> TrackingStage:
             data.get("spawn_seeds", 10), where, "tracking.spawn_seeds", minimum=1, maximum=1000
         ),
         robots=integer(data.get("robots", 6), where, "tracking.robots", minimum=1, maximum=200),
-        speed=float(data.get("speed", 1.0)),
+        speed=real(
+            data.get("speed", 1.0), where, "tracking.speed", minimum=0.0, strict=True, maximum=100.0
+        ),  # fmt: skip
+        robot_radius=real(
+            data.get("robot_radius", 0.0),
+            where,
+            "tracking.robot_radius",
+            minimum=0.0,
+            maximum=100.0,
+        ),  # fmt: skip
     )
 
 
@@ -313,7 +338,14 @@ def parse_study(data: dict[str, Any], where: str, base: Path) -> StudyConfig:
     tracking = None
     if "tracking" in data:
         tracking = _parse_tracking(data["tracking"], where, labels)
-    return StudyConfig(name, seed, runs, problems, solvers, description, where, max_nfev, tracking)
+    claims = ()
+    if "claims" in data:
+        from ._claims import parse_claims
+
+        claims = parse_claims(data["claims"], where)
+    return StudyConfig(
+        name, seed, runs, problems, solvers, description, where, max_nfev, tracking, claims
+    )
 
 
 def _studies() -> Any:

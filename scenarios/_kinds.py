@@ -17,11 +17,11 @@ from pathlib import Path
 from typing import Any
 
 from planners import Metric, ProblemKind
-from planners.validation import InputError, check_keys, choice, integer, string
+from planners.validation import InputError, check_keys, choice, integer, real, string
 
 from ._functions import BENCHMARKS, MAX_DIM, benchmark
 from ._path_problem import FITNESSES, SplinePathProblem
-from ._scenario import list_scenarios, read_scenario_text, scenario_from_toml
+from ._scenario import list_scenarios, read_scenario_text, scenario_from_toml, with_margin
 
 __all__ = ["FunctionKind", "ScenarioKind", "FUNCTION", "SCENARIO"]
 
@@ -67,7 +67,7 @@ class ScenarioKind(ProblemKind):
 
     name = "scenario"
     key = "scenario"
-    keys = frozenset({"scenario", "fitness"})
+    keys = frozenset({"scenario", "fitness", "margin"})
     metrics = (
         Metric("length", "float", True, "exact path length"),
         Metric("clearance", "float", False, "exact clearance from the obstacles"),
@@ -91,18 +91,24 @@ class ScenarioKind(ProblemKind):
             source = str(path)
         text = read_scenario_text(source)
         digest = hashlib.sha256(text.encode()).hexdigest()[:16]
-        return {"scenario": name, "source": source, "toml": text, "digest": digest} | {
-            "fitness": fitness
-        }
+        margin = real(entry.get("margin", 0.0), where, "margin", minimum=0.0, maximum=1e3)
+        options = {"scenario": name, "source": source, "toml": text, "digest": digest}
+        return options | {"fitness": fitness, "margin": margin}
 
     def build(self, options: dict[str, Any]) -> Any:
         scenario = scenario_from_toml(options["toml"], options["source"])
+        margin = float(options.get("margin", 0.0))
+        if margin:
+            scenario = with_margin(scenario, margin)
         return SplinePathProblem(scenario, fitness=options.get("fitness", "paper"))
 
     def identity(self, options: dict[str, Any]) -> dict[str, Any]:
         # The content, not where the file lives, identifies the problem.
         name = Path(options["scenario"]).name
-        return {"scenario": name, "digest": options["digest"], "fitness": options["fitness"]}
+        ident = {"scenario": name, "digest": options["digest"], "fitness": options["fitness"]}
+        if options.get("margin"):
+            ident["margin"] = options["margin"]
+        return ident
 
     def measure(self, problem: Any, result: Any) -> dict[str, Any]:
         m = problem.metrics(result.x)

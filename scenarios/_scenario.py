@@ -22,6 +22,7 @@ obstacles are counted from 0 (``obstacles[0]`` is the first).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import tomllib
@@ -81,6 +82,9 @@ class Scenario:
         Obstacle radii; 0 is a point obstacle (the paper's case).
     source : str
         The file it came from, ``"library:NAME"``, or ``"generated"``.
+    base_d_safe : float, optional
+        The safe distance the robots must keep; ``d_safe`` unless the scenario is planned
+        with an extra margin (:func:`with_margin`).
 
     Notes
     -----
@@ -101,6 +105,7 @@ class Scenario:
     centers: np.ndarray
     radii: np.ndarray
     source: str = "<memory>"
+    base_d_safe: float | None = None
 
     def __post_init__(self) -> None:
         where = self.source
@@ -175,6 +180,7 @@ class Scenario:
             "radii": radii,
             "d_safe": d_safe,
             "n_splines": int(n_splines),
+            "base_d_safe": d_safe if self.base_d_safe is None else float(self.base_d_safe),
         }
         for key, value in values.items():
             object.__setattr__(self, key, value)
@@ -488,4 +494,17 @@ def generate_scenario(
     raise InputError(
         f"{where}: no solvable scene with n_obstacles={n_obstacles}, radius_range={radius_range},"
         f" d_safe={d_safe} in {max_attempts} attempts; use fewer or smaller obstacles"
+    )
+
+
+def with_margin(scenario: Scenario, margin: float) -> Scenario:
+    """The scenario planned with ``d_safe + margin`` (named ``NAME+mMARGIN``): the room a
+    robot formation needs around its centre path. ``base_d_safe`` keeps the original."""
+    margin = real(margin, scenario.name, "margin", minimum=0.0)
+    return dataclasses.replace(
+        scenario,
+        name=f"{scenario.name}+m{margin:g}",
+        description=f"{scenario.description} (planned with d_safe + {margin:g})".strip(),
+        d_safe=scenario.d_safe + margin,
+        base_d_safe=scenario.base_d_safe,
     )
