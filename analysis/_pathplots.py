@@ -16,7 +16,33 @@ from matplotlib.patches import Circle
 
 from planners import InputError
 
-__all__ = ["scene_axes", "plan_plot", "tracking_plot", "animate_tracking"]
+from ._plots import outside_legend
+
+__all__ = ["scene_axes", "plan_plot", "tracking_plot", "animate_tracking", "map_figsize"]
+
+#: Margin around the map bounds, as a share of the map's longer side.
+MARGIN = 0.02
+
+
+def _extent(scenario: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper corners of the drawn area: the map bounds plus :data:`MARGIN`."""
+    lower = np.asarray(scenario.lower, dtype=float)
+    upper = np.asarray(scenario.upper, dtype=float)
+    pad = MARGIN * float(np.max(upper - lower))
+    return lower - pad, upper + pad
+
+
+def map_figsize(scenario: Any, longest: float = 6.0) -> tuple[float, float]:
+    """Figure size (inches) proportional to the drawn map (bounds plus margin).
+
+    The longer side is ``longest``; for elongated maps both sides are enlarged (up to a
+    longer side of ``2 * longest``) to keep the shorter one at least ``longest / 2``, so
+    that the title and legend still fit.
+    """
+    lower, upper = _extent(scenario)
+    w, h = upper - lower
+    scale = min(max(longest / max(w, h), 0.5 * longest / min(w, h)), 2 * longest / max(w, h))
+    return float(w * scale), float(h * scale)
 
 
 def _new_axes(ax: Axes | None, size: tuple[float, float] = (6.0, 6.0)) -> Axes:
@@ -25,12 +51,22 @@ def _new_axes(ax: Axes | None, size: tuple[float, float] = (6.0, 6.0)) -> Axes:
     return Figure(figsize=size, layout="constrained").add_subplot()
 
 
+def _map_legend(ax: Axes, **kwargs: Any) -> None:
+    """The legend of a map: below it, outside the axes (no obstacle or path under it)."""
+    outside_legend(ax, "below", fontsize="small", **kwargs)
+
+
 def scene_axes(scenario: Any, ax: Axes | None = None, *, optimum: Any = None) -> Axes:
     """Draw the map: obstacles (filled), their ``d_safe`` rings (dashed), start and goal.
 
     ``optimum`` (a :class:`scenarios.ShortestPath`) adds the exact shortest path, dotted.
+
+    The map is drawn to scale (equal aspect; limits the map bounds plus a margin of
+    :data:`MARGIN`) on a new figure of the map's shape (:func:`map_figsize`), or on ``ax``
+    (its figure is kept). The legend is placed below the axes, outside them; functions
+    that draw more on the map call it again.
     """
-    ax = _new_axes(ax)
+    ax = _new_axes(ax, map_figsize(scenario))
     for (cx, cy), r in zip(scenario.centers, scenario.radii, strict=True):
         if r > 0:
             ax.add_patch(Circle((cx, cy), r, color="0.35", zorder=2))
@@ -44,11 +80,13 @@ def scene_axes(scenario: Any, ax: Axes | None = None, *, optimum: Any = None) ->
         )
     ax.plot(*scenario.start, marker="s", color="tab:green", ms=8, ls="", label="start", zorder=4)
     ax.plot(*scenario.goal, marker="*", color="tab:purple", ms=12, ls="", label="goal", zorder=4)
-    ax.set_xlim(scenario.lower[0], scenario.upper[0])
-    ax.set_ylim(scenario.lower[1], scenario.upper[1])
+    lower, upper = _extent(scenario)
+    ax.set_xlim(lower[0], upper[0])
+    ax.set_ylim(lower[1], upper[1])
     ax.set_aspect("equal")
     ax.set_xlabel("x")
     ax.set_ylabel("y")
+    _map_legend(ax)
     return ax
 
 
@@ -83,7 +121,7 @@ def plan_plot(problem: Any, result: Any, ax: Axes | None = None, *, initial: boo
     ax.plot(*best.T, color="tab:orange", lw=2.2, label=label, zorder=5)
     ax.plot(*K[1:-1].T, "o", color="tab:orange", ms=4, zorder=6)
     ax.set_title(f"{scn.name}: best path after {result.nit} iterations")
-    ax.legend(loc="upper left", fontsize="small", framealpha=0.85)
+    _map_legend(ax)
     return ax
 
 
@@ -109,7 +147,7 @@ def tracking_plot(scenario: Any, path: np.ndarray, track: Any, ax: Axes | None =
         f"min spacing {met.min_pair_distance:.2f}",
         fontsize="medium",
     )
-    ax.legend(loc="upper left", fontsize="small", framealpha=0.85)
+    _map_legend(ax)
     return ax
 
 
@@ -126,17 +164,19 @@ def animate_tracking(
 
     Frames are rendered by matplotlib with blitting (the static scene is drawn once,
     then only the robots per frame) and written by Pillow: at most ``max_frames``
-    frames, evenly spaced over the run, played at ``fps``.
+    frames, evenly spaced over the run, played at ``fps``. The frame has the map's shape
+    (:func:`map_figsize`), the legend below the map.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from PIL import Image
 
-    fig = Figure(figsize=(4.5, 4.5), dpi=80, layout="constrained")
+    fig = Figure(figsize=map_figsize(scenario, 4.5), dpi=80, layout="constrained")
     canvas = FigureCanvasAgg(fig)
     ax = scene_axes(scenario, fig.add_subplot())
-    ax.plot(*np.asarray(path).T, color="k", lw=1.0)
-    dots = ax.plot([], [], "o", color="tab:red", ms=4, animated=True)[0]
-    centre = ax.plot([], [], "+", color="k", ms=10, animated=True)[0]
+    ax.plot(*np.asarray(path).T, color="k", lw=1.0, label="centre path")
+    dots = ax.plot([], [], "o", color="tab:red", ms=4, animated=True, label="robots")[0]
+    centre = ax.plot([], [], "+", color="k", ms=10, animated=True, label="swarm centre")[0]
+    _map_legend(ax)
     clock = ax.text(0.98, 0.02, "", transform=ax.transAxes, ha="right", animated=True)
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
@@ -157,5 +197,5 @@ def animate_tracking(
             out, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0
         )
     except OSError as exc:
-        raise InputError(f"cannot write {out}: {exc.strerror}") from None
+        raise InputError(f"cannot write {out}: {exc.strerror or exc}") from None
     return out

@@ -15,8 +15,13 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from matplotlib import rcParams
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.font_manager import FontProperties
+from matplotlib.legend import Legend
+from matplotlib.textpath import text_to_path
+from matplotlib.transforms import ScaledTranslation
 
 from planners.validation import InputError
 
@@ -27,9 +32,113 @@ __all__ = ["box_plot", "convergence_plot", "default_targets", "ecdf_plot", "save
 #: Smallest value drawn on a log axis: values (or gaps to ``f_opt``) below it are clipped.
 FLOOR = 1e-12
 
+#: :func:`box_plot` draws on a log axis by default when its (positive) values span more
+#: than this factor.
+LOG_SPAN = 100.0
+
 
 def _axes(ax: Axes | None) -> Axes:
     return Figure(figsize=(6.0, 4.0), layout="constrained").subplots() if ax is None else ax
+
+
+def _points(size: Any) -> float:
+    return FontProperties(size=size).get_size_in_points()
+
+
+def _xaxis_depth(ax: Axes) -> float:
+    """Points from the bottom of ``ax`` to below its x tick labels and x label (0 when
+    the axis is not drawn), from the style in effect; log-axis labels (``10^k``) are
+    allowed for by a taller line."""
+    if not ax.axison or not ax.xaxis.get_visible():
+        return 0.0
+    depth = rcParams["xtick.major.size"] + rcParams["xtick.major.pad"]
+    depth += 1.4 * _points(rcParams["xtick.labelsize"])
+    if ax.get_xlabel():
+        depth += ax.xaxis.labelpad + 1.2 * ax.xaxis.label.get_size()
+    return depth + 2.0
+
+
+def outside_legend(
+    ax: Axes,
+    where: str = "right",
+    handles: Sequence[Any] | None = None,
+    labels: Sequence[str] | None = None,
+    **kwargs: Any,
+) -> Legend | None:
+    """Draw the legend of ``ax`` outside the axes, so that it never covers data.
+
+    Parameters
+    ----------
+    ax : Axes
+        Whose labelled artists (or ``handles``/``labels``) to list.
+    where : {"right", "below"}
+        ``"right"``: one column next to the top right corner. ``"below"``: centred under
+        the x axis and its label, in as many columns as fit the width of the axes (for
+        maps, whose canvas has the map's shape).
+    handles, labels : sequence, optional
+        Entries to show instead of those of ``ax.get_legend_handles_labels()``.
+    **kwargs
+        Passed on to :meth:`matplotlib.axes.Axes.legend` (e.g. ``fontsize``).
+
+    Returns
+    -------
+    Legend or None
+        None when nothing is labelled (no legend is drawn).
+
+    Notes
+    -----
+    The figure's layout must make room for the legend: the figures made here use
+    ``layout="constrained"``, which does; on other figures save with
+    ``bbox_inches="tight"``.
+    """
+    if where not in ("right", "below"):
+        raise InputError(f"outside_legend: where must be 'right' or 'below', got {where!r}")
+    if handles is None or labels is None:
+        handles, labels = ax.get_legend_handles_labels()
+    if not handles:
+        return None
+    if where == "right":
+        place = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "borderaxespad": 0.0}
+        return ax.legend(handles, labels, **(place | kwargs))
+    shift = ScaledTranslation(0.0, -_xaxis_depth(ax) / 72.0, ax.figure.dpi_scale_trans)
+    place = {
+        "loc": "upper center",
+        "bbox_to_anchor": (0.5, 0.0),
+        "bbox_transform": ax.transAxes + shift,
+        "borderaxespad": 0.0,
+        "ncols": _columns(ax, [str(label) for label in labels], kwargs.get("fontsize")),
+    }
+    return ax.legend(handles, labels, **(place | kwargs))
+
+
+def _columns(ax: Axes, labels: list[str], fontsize: Any) -> int:
+    """The most legend columns (filled column by column, as matplotlib does) whose total
+    width fits the width of the figure's grid cell of ``ax``."""
+    size = FontProperties(size=fontsize if fontsize is not None else rcParams["legend.fontsize"])
+    em = size.get_size_in_points() / 72.0
+    widths = [
+        max(text_to_path.get_text_width_height_descent(s, size, ismath=False)[0] for s in lines)
+        / 72.0
+        for lines in (label.split("\n") for label in labels)
+    ]
+    handle = (rcParams["legend.handlelength"] + rcParams["legend.handletextpad"]) * em
+    fixed = 2 * rcParams["legend.borderpad"] * em
+    figure_width = ax.figure.bbox.width / ax.figure.dpi
+    spec = ax.get_subplotspec()
+    if spec is None:
+        room = ax.bbox.width / ax.figure.dpi
+    else:
+        room = figure_width * len(spec.colspan) / spec.get_gridspec().ncols - 0.3
+    best = 1
+    for ncols in range(2, len(labels) + 1):
+        rows, large = divmod(len(labels), ncols)  # as Legend splits them
+        ends = np.cumsum([rows + 1] * large + [rows] * (ncols - large))
+        columns = np.split(np.asarray(widths), ends[:-1])
+        total = fixed + sum(handle + c.max() for c in columns)
+        total += (ncols - 1) * rcParams["legend.columnspacing"] * em
+        if 1.05 * total + 0.1 <= room:  # drawn text runs a few per cent wider
+            best = ncols
+    return best
 
 
 def _select(frame: pd.DataFrame, problem: str, where: str) -> pd.DataFrame:
@@ -63,7 +172,7 @@ def convergence_plot(
     """Median best-so-far against evaluations, with an interquartile band, per solver.
 
     The paper's Figure 1 (PSO against VPSO). One line per solver (``ax.lines``), the band
-    as a filled area.
+    as a filled area; the legend sits outside the axes, on the right.
 
     Parameters
     ----------
@@ -111,7 +220,7 @@ def convergence_plot(
     ax.set_xlabel("function evaluations" if x == "nfev" else "iteration")
     ax.set_ylabel("best - f*" if f_opt is not None else "best so far")
     ax.set_title(f"{problem}: median and IQR over runs")
-    ax.legend()
+    outside_legend(ax, "right")
     return ax
 
 
@@ -142,7 +251,8 @@ def ecdf_plot(
     Returns
     -------
     Axes
-        One step line per solver; x axis logarithmic.
+        One step line per solver; x axis logarithmic; the legend outside the axes, on
+        the right.
     """
     t = np.asarray(targets, dtype=float).ravel()
     if t.size == 0 or np.isnan(t).any():
@@ -168,7 +278,7 @@ def ecdf_plot(
     ax.set_xlabel("function evaluations")
     ax.set_ylabel("share of (run, target) pairs reached")
     ax.set_title(f"{problem}: {t.size} targets")
-    ax.legend(loc="lower right")
+    outside_legend(ax, "right")
     return ax
 
 
@@ -178,7 +288,7 @@ def box_plot(
     metric: str = "fun",
     ax: Axes | None = None,
     *,
-    log: bool = False,
+    log: bool | None = None,
 ) -> Axes:
     """Box plot of a final metric per solver over the runs that finished (``status == "ok"``).
 
@@ -192,8 +302,10 @@ def box_plot(
         Column to draw (``fun``, ``length``, ``optimality_gap``, ...).
     ax : Axes, optional
         Where to draw; a new Figure is made otherwise.
-    log : bool
-        Logarithmic y axis (only sensible for positive values).
+    log : bool, optional
+        Logarithmic y axis. By default (None) it is chosen from the values: logarithmic
+        when they are all positive and span more than :data:`LOG_SPAN` (max / min), so
+        that boxes decades apart stay readable; linear otherwise. True or False forces it.
 
     Returns
     -------
@@ -208,6 +320,10 @@ def box_plot(
     groups = rows.groupby("solver", sort=False)[metric]
     names = [str(s) for s in groups.groups]
     data = [s.astype(float).dropna().to_numpy() for _, s in groups]
+    if log is None:
+        values = np.concatenate([np.zeros(0), *data])
+        values = values[np.isfinite(values)]
+        log = bool(values.size and values.min() > 0 and values.max() > LOG_SPAN * values.min())
     ax = _axes(ax)
     ax.boxplot(data)
     ax.set_xticks(range(1, len(names) + 1), names)

@@ -221,8 +221,8 @@ def critical_difference_plot(ranking: pd.DataFrame, ax: Axes | None = None) -> A
     The solvers' mean ranks are marked on an axis from 1 (best, left) to the number of
     solvers; the better half is labelled on the left, the other on the right. A thick
     bar joins every maximal group of solvers, consecutive in rank, whose pairwise
-    Holm-adjusted p-values are all ``>= alpha`` (not significantly different). The title
-    gives the omnibus test.
+    Holm-adjusted p-values are all ``>= alpha`` (not significantly different); a legend
+    below the diagram says so. The title gives the omnibus test.
 
     Parameters
     ----------
@@ -252,11 +252,14 @@ def critical_difference_plot(ranking: pd.DataFrame, ax: Axes | None = None) -> A
     }
     spans = _cliques(order, same)
 
+    from ._plots import outside_legend
+
     half = (k + 1) // 2
     rows = max(half, k - half)
     if ax is None:
+        legend = 0.3 if spans else 0.0  # the bars' legend, below the diagram
         ax = Figure(
-            figsize=(6.4, 1.2 + 0.32 * (rows + len(spans))), layout="constrained"
+            figsize=(6.4, 1.2 + legend + 0.32 * (rows + len(spans))), layout="constrained"
         ).subplots()
     lo, hi = 1.0, float(max(k, 2))
     ax.set_xlim(lo - 0.6, hi + 0.6)
@@ -290,7 +293,9 @@ def critical_difference_plot(ranking: pd.DataFrame, ax: Axes | None = None) -> A
             color="tab:red",
             lw=3.0,
             solid_capstyle="round",
-            label="not significantly different" if m == 0 else "_nolegend_",
+            label=f"not significantly different (Holm-adjusted p >= {alpha:g})"
+            if m == 0
+            else "_nolegend_",
             gid="cd-bar",
         )
     bottom = label_top - step * (rows - 1) - 0.3
@@ -300,9 +305,10 @@ def critical_difference_plot(ranking: pd.DataFrame, ax: Axes | None = None) -> A
     p = test.get("pvalue", float("nan"))
     ax.set_title(
         f"mean rank over {test.get('n_problems', '?')} problems; {test.get('name', '?')} "
-        f"p = {p:.3g}; bars: Holm-adjusted p >= {alpha:g}",
+        f"p = {p:.3g}",
         fontsize=9,
     )
+    outside_legend(ax, "below", fontsize=9, frameon=False)
     return ax
 
 
@@ -406,8 +412,11 @@ def aggregated_ecdf(
     Returns
     -------
     Axes
-        One step line per solver (``ax.lines``, labelled with the solver).
+        One step line per solver (``ax.lines``, labelled with the solver); the legend
+        outside the axes, on the right.
     """
+    from ._plots import outside_legend
+
     first = runtime_ecdf(history, targets_per_problem)
     nfev = pd.to_numeric(history["nfev"], errors="coerce")
     start, budget = max(float(nfev.min()), 1.0), float(nfev.max())
@@ -426,5 +435,5 @@ def aggregated_ecdf(
     ax.set_xlabel("function evaluations")
     ax.set_ylabel("share of (problem, run, target) triples")
     ax.set_title(f"runtime ECDF over {n_problems} problems")
-    ax.legend(loc="lower right")
+    outside_legend(ax, "right")
     return ax

@@ -47,8 +47,8 @@ import math
 import os
 import sqlite3
 import time
-from collections.abc import Iterable, Sequence
-from contextlib import closing
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import closing, contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +56,8 @@ import numpy as np
 import pandas as pd
 
 from planners.validation import InputError, json_scalar, shown, sql_value
+
+from ._store_errors import damaged, store_errors
 
 __all__ = ["Store", "read_runs", "read_history", "read_meta", "read_cells", "read_tracking"]
 __all__ += ["SCHEMA", "RUN_COLUMNS"]
@@ -143,6 +145,13 @@ def _jsonable(value: Any) -> Any:
     return json_scalar(value)
 
 
+def _metric_value(v: Any) -> Any:
+    """A metric as stored: text for a string metric, else a number (booleans 0/1)."""
+    if v is None or isinstance(v, str):
+        return v
+    return sql_value(float(v))
+
+
 def _describe(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
@@ -182,6 +191,9 @@ class Store:
             self._con = sqlite3.connect(self.path, timeout=30.0)
             if existed:
                 _check_store(self._con, self.path)
+                check = self._con.execute("PRAGMA quick_check(1)").fetchone()[0]
+                if check != "ok":  # a damaged file: refuse before growing it
+                    raise InputError(f"--db {self.path}: damaged study store (SQLite: {check})")
             self._con.execute("PRAGMA journal_mode=WAL")
             self._con.execute("PRAGMA synchronous=NORMAL")  # WAL + NORMAL: durable at checkpoints
             self._con.executescript(_SCHEMA_SQL)
@@ -223,6 +235,7 @@ class Store:
         with self._con:
             self._con.executemany("INSERT OR REPLACE INTO meta VALUES (?, ?)", items.items())
 
+    @store_errors
     def bind(self, name: str, cells: Sequence[Any], kinds: dict[str, Any], version: str) -> int:
         """Add the study's cells, refusing one whose configuration changed.
 
@@ -270,6 +283,7 @@ class Store:
             self._con.executemany("INSERT OR REPLACE INTO meta VALUES (?, ?)", meta.items())
         return len(new)
 
+    @store_errors
     def done(self, *, stale_codes: dict[tuple[str, str], str] | None = None) -> set:
         """Keys ``(problem, solver, run)`` of the runs stored as finished (``status = 'ok'``).
 
@@ -282,6 +296,7 @@ class Store:
             return {(p, s, r) for p, s, r, _ in rows}
         return {(p, s, r) for p, s, r, c in rows if stale_codes.get((p, s), c) == c}
 
+    @store_errors
     def write(self, records: Iterable[dict[str, Any]]) -> int:
         """Store finished runs (one transaction), replacing earlier rows of the same key.
         Each record is a ``runs`` row plus ``metrics`` (dict) and ``history_nfev`` /
@@ -309,10 +324,7 @@ class Store:
                 metrics = rec.get("metrics") or {}
                 con.executemany(
                     "INSERT INTO metrics VALUES (?, ?, ?)",
-                    [
-                        (rid, k, None if v is None else sql_value(float(v)))
-                        for k, v in metrics.items()
-                    ],
+                    [(rid, k, _metric_value(v)) for k, v in metrics.items()],
                 )
                 nfev = np.asarray(rec.get("history_nfev", []), dtype=np.int64)
                 best = np.asarray(rec.get("history_best", []), dtype=float)
@@ -326,10 +338,12 @@ class Store:
                 n += 1
         return n
 
+    @store_errors
     def tracked(self) -> set[tuple[str, str, int, int]]:
         """Keys of the stored tracking rows."""
         return set(self._con.execute("SELECT problem, solver, run, spawn FROM tracking"))
 
+    @store_errors
     def write_tracking(self, rows: Iterable[tuple[str, str, int, int, dict]]) -> None:
         """Store tracking rows ``(problem, solver, run, spawn, metrics)`` (one transaction)."""
         data = [(*key, _json(_jsonable(row))) for *key, row in rows]
@@ -381,6 +395,16 @@ def _open_read(path: str | Path) -> sqlite3.Connection:
     return con
 
 
+@contextmanager
+def _reading(path: str | Path) -> Iterator[sqlite3.Connection]:
+    """A read-only connection; any SQLite error while reading (a damaged file) is one line."""
+    with closing(_open_read(path)) as con:
+        try:
+            yield con
+        except (sqlite3.DatabaseError, pd.errors.DatabaseError) as exc:
+            raise damaged(path, exc) from None
+
+
 def _paths(paths: str | Path | Sequence[str | Path]) -> list[Path]:
     if isinstance(paths, str | Path):
         return [Path(paths)]
@@ -389,7 +413,7 @@ def _paths(paths: str | Path | Sequence[str | Path]) -> list[Path]:
 
 def read_meta(path: str | Path) -> dict[str, Any]:
     """The store's metadata (``meta`` as a dict) and its cells under ``cells``."""
-    with closing(_open_read(path)) as con:
+    with _reading(path) as con:
         meta = dict(con.execute("SELECT key, value FROM meta"))
     meta["cells"] = read_cells(path)
     return meta
@@ -400,7 +424,7 @@ def read_cells(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
     metrics (list of dicts); one row per cell (the first store's, if several hold it)."""
     frames = []
     for path in _paths(paths):
-        with closing(_open_read(path)) as con:
+        with _reading(path) as con:
             frames.append(pd.read_sql_query("SELECT * FROM cells ORDER BY rowid", con))
     cells = pd.concat(frames, ignore_index=True).drop_duplicates(["problem", "solver"])
     for col in ("config", "metrics"):
@@ -426,13 +450,12 @@ def read_runs(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
     """
     frames = []
     for path in _paths(paths):
-        with closing(_open_read(path)) as con:
+        with _reading(path) as con:
             runs = pd.read_sql_query("SELECT * FROM runs ORDER BY id", con).drop(columns="id")
             metrics = pd.read_sql_query("SELECT * FROM metric_rows", con)
         if len(metrics):
-            wide = metrics.pivot_table(
-                index=["problem", "solver", "run"], columns="name", values="value", dropna=False
-            )
+            wide = metrics.pivot(index=["problem", "solver", "run"], columns="name", values="value")
+            wide.columns.name = None
             runs = runs.merge(wide.reset_index(), on=["problem", "solver", "run"], how="left")
         frames.append(runs.assign(_store=str(path)))
     runs = _merge(frames)
@@ -440,7 +463,10 @@ def read_runs(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
     for name, decl in metric_types(cells).items():
         if name not in runs.columns:
             runs[name] = np.nan
-        col = runs[name].astype(float)
+        if decl["type"] == "str":
+            runs[name] = runs[name].map(lambda v: v if isinstance(v, str) else None)
+            continue
+        col = pd.to_numeric(runs[name], errors="coerce").astype(float)
         if decl["type"] == "bool":
             runs[name] = col.map(lambda v: pd.NA if math.isnan(v) else bool(v)).astype("boolean")
         elif decl["type"] == "int":
@@ -506,7 +532,7 @@ def read_history(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
     the points where it improved, so it holds until the next row)."""
     frames = []
     for path in _paths(paths):
-        with closing(_open_read(path)) as con:
+        with _reading(path) as con:
             frames.append(
                 pd.read_sql_query(
                     "SELECT problem, solver, run, point, nfev, best FROM history_rows "
@@ -525,7 +551,7 @@ def read_tracking(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
     """The tracking stage's rows: problem, solver, run, spawn and the stored metrics."""
     rows = []
     for path in _paths(paths):
-        with closing(_open_read(path)) as con:
+        with _reading(path) as con:
             for p, s, r, k, row in con.execute(
                 "SELECT problem, solver, run, spawn, row FROM tracking ORDER BY rowid"
             ):

@@ -31,8 +31,8 @@ from ._result import OptimizeResult
 
 __all__ = ["Metric", "ProblemKind", "METRIC_TYPES"]
 
-#: Types a metric may have (stored as REAL, with its type restored on reading).
-METRIC_TYPES = ("float", "int", "bool")
+#: Types a metric may have (stored in one column, with its type restored on reading).
+METRIC_TYPES = ("float", "int", "bool", "str")
 
 
 @dataclass(frozen=True)
@@ -43,7 +43,7 @@ class Metric:
     ----------
     name : str
         Column name in ``read_runs`` and the tables.
-    type : {"float", "int", "bool"}
+    type : {"float", "int", "bool", "str"}
     lower_is_better : bool or None
         Direction for comparisons; None when it has none (a count, a class).
     description : str

@@ -13,7 +13,7 @@ polish, and applies scipy's acceptance rule:
 
 Otherwise the base result is kept and the reason recorded. The polish's own evaluations
 (for IPOPT, its evaluations of the model's objective) are counted: the result's ``nfev``
-is the base's, plus the polish's, plus the one evaluation of the polished point, and the
+is the base's, plus the polish's, plus one evaluation of each polished point, and the
 history gains one point at the end (the best after the polish, at ``nfev``).
 
 A polish method is registered by name with its settings class
@@ -92,7 +92,13 @@ class Polished:
     On a problem without ``polish`` the base result is returned unchanged, except its
     ``solver`` name and ``extra["polish_reason"]``. The result's ``extra`` holds
     ``polish_accepted``, ``polish_reason``, ``polish_nfev``, ``polish_nit``,
-    ``polish_time_s``, ``base_fun``, ``base_time_s`` and the problem's own polish figures.
+    ``polish_time_s``, ``polish_starts``, ``base_fun``, ``base_time_s`` and the problem's own
+    polish figures (of the kept polish).
+
+    With ``settings.routes = k > 1`` and a problem with ``select_starts(X, f, k)`` (for
+    paths: the best particle of each of the ``k`` best route classes), the polish runs
+    from each of those starts among the base's final population, and the best accepted
+    point is kept: a local polish then reaches more than the base's one route.
     """
 
     base: Any
@@ -123,43 +129,70 @@ class Polished:
             runs = [self.base.solve(problem, rng=s) for s in seeds]
         return [self._polish(problem, run) for run in runs]
 
+    def _starts(self, problem: Any, run: OptimizeResult) -> list[np.ndarray]:
+        """Where to polish from: the base's best point, or, with ``settings.routes = k > 1``
+        and a problem that can tell its candidates apart (``select_starts``), the best
+        point of each of the ``k`` best distinct candidates among the base's best and its
+        population (the base's best first)."""
+        k = int(getattr(self.settings, "routes", 1) or 1)
+        best = np.asarray(run.x, dtype=float)
+        if k <= 1 or run.population is None or not hasattr(problem, "select_starts"):
+            return [best]
+        X = np.concatenate([best[None, :], np.asarray(run.population, float)])
+        f = np.concatenate([[-np.inf], np.asarray(run.population_fun, float)])  # best leads
+        return [X[i] for i in problem.select_starts(X, f, k)]
+
     def _polish(self, problem: Problem, run: OptimizeResult) -> OptimizeResult:
         extra = {**run.extra, "base_fun": run.fun, "base_time_s": run.wall_time_s}
         if not isinstance(problem, Polishable):
             extra |= {"polish_accepted": False, "polish_nfev": 0, "polish_nit": 0}
             reason = f"skipped: problem {problem.name!r} offers no polish"
-            extra |= {"polish_time_s": 0.0, "polish_reason": reason}
+            extra |= {"polish_time_s": 0.0, "polish_reason": reason, "polish_starts": 0}
             return dataclasses.replace(run, solver=self.name, extra=extra)
         t0 = time.perf_counter()
-        pol = problem.polish(np.asarray(run.x, dtype=float), self.settings)
         lower, upper = check_problem(problem)
-        x = np.asarray(pol.x, dtype=float)
-        fun = float(problem.evaluate(x[None, :])[0]) if pol.success else np.nan
+        starts = self._starts(problem, run)
+        best, first, reasons = None, None, []
+        nfev, nit, evaluated = 0, 0, 0
+        for k, x0 in enumerate(starts):
+            pol = problem.polish(x0, self.settings)
+            first = first or pol
+            nfev, nit = nfev + int(pol.nfev), nit + int(pol.nit)
+            if not pol.success:
+                reasons.append(pol.message)
+                continue
+            x = np.asarray(pol.x, dtype=float)
+            fun = float(problem.evaluate(x[None, :])[0])
+            evaluated += 1
+            if not np.all((x >= lower) & (x <= upper)):
+                reasons.append("polished point outside the bounds")
+            elif not fun <= run.fun:
+                reasons.append(f"polished value {fun:.6g} worse than {run.fun:.6g}")
+            elif best is None or fun < best[1]:
+                best = (x, fun, pol, k)
         elapsed = time.perf_counter() - t0
-        nfev = run.nfev + int(pol.nfev) + (1 if pol.success else 0)
-        if not pol.success:
-            accepted, reason = False, pol.message
-        elif not np.all((x >= lower) & (x <= upper)):
-            accepted, reason = False, "polished point outside the bounds"
-        elif not fun <= run.fun:
-            accepted, reason = False, f"polished value {fun:.6g} worse than {run.fun:.6g}"
+        total = run.nfev + nfev + evaluated
+        accepted = best is not None
+        if accepted:
+            x, fun, pol, k = best
+            of = f" (start {k + 1} of {len(starts)})" if len(starts) > 1 else ""
+            reason = pol.message + of
         else:
-            accepted, reason = True, pol.message
-        best_x, best = (x, fun) if accepted else (np.asarray(run.x, dtype=float), run.fun)
-        extra |= {f"polish_{k}": v for k, v in pol.extra.items()}
-        extra |= {"polish_accepted": accepted, "polish_reason": reason}
-        extra |= {"polish_nfev": int(pol.nfev), "polish_nit": int(pol.nit)}
-        extra["polish_time_s"] = elapsed
+            x, fun, pol = np.asarray(run.x, dtype=float), run.fun, first
+            reason = "; ".join(dict.fromkeys(reasons)) or "nothing to polish"
+        extra |= {f"polish_{k2}": v for k2, v in pol.extra.items()}
+        extra |= {"polish_accepted": accepted, "polish_reason": reason, "polish_nfev": nfev}
+        extra |= {"polish_nit": nit, "polish_time_s": elapsed, "polish_starts": len(starts)}
         word = "polished" if accepted else "polish rejected"
         history, axis = run.history, run.history_nfev
-        if nfev > run.nfev:
-            history = np.append(history, min(best, history[-1]))
-            axis = np.append(axis, nfev)
+        if total > run.nfev:
+            history = np.append(history, min(fun, history[-1]))
+            axis = np.append(axis, total)
         return dataclasses.replace(
             run,
-            x=best_x,
-            fun=float(best),
-            nfev=nfev,
+            x=x,
+            fun=float(fun),
+            nfev=total,
             history=history,
             history_nfev=axis,
             wall_time_s=run.wall_time_s + elapsed,

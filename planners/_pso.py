@@ -412,6 +412,8 @@ class PSO(SwarmParameters):
             message=message,
             seed=seed,
             initial_swarm=initial,
+            population=np.concatenate([st.P_stop[r], initial]),
+            population_fun=np.concatenate([st.Pf_stop[r], st.f0[r]]),
         )
 
 
@@ -421,6 +423,7 @@ class _Swarm:
     def __init__(self, X, V, f, n_iter: int) -> None:
         R = X.shape[0]
         self.X, self.V, self.P, self.Pf = X, V, X.copy(), f.copy()
+        self.f0 = f.copy()  # the initial swarm's values
         best = np.argmin(self.Pf, axis=1)
         self.G, self.gf = self.P[np.arange(R), best], self.Pf[np.arange(R), best]
         self.history = np.empty((R, n_iter + 1))
@@ -430,6 +433,7 @@ class _Swarm:
         self.x_stop, self.f_stop = self.G.copy(), self.gf.copy()
         self.done = np.zeros(R, dtype=bool)
         self.reached = np.zeros(R, dtype=bool)
+        self.P_stop, self.Pf_stop = np.empty_like(self.P), np.empty_like(self.Pf)
 
     @classmethod
     def start(cls, X, V, f, n_iter: int, target: float | None) -> _Swarm:
@@ -444,6 +448,7 @@ class _Swarm:
         if runs.any():
             self.nit[runs] = t
             self.x_stop[runs], self.f_stop[runs] = self.G[runs], self.gf[runs]
+            self.P_stop[runs], self.Pf_stop[runs] = self.P[runs], self.Pf[runs]
             if reached:
                 self.reached |= runs
             self.done |= runs

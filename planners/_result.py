@@ -51,6 +51,13 @@ class OptimizeResult:
         Evaluations spent when each ``history`` value was reached: increasing, ending at
         ``nfev``. Convergence figures, ECDFs and ERTs use it as their x-axis. It may be left
         out only when the history has one point (it is then ``[nfev]``).
+    population : ndarray, shape (m, dim), optional
+        Other good points the run found (a swarm's final personal bests), with their values
+        ``population_fun``; a polish can start from several of them.
+    solution : ndarray, optional
+        The answer in another representation than ``x`` when the solver works in one (a
+        sampling planner's polyline ``(n, 2)``: ``x`` is then a spline fitted to it, and
+        the problem's metrics are those of ``solution``).
     """
 
     x: np.ndarray
@@ -67,6 +74,9 @@ class OptimizeResult:
     initial_swarm: np.ndarray | None = field(default=None, repr=False)
     extra: dict[str, Any] = field(default_factory=dict)
     history_nfev: np.ndarray | None = field(default=None, repr=False)
+    population: np.ndarray | None = field(default=None, repr=False)
+    population_fun: np.ndarray | None = field(default=None, repr=False)
+    solution: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         history = np.asarray(self.history, dtype=float).reshape(-1)

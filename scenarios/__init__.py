@@ -9,7 +9,7 @@
   the optional ``ioh`` package) for study files, registered with ``planners`` on import.
 """
 
-from planners import register_polisher, register_problem_kind
+from planners import compose, register_polisher, register_problem_kind, register_solver
 
 from ._bbob import BBOB, BBOB_FUNCTIONS, BBOBKind, BBOBProblem, bbob_problem
 from ._clearance import ClearanceResult, clearance, clearance_where, sampled_clearance
@@ -18,6 +18,7 @@ from ._kinds import FUNCTION, SCENARIO, FunctionKind, ScenarioKind
 from ._optimum import ShortestPath, polyline_clearance, scenario_optimum, shortest_path
 from ._path_nlp import IpoptSettings, PathNLP, path_nlp, polish_path
 from ._path_problem import FEASIBILITY_TOL, FITNESSES, SplinePathProblem
+from ._path_solvers import OMPL_SOLVERS, GraphRoutes, OMPLPlanner
 from ._scenario import (
     Scenario,
     generate_scenario,
@@ -54,6 +55,9 @@ __all__ = [
     "BenchmarkFunction",
     "ClearanceResult",
     "FunctionKind",
+    "GraphRoutes",
+    "OMPLPlanner",
+    "OMPL_SOLVERS",
     "IpoptSettings",
     "PathNLP",
     "Scenario",
@@ -89,3 +93,12 @@ register_problem_kind(FUNCTION)
 register_problem_kind(SCENARIO)
 register_problem_kind(BBOB)
 register_polisher("ipopt", IpoptSettings)
+# Solvers for path problems, published like a plugin's (pyproject's entry points too).
+for _name, _factory in {"graph": GraphRoutes, **OMPL_SOLVERS}.items():
+    register_solver(_name, _factory, overwrite=True)
+register_solver(
+    "graph+ipopt",
+    compose("graph", "ipopt"),
+    description="IPOPT from each of the k shortest visibility-graph routes (deterministic)",
+    overwrite=True,
+)

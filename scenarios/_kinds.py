@@ -20,7 +20,10 @@ from planners import Metric, ProblemKind
 from planners.validation import InputError, check_keys, choice, integer, real, string
 
 from ._functions import BENCHMARKS, MAX_DIM, benchmark
+from ._ompl import polyline_metrics
+from ._optimum import scenario_optimum
 from ._path_problem import FITNESSES, SplinePathProblem
+from ._routes import polyline_route, spline_route
 from ._scenario import list_scenarios, read_scenario_text, scenario_from_toml, with_margin
 
 __all__ = ["FunctionKind", "ScenarioKind", "FUNCTION", "SCENARIO"]
@@ -73,6 +76,10 @@ class ScenarioKind(ProblemKind):
         Metric("clearance", "float", False, "exact clearance from the obstacles"),
         Metric("feasible", "bool", False, "clearance >= d_safe and inside the map"),
         Metric("optimality_gap", "float", True, "length / exact optimum - 1"),
+        Metric("search_failure", "bool", True, "the run ended without a feasible path"),
+        Metric("route", "str", None, "route (homotopy) class signature of the path"),
+        Metric("optimal_route", "bool", False, "the path is in the exact optimum's class"),
+        Metric("routes_visited", "int", None, "distinct classes among the run's population"),
     )
 
     def parse(self, entry: dict[str, Any], where: str, base: Path) -> dict[str, Any]:
@@ -111,9 +118,35 @@ class ScenarioKind(ProblemKind):
         return ident
 
     def measure(self, problem: Any, result: Any) -> dict[str, Any]:
-        m = problem.metrics(result.x)
-        return {k.name: m.get(k.name) for k in self.metrics}
+        """Exact figures of the run's path: the spline ``x``, or the polyline
+        ``result.solution`` of a sampling planner (measured the same way)."""
+        scn = problem.scenario
+        if getattr(result, "solution", None) is not None:
+            m = polyline_metrics(scn, result.solution)
+            route = m["signature"]
+        else:
+            m = problem.metrics(result.x)
+            route = problem.route(result.x)
+        out = {k: m.get(k) for k in ("length", "clearance", "feasible", "optimality_gap")}
+        out["search_failure"] = not bool(m.get("feasible"))
+        out["route"] = route
+        out["optimal_route"] = route == _optimum_route(problem)
+        pop = getattr(result, "population", None)
+        out["routes_visited"] = len(set(spline_route(problem, pop))) if pop is not None else None
+        return out
 
+
+def _optimum_route(problem: Any) -> str:
+    """The route class of the scenario's exact optimum (cached per problem object)."""
+    cached = _OPTIMUM_ROUTES.get(id(problem))
+    if cached is None or cached[0] is not problem:
+        points = scenario_optimum(problem.scenario).points
+        route = polyline_route(problem.scenario, points)[0] if len(points) else ""
+        cached = _OPTIMUM_ROUTES[id(problem)] = (problem, route)
+    return cached[1]
+
+
+_OPTIMUM_ROUTES: dict[int, tuple[Any, str]] = {}
 
 FUNCTION = FunctionKind()
 SCENARIO = ScenarioKind()

@@ -76,9 +76,10 @@ from typing import Any, ClassVar
 import numpy as np
 
 from planners import Polish
-from planners.validation import InputError, boolean, integer, real
+from planners.validation import InputError, boolean, integer, real, shown
 
 from ._clearance import clearance_where
+from ._ipopt_guard import BASE_OPTIONS, check_ipopt_options, interruptible
 from ._spline import HERMITE, map_clearance
 
 __all__ = ["IpoptSettings", "PathNLP", "path_nlp", "polish_path"]
@@ -114,7 +115,13 @@ class IpoptSettings:
     tol : float, default 1e-9
         IPOPT's convergence tolerance.
     ipopt_options : tuple of (str, value) pairs, default ()
-        Further IPOPT options, e.g. ``(("mu_strategy", "adaptive"),)``.
+        Further IPOPT options, e.g. ``(("mu_strategy", "adaptive"),)`` (a dict is accepted).
+        IPOPT checks them when the settings are made: an unknown option or a value IPOPT
+        refuses is an :class:`InputError`.
+    routes : int, default 4
+        Route classes to polish: the best particle of each of the ``routes`` best distinct
+        route classes among the swarm's personal bests (``planners.Polished``); the
+        shortest certified result is kept. 1 polishes the swarm's best only.
     """
 
     method: ClassVar[str] = "ipopt"
@@ -129,6 +136,7 @@ class IpoptSettings:
     keep_inside: bool = True
     tol: float = 1e-9
     ipopt_options: tuple[tuple[str, Any], ...] = ()
+    routes: int = 4
 
     def __post_init__(self) -> None:
         n = "ipopt"
@@ -140,6 +148,7 @@ class IpoptSettings:
             ),
             "length_nodes": integer(self.length_nodes, n, "length_nodes", minimum=1, maximum=200),
             "capacity": integer(self.capacity, n, "capacity", minimum=1, maximum=10_000),
+            "routes": integer(self.routes, n, "routes", minimum=1, maximum=64),
         }
         floats = {
             "margin": real(self.margin, n, "margin", minimum=0.0),
@@ -161,13 +170,16 @@ def _ipopt_options(opts: Any) -> tuple[tuple[str, Any], ...]:
         hash(opts)
     except (TypeError, ValueError):
         raise InputError(
-            f"ipopt: ipopt_options must be (name, value) pairs of plain values, got {opts!r}"
+            f"ipopt: ipopt_options must be (name, value) pairs of plain values, got {shown(opts)}"
         ) from None
     for key, value in opts:
         if isinstance(value, bool) or not isinstance(value, int | float | str):
             raise InputError(f"ipopt: ipopt_options.{key}: must be a number or a string")
         if isinstance(value, float) and not math.isfinite(value):
             raise InputError(f"ipopt: ipopt_options.{key}: must be finite, got {value}")
+    if len({k for k, _ in opts}) != len(opts):
+        raise InputError(f"ipopt: ipopt_options: an option given twice, got {shown(opts)}")
+    check_ipopt_options(opts)
     return opts
 
 
@@ -264,10 +276,10 @@ def path_nlp(problem: Any, settings: IpoptSettings | None = None) -> PathNLP:
     """The (cached) :class:`PathNLP` of a :class:`~scenarios._path_problem.SplinePathProblem`.
 
     Built on first use for a scenario geometry and settings, then reused (an LRU cache of 32).
-    ``margin`` and ``rounds`` only enter the bounds and the loop, not the symbolic problem, so
-    they share one build (``PathNLP.settings`` holds them as 0).
+    ``margin``, ``rounds`` and ``routes`` only enter the bounds and the loops, not the
+    symbolic problem, so they share one build (``PathNLP.settings`` holds them as 0, 0, 1).
     """
-    settings = dataclasses.replace(settings or IpoptSettings(), margin=0.0, rounds=0)
+    settings = dataclasses.replace(settings or IpoptSettings(), margin=0.0, rounds=0, routes=1)
     return _build(_fingerprint(problem), settings)
 
 
@@ -367,11 +379,7 @@ def _constraints(ca: Any, C: Any, S: int, centers: np.ndarray, settings: IpoptSe
 
 def _solvers(ca: Any, nlp: dict[str, Any], settings: IpoptSettings) -> tuple[Any, Any]:
     """The IPOPT instances for a first solve and for warm-started re-solves."""
-    opts = {
-        "print_time": False,
-        "error_on_fail": False,
-        "ipopt.print_level": 0,
-        "ipopt.sb": "yes",
+    opts = BASE_OPTIONS | {
         "ipopt.max_iter": settings.max_iter,
         "ipopt.tol": settings.tol,
         "ipopt.constr_viol_tol": 1e-10,
@@ -451,7 +459,8 @@ def _certified_solve(problem: Any, nlp: PathNLP, x0: np.ndarray, s: IpoptSetting
         p = nlp.parameters(seg, ts, obs, scn.centers)
         solver = nlp.warm_solver if warm else nlp.solver
         try:
-            sol = solver(x0=x, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm)
+            with interruptible():  # Ctrl-C stops the program, not only this solve
+                sol = solver(x0=x, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm)
             stats = solver.stats()
         except Exception as exc:  # CasADi raises RuntimeError, among others: never crash a run
             status = f"exception: {type(exc).__name__}"

@@ -26,6 +26,12 @@ violation ``v = max(0, d_safe - d_min)`` (and, likewise, the depth by which the 
 leaves the map): any unsafe path costs at least ``L`` more than its length, so a
 short grazing path never beats a safe detour less than ``L`` longer.
 
+``"feasible-first"`` (constraint domination, Deb's rule as one number): a feasible path
+scores its length; an infeasible one ``INFEASIBLE * L + v / d_safe``, more than any
+feasible path (whose length is far below ``INFEASIBLE * L``) and ranked by its violation
+alone. Inside the ``d_safe`` band the paper's fitness barely changes (it gives the swarm no
+direction out of the band); this one points straight at feasibility.
+
 Feasibility is reported exactly, whatever the fitness said: a path is feasible when its
 exact clearance is ``>= d_safe - FEASIBILITY_TOL`` and it stays inside the map.
 
@@ -50,14 +56,17 @@ from planners.validation import InputError
 from . import _clearance, _spline
 from ._optimum import scenario_optimum
 from ._path_nlp import IpoptSettings, polish_path
+from ._routes import spline_route
 from ._scenario import Scenario
 from ._spline import _outside_depth, map_clearance
 
 __all__ = ["SplinePathProblem", "FITNESSES", "FEASIBILITY_TOL", "map_clearance"]
 
-FITNESSES = ("paper", "penalty")
+FITNESSES = ("paper", "penalty", "feasible-first")
 #: Slack of the feasibility test (rounding of the exact clearance).
 FEASIBILITY_TOL = 1e-9
+#: ``feasible-first``: an infeasible path scores at least this many start-goal distances.
+INFEASIBLE = 1e3
 
 
 @dataclass(frozen=True, eq=False)
@@ -173,8 +182,11 @@ class SplinePathProblem:
             f1 = f1 * np.where(outside > 0, math.exp(d_safe + 1.0) * (1.0 + outside), 1.0)
             return f1 * length
         L = float(np.linalg.norm(self.scenario.goal - self.scenario.start))
-        v = np.maximum(d_safe - clear, 0.0) + outside
         scale = d_safe if d_safe > 0 else 1.0
+        if self.fitness == "feasible-first":
+            v = np.maximum(d_safe - FEASIBILITY_TOL - clear, 0.0) + outside
+            return np.where(v > 0, INFEASIBLE * L + v / scale, length)
+        v = np.maximum(d_safe - clear, 0.0) + outside
         return length + (v > 0) * L * (1.0 + 10.0 * v / scale)
 
     def polish(self, x0: np.ndarray, settings: IpoptSettings | None = None) -> Polish:
@@ -187,6 +199,25 @@ class SplinePathProblem:
             method = getattr(settings, "method", type(settings).__name__)
             raise InputError(f"{self.name}: no polish method {method!r} (only 'ipopt')")
         return polish_path(self, x0, settings)
+
+    def select_starts(self, X: np.ndarray, f: np.ndarray, k: int) -> list[int]:
+        """Indices of the best particle of each of the ``k`` best distinct route classes
+        among ``X`` (values ``f``), best first: where a polish should start from so that it
+        is not confined to one route (``planners.Polished``, setting ``routes``)."""
+        order = np.argsort(np.asarray(f, dtype=float), kind="stable")
+        routes = spline_route(self, np.asarray(X)[order])
+        picked, seen = [], set()
+        for i, route in zip(order, routes, strict=True):
+            if route not in seen:
+                seen.add(route)
+                picked.append(int(i))
+                if len(picked) == k:
+                    break
+        return picked
+
+    def route(self, x: np.ndarray) -> str:
+        """The route (homotopy) class of the path ``x`` (``scenarios._routes``)."""
+        return spline_route(self, np.asarray(x, dtype=float))[0]
 
     def metrics(self, x: np.ndarray) -> dict[str, Any]:
         """Exact figures of one path: length, clearance, feasibility, optimality gap, curvature."""

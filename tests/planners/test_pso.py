@@ -216,7 +216,21 @@ def test_result_row_is_flat():
     assert len(res.to_dict()["history"]) == 6
 
 
-def _reference_run(problem, rng, *, n, iters, rule, c=2.0, w=0.7, frac=0.2, lo=0.25, hi=0.75):
+def _bound(x, v, lo, hi, mode):
+    """One coordinate brought back into [lo, hi] as ``apply_bounds`` documents it."""
+    if lo <= x <= hi:
+        return x, v
+    if mode == "clip":
+        return min(max(x, lo), hi), v
+    if mode == "absorb":
+        return min(max(x, lo), hi), 0.0
+    x = 2 * lo - x if x < lo else 2 * hi - x  # reflect, then clip a step longer than the box
+    return min(max(x, lo), hi), -v
+
+
+def _reference_run(
+    problem, rng, *, n, iters, rule, boundary, c=2.0, w=0.7, frac=0.2, lo=0.25, hi=0.75
+):
     """PSO/VPSO written plainly, one particle and dimension at a time, drawing the same
     random numbers in the documented order: X0, V0, then per iteration r1, r2 (and u)."""
     lower, upper = problem.lower, problem.upper
@@ -240,8 +254,7 @@ def _reference_run(problem, rng, *, n, iters, rule, c=2.0, w=0.7, frac=0.2, lo=0
                         v = math.copysign(vmax[k], v)
                     else:
                         v = math.copysign((lo + (hi - lo) * u[i, k]) * vmax[k], v)
-                V[i, k] = v
-                X[i, k] = min(max(X[i, k] + v, lower[k]), upper[k])
+                X[i, k], V[i, k] = _bound(X[i, k] + v, v, lower[k], upper[k], boundary)
         f = problem.evaluate(X)
         for i in range(n):
             if f[i] < Pf[i]:
@@ -252,11 +265,13 @@ def _reference_run(problem, rng, *, n, iters, rule, c=2.0, w=0.7, frac=0.2, lo=0
 
 @pytest.mark.parametrize(("cls", "rule"), [(PSO, "clamp"), (VPSO, "reset")])
 @pytest.mark.parametrize("seed", [0, 7])
-def test_solver_hot_path_equals_plain_loop(cls, rule, seed):
+@pytest.mark.parametrize("boundary", ["reflect", "absorb", "clip"])
+def test_solver_hot_path_equals_plain_loop(cls, rule, seed, boundary):
     """The solver's in-place loop (random blocks, folded c1 c2, in-place limits) against the
-    textbook algorithm on the same random numbers."""
+    textbook algorithm on the same random numbers, under every boundary mode."""
     f = benchmark("rastrigin", 4)
-    res = cls(particles=6, iterations=5, w=0.7, vmax=0.2).solve(f, rng=seed)
-    x, fun = _reference_run(f, np.random.default_rng(seed), n=6, iters=5, rule=rule)
+    res = cls(particles=6, iterations=5, w=0.7, vmax=0.2, boundary=boundary).solve(f, rng=seed)
+    rng = np.random.default_rng(seed)
+    x, fun = _reference_run(f, rng, n=6, iters=5, rule=rule, boundary=boundary)
     np.testing.assert_allclose(res.x, x, rtol=1e-12, atol=1e-12)
     assert res.fun == pytest.approx(fun, rel=1e-12, abs=1e-12)

@@ -1,0 +1,327 @@
+"""A sampling-based comparator: OMPL's asymptotically optimal planners on a scenario.
+
+The scenario becomes a 2-D ``RealVectorStateSpace`` with the map's bounds. A state is valid
+when it lies in the map and keeps ``radius + d_safe`` from every obstacle centre; a motion (a
+straight segment) is checked *exactly* by a custom motion validator (the distance from each
+centre to the segment), not by sampling it at a resolution, so every path OMPL returns is
+feasible up to ``1e-9`` (the touching tolerance of :class:`~scenarios.Scenario`). The
+objective is the path length.
+
+Bindings
+--------
+The PyPI package ``ompl`` (2.x, nanobind) has the modules ``ompl.base``, ``ompl.geometric``
+and ``ompl.util``. A Python subclass of ``ompl.base.MotionValidator`` overriding
+``checkMotion(s1, s2)`` is honoured by the planners; the validity checker is a Python
+callable. Both run in Python, so a planner sees some 1e4 to 1e5 checks per second.
+
+Seeding and determinism
+-----------------------
+``ompl.util.RNG.setSeed(seed)`` seeds the generator that hands out the seeds of every RNG
+OMPL creates afterwards; :func:`ompl_plan` calls it (with ``seed + 1``: OMPL ignores 0) before
+building anything, every time. Calling it again in one process works although OMPL logs
+"Random number generation already started" (silenced here): the runs below repeat exactly,
+in one process and across processes. With a *time* budget no planner is deterministic: how
+far it gets depends on the machine's speed. With ``iterations`` (the planner stops after
+polling its termination condition that many times, once per iteration for BIT*, RRT* and
+Informed RRT*) the same seed gives the same path. PRM* grows its roadmap in a second thread,
+so it is never deterministic, and ``iterations`` is refused for it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from planners.validation import InputError, boolean, choice, integer, real
+
+from ._optimum import polyline_clearance, scenario_optimum
+from ._routes import polyline_route
+
+__all__ = ["OMPLPath", "PLANNERS", "ompl_plan", "polyline_metrics"]
+
+#: Planner names and the OMPL classes (in ``ompl.geometric``) behind them.
+PLANNERS = {
+    "bitstar": "BITstar",
+    "rrtstar": "RRTstar",
+    "informedrrtstar": "InformedRRTstar",
+    "prmstar": "PRMstar",
+}
+#: Slack of the feasibility test (as in ``SplinePathProblem``).
+FEASIBILITY_TOL = 1e-9
+#: Upper limit of a planner's time budget, seconds.
+MAX_TIME = 3600.0
+
+
+@dataclass(frozen=True, eq=False)
+class OMPLPath:
+    """What :func:`ompl_plan` found.
+
+    Attributes
+    ----------
+    points : ndarray, shape (n, 2)
+        The solution polyline, start to goal (``(0, 2)`` if none).
+    solved : bool
+        Whether the planner returned a path (exact or approximate).
+    exact : bool
+        Whether the path reaches the goal (OMPL's exact solution).
+    time_s : float
+        Wall-clock time of the solve (and of the simplification, if asked for).
+    planner : str
+        The planner's name (a key of :data:`PLANNERS`).
+    seed : int
+        The seed of the run.
+    status : str
+        OMPL's planner status, e.g. ``"Exact solution"``.
+    """
+
+    points: np.ndarray
+    solved: bool
+    exact: bool
+    time_s: float
+    planner: str
+    seed: int
+    status: str
+
+
+def _import_ompl() -> tuple[Any, Any, Any]:
+    try:
+        from ompl import base, geometric, util
+    except ImportError:  # pragma: no cover - depends on the environment
+        raise ModuleNotFoundError(
+            "ompl_plan needs the optional dependency ompl: pip install 'swarmpath[ompl]'"
+        ) from None
+    return base, geometric, util
+
+
+_VALIDATOR_CLASS: Any = None
+
+
+def _segment_validator(base: Any) -> Any:
+    """The exact segment-disk motion validator class (made once per process)."""
+    global _VALIDATOR_CLASS
+    if _VALIDATOR_CLASS is not None:
+        return _VALIDATOR_CLASS
+
+    class SegmentDiskValidator(base.MotionValidator):
+        """Straight motion ``s1 -> s2`` is valid when ``s2`` is in the map and the segment
+        keeps ``R_i - tol`` from every centre (``s1`` is valid by OMPL's contract; the map
+        is convex)."""
+
+        def __init__(self, si: Any, C: np.ndarray, R: np.ndarray, lower, upper, tol) -> None:
+            super().__init__(si)
+            self.cx, self.cy = C[:, 0].copy(), C[:, 1].copy()
+            self.r2 = np.maximum(R - tol, 0.0) ** 2
+            self.lo = (float(lower[0]), float(lower[1]))
+            self.hi = (float(upper[0]), float(upper[1]))
+
+        def checkMotion(self, s1: Any, s2: Any) -> bool:  # noqa: N802 (OMPL's name)
+            ax, ay, bx, by = s1[0], s1[1], s2[0], s2[1]
+            if not (self.lo[0] <= bx <= self.hi[0] and self.lo[1] <= by <= self.hi[1]):
+                return False
+            if self.r2.size == 0:
+                return True
+            dx, dy = bx - ax, by - ay
+            ux, uy = self.cx - ax, self.cy - ay
+            den = dx * dx + dy * dy
+            t = np.clip((ux * dx + uy * dy) / den, 0.0, 1.0) if den > 0.0 else 0.0
+            ex, ey = ux - t * dx, uy - t * dy
+            return bool(np.all(ex * ex + ey * ey >= self.r2))
+
+    _VALIDATOR_CLASS = SegmentDiskValidator
+    return SegmentDiskValidator
+
+
+def _state_checker(C: np.ndarray, R: np.ndarray, lower, upper, tol: float):
+    cx, cy = C[:, 0].copy(), C[:, 1].copy()
+    r2 = np.maximum(R - tol, 0.0) ** 2
+    lo0, lo1 = float(lower[0]), float(lower[1])
+    hi0, hi1 = float(upper[0]), float(upper[1])
+
+    def is_valid(state: Any) -> bool:
+        x, y = state[0], state[1]
+        if not (lo0 <= x <= hi0 and lo1 <= y <= hi1):
+            return False
+        return bool(np.all((cx - x) ** 2 + (cy - y) ** 2 >= r2))
+
+    return is_valid
+
+
+def ompl_plan(
+    scenario: Any,
+    planner: str = "bitstar",
+    time_limit: float = 1.0,
+    seed: int = 0,
+    simplify: bool = False,
+    *,
+    iterations: int | None = None,
+) -> OMPLPath:
+    """Plan a shortest path through a scenario with one of OMPL's optimal planners.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    planner : {"bitstar", "rrtstar", "informedrrtstar", "prmstar"}
+        BIT*, RRT*, Informed RRT* or PRM* (OMPL's default settings).
+    time_limit : float
+        Time budget of the solve, seconds (``0 < time_limit <= 3600``).
+    seed : int
+        Seed of OMPL's random numbers, ``>= 0`` (see the module docstring).
+    simplify : bool
+        Run OMPL's path simplifier on the solution (shortcuts; its time is included in
+        ``time_s``).
+    iterations : int, optional
+        Also stop after this many polls of the termination condition (planner iterations):
+        with a ``time_limit`` long enough never to trip, the run is deterministic. Not for
+        ``"prmstar"``.
+
+    Returns
+    -------
+    OMPLPath
+
+    Raises
+    ------
+    InputError
+        A bad parameter, or a start or goal that violates the clearance (OMPL would refuse
+        it as invalid).
+    """
+    where = "ompl_plan"
+    choice(planner, PLANNERS, where, "planner")
+    limit = real(time_limit, where, "time_limit", minimum=0.0, strict=True, maximum=MAX_TIME)
+    seed = integer(seed, where, "seed", minimum=0, maximum=2**32 - 2)
+    simplify = boolean(simplify, where, "simplify")
+    if iterations is not None:
+        iterations = integer(iterations, where, "iterations", minimum=1)
+        if planner == "prmstar":
+            raise InputError(f"{where}: iterations: not for prmstar (it plans in two threads)")
+    base, geometric, util = _import_ompl()
+    C = np.asarray(scenario.centers, dtype=float).reshape(-1, 2)
+    R = np.asarray(scenario.radii, dtype=float) + float(scenario.d_safe)
+    keep = R > 0.0
+    C, R = C[keep], R[keep]
+    lower, upper = np.asarray(scenario.lower, float), np.asarray(scenario.upper, float)
+    start, goal = np.asarray(scenario.start, float), np.asarray(scenario.goal, float)
+    tol = FEASIBILITY_TOL
+
+    previous = util.getLogLevel()
+    try:
+        util.setLogLevel(util.LOG_NONE)  # silence "generation already started"
+        util.RNG.setSeed(seed + 1)
+        util.setLogLevel(util.LOG_WARN)
+        space = base.RealVectorStateSpace(2)
+        bounds = base.RealVectorBounds(2)
+        for k in range(2):
+            bounds.setLow(k, float(lower[k]))
+            bounds.setHigh(k, float(upper[k]))
+        space.setBounds(bounds)
+        si = base.SpaceInformation(space)
+        is_valid = _state_checker(C, R, lower, upper, tol)
+        si.setStateValidityChecker(is_valid)
+        validator = _segment_validator(base)(si, C, R, lower, upper, tol)
+        si.setMotionValidator(validator)
+        si.setup()
+        ends = []
+        for p in (start, goal):
+            st = si.allocState()
+            st[0], st[1] = float(p[0]), float(p[1])
+            if not is_valid(st):
+                raise InputError(f"{where}: {scenario.name}: start or goal {p.tolist()} is invalid")
+            ends.append(st)
+        ss = geometric.SimpleSetup(si)
+        ss.setStartAndGoalStates(ends[0], ends[1])
+        ss.setOptimizationObjective(base.PathLengthOptimizationObjective(si))
+        ss.setPlanner(getattr(geometric, PLANNERS[planner])(si))
+        t0 = time.perf_counter()
+        if iterations is None:
+            status = ss.solve(limit)
+        else:
+            deadline, polls = t0 + limit, [0]
+
+            def stop() -> bool:
+                polls[0] += 1
+                return polls[0] > iterations or time.perf_counter() >= deadline
+
+            status = ss.solve(base.PlannerTerminationCondition(stop))
+        solved = bool(status)
+        if solved and simplify:
+            ss.simplifySolution()
+        elapsed = time.perf_counter() - t0
+        exact = bool(solved and ss.haveExactSolutionPath())
+        if solved:
+            states = ss.getSolutionPath().getStates()
+            points = np.array([[s[0], s[1]] for s in states], dtype=float).reshape(-1, 2)
+        else:
+            points = np.empty((0, 2))
+        message = status.asString()
+        del ss, validator, si  # the planner before the validator it calls
+    finally:
+        util.setLogLevel(previous)
+    points.setflags(write=False)
+    return OMPLPath(points, solved, exact, elapsed, planner, seed, message)
+
+
+def polyline_metrics(scenario: Any, points: np.ndarray) -> dict[str, Any]:
+    """Exact figures of a polyline path in a scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    points : array_like, shape (n, 2)
+        The path, start to goal.
+
+    Returns
+    -------
+    dict
+        ``length`` (sum of the segments), ``clearance`` (exact distance to the nearest
+        obstacle surface, :func:`~scenarios.polyline_clearance`), ``map_clearance`` (smallest
+        distance of a vertex to the map's edges: the map is convex, so the vertices decide),
+        ``reaches`` (starts at the start and ends at the goal, within ``1e-9`` of the scale),
+        ``feasible`` (reaches, ``clearance >= d_safe - 1e-9`` and ``map_clearance >= -1e-12``, as
+        for :class:`~scenarios.SplinePathProblem`),
+        ``optimal_length`` and ``optimality_gap`` (``length / optimum - 1``, against
+        :func:`~scenarios.scenario_optimum`), ``signature`` (its route class,
+        :func:`~scenarios._routes.polyline_route`) and ``n_points``. An empty polyline gives
+        NaN figures, ``feasible`` False and an empty signature.
+    """
+    P = np.asarray(points, dtype=float)
+    if P.size == 0:
+        P = P.reshape(0, 2)
+    if P.ndim != 2 or P.shape[1] != 2 or not np.all(np.isfinite(P)):
+        raise InputError(f"polyline_metrics: points must be finite, shape (n, 2), got {P.shape}")
+    opt = float(scenario_optimum(scenario).length)
+    if P.shape[0] == 0:
+        nan = math.nan
+        return {
+            "length": nan,
+            "clearance": nan,
+            "map_clearance": nan,
+            "reaches": False,
+            "feasible": False,
+            "optimal_length": opt,
+            "optimality_gap": nan,
+            "signature": "",
+            "n_points": 0,
+        }
+    length = float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
+    clear = float(polyline_clearance(P, scenario.centers, scenario.radii))
+    inside = float(np.min(np.minimum(P - scenario.lower, scenario.upper - P)))
+    scale = max(1.0, float(np.max(np.abs(np.r_[scenario.lower, scenario.upper]))))
+    reaches = bool(
+        np.all(np.abs(P[0] - scenario.start) <= 1e-9 * scale)
+        and np.all(np.abs(P[-1] - scenario.goal) <= 1e-9 * scale)
+    )
+    feasible = bool(reaches and clear >= scenario.d_safe - FEASIBILITY_TOL and inside >= -1e-12)
+    return {
+        "length": length,
+        "clearance": clear,
+        "map_clearance": inside,
+        "reaches": reaches,
+        "feasible": feasible,
+        "optimal_length": opt,
+        "optimality_gap": length / opt - 1.0 if math.isfinite(opt) else math.nan,
+        "signature": polyline_route(scenario, P)[0],
+        "n_points": int(P.shape[0]),
+    }

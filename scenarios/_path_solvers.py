@@ -1,0 +1,181 @@
+"""Solvers that only path problems can use, registered like any user's plugin solver.
+
+- ``graph``: the ``k`` shortest routes of distinct route classes of the tangent
+  visibility graph, fitted to the spline parametrisation: a deterministic, strong start
+  for the IPOPT polish (``graph+ipopt`` polishes each of them and keeps the shortest
+  certified path).
+- ``ompl-bitstar``, ``ompl-rrtstar``, ``ompl-informedrrtstar``, ``ompl-prmstar``: OMPL's
+  optimal sampling planners on the same scene (disks inflated by ``d_safe``, the map's
+  bounds, a point robot), with a time budget and the run's seed. Their answer is a
+  polyline (``OptimizeResult.solution``), measured exactly like a spline path; ``x`` is a
+  spline fitted to it (for figures and tracking), ``fun`` the polyline's length.
+
+None of them evaluates the problem's fitness during its search except ``graph`` (once per
+route), so their ``nfev`` is honest: 0 for OMPL, whose budget is time.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from planners import OptimizeResult, resolve_rng
+from planners.validation import InputError, boolean, choice, integer, real
+
+from ._ompl import MAX_TIME, PLANNERS, ompl_plan, polyline_metrics
+from ._route_graph import fit_spline, k_shortest_routes
+
+__all__ = ["GraphRoutes", "OMPLPlanner", "OMPL_SOLVERS"]
+__all__ += ["BITstar", "RRTstar", "InformedRRTstar", "PRMstar"]
+
+
+def _path_problem(problem: Any, who: str) -> Any:
+    if not (hasattr(problem, "scenario") and hasattr(problem, "encode")):
+        raise InputError(f"{who}: problem {problem.name!r} is not a path problem")
+    return problem.scenario
+
+
+@dataclass(frozen=True)
+class GraphRoutes:
+    """The k shortest routes of the tangent visibility graph, fitted to splines.
+
+    Parameters
+    ----------
+    k : int, default 4
+        How many distinct route classes (shortest first).
+    """
+
+    k: int = 4
+    name: ClassVar[str] = "graph"
+
+    def __post_init__(self) -> None:
+        integer(self.k, self.name, "k", minimum=1, maximum=64)
+
+    def params(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def solve(self, problem: Any, *, rng: int | np.random.Generator | None = None):
+        """Evaluate the fitted splines of the ``k`` routes; the best is ``x``, all of them
+        the ``population`` (deterministic: ``rng`` is recorded, not used)."""
+        _, seed = resolve_rng(rng)
+        scenario = _path_problem(problem, self.name)
+        t0 = time.perf_counter()
+        routes = k_shortest_routes(scenario, self.k)
+        if routes:
+            X = np.stack([fit_spline(problem, r.points) for r in routes])
+            message = f"{len(routes)} route(s) of the visibility graph"
+        else:
+            X = problem.straight_line()[None, :]
+            message = "no feasible route: the straight line"
+        f = np.asarray(problem.evaluate(X), dtype=float)
+        i = int(np.argmin(f))
+        return OptimizeResult(
+            x=X[i], fun=float(f[i]), nfev=len(X), nit=0, history=np.array([f[i]]),
+            history_nfev=np.array([len(X)]), wall_time_s=time.perf_counter() - t0,
+            solver=self.name, problem=str(problem.name), success=bool(routes),
+            message=message, seed=seed, population=X, population_fun=f,
+        )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class OMPLPlanner:
+    """One of OMPL's optimal sampling planners, on the path problem's scene.
+
+    Parameters
+    ----------
+    planner : {"bitstar", "rrtstar", "informedrrtstar", "prmstar"}, default "bitstar"
+    time_limit : float, default 1.0
+        The time budget of one plan, seconds.
+    simplify : bool, default False
+        Run OMPL's path simplifier on the solution.
+    iterations : int, optional
+        Also stop after this many planner iterations (with a long enough ``time_limit``
+        the run is then reproducible from its seed; not for PRM*).
+    """
+
+    planner: str = "bitstar"
+    time_limit: float = 1.0
+    simplify: bool = False
+    iterations: int | None = None
+
+    def __post_init__(self) -> None:
+        n = f"ompl-{self.planner}"
+        choice(self.planner, PLANNERS, n, "planner")
+        real(self.time_limit, n, "time_limit", minimum=0.0, strict=True, maximum=MAX_TIME)
+        boolean(self.simplify, n, "simplify")
+        if self.iterations is not None:
+            integer(self.iterations, n, "iterations", minimum=1, maximum=10**9)
+
+    @property
+    def name(self) -> str:
+        return f"ompl-{self.planner}"
+
+    def params(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def solve(self, problem: Any, *, rng: int | np.random.Generator | None = None):
+        """Plan once; ``fun`` is the polyline's exact length (``inf`` without a feasible
+        path), ``solution`` the polyline, ``x`` a spline fitted to it."""
+        gen, seed = resolve_rng(rng)
+        scenario = _path_problem(problem, self.name)
+        ompl_seed = int(gen.integers(0, 2**31 - 1))
+        t0 = time.perf_counter()
+        path = ompl_plan(
+            scenario, self.planner, self.time_limit, ompl_seed, self.simplify,
+            iterations=self.iterations,
+        )  # fmt: skip
+        m = polyline_metrics(scenario, path.points)
+        ok = path.solved and m["feasible"]
+        fun = float(m["length"]) if ok else float("inf")
+        x = (
+            fit_spline(problem, path.points)
+            if path.points.shape[0] >= 2
+            else problem.straight_line()
+        )
+        return OptimizeResult(
+            x=x, fun=fun, nfev=0, nit=0, history=np.array([fun]), history_nfev=np.array([0]),
+            wall_time_s=time.perf_counter() - t0, solver=self.name, problem=str(problem.name),
+            success=bool(ok), message=f"{path.status} in {path.time_s:.3g} s",
+            seed=seed, solution=path.points,
+            extra={"ompl_time_s": path.time_s, "ompl_exact": bool(path.exact)},
+        )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class BITstar(OMPLPlanner):
+    """OMPL's BIT* (batch informed trees) on the path problem's scene."""
+
+    planner: str = "bitstar"
+
+
+@dataclass(frozen=True)
+class RRTstar(OMPLPlanner):
+    """OMPL's RRT* on the path problem's scene."""
+
+    planner: str = "rrtstar"
+
+
+@dataclass(frozen=True)
+class InformedRRTstar(OMPLPlanner):
+    """OMPL's Informed RRT* on the path problem's scene."""
+
+    planner: str = "informedrrtstar"
+
+
+@dataclass(frozen=True)
+class PRMstar(OMPLPlanner):
+    """OMPL's PRM* on the path problem's scene (not reproducible: it plans in a thread)."""
+
+    planner: str = "prmstar"
+
+
+#: Registered name -> factory of each OMPL planner.
+OMPL_SOLVERS = {
+    "ompl-bitstar": BITstar,
+    "ompl-rrtstar": RRTstar,
+    "ompl-informedrrtstar": InformedRRTstar,
+    "ompl-prmstar": PRMstar,
+}
