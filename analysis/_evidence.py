@@ -170,3 +170,68 @@ def stability_range(c1: float, c2: float) -> tuple[float, float] | None:
     lo, hi = (5 * c - r) / 48, (5 * c + r) / 48
     lo, hi = max(lo, -1.0), min(hi, 1.0)
     return (lo, hi) if lo < hi else None
+
+
+def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """The Wilson score interval of a share ``k / n`` (95% by default)."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (centre - half, centre + half)
+
+
+@dataclass(frozen=True)
+class RateClaim:
+    """A claim judged by a share of runs or flights (paths, tracking)."""
+
+    spec: ClaimSpec
+    verdict: str
+    effect: str
+    reason: str
+
+
+def feasible_rate_claim(spec: ClaimSpec, runs: pd.DataFrame) -> RateClaim:
+    """Share of the solver's runs on the family's problems whose path is feasible (exact
+    clearance >= d_safe, inside the map): supported if its Wilson interval lies above the
+    pre-specified threshold, contradicted if below, otherwise not supported."""
+    sel = runs[runs["solver"].eq(spec.treatment) & runs["problem"].isin(_named(spec))]
+    n = len(sel)
+    k = int((sel["feasible"].fillna(False).astype(bool) & sel["status"].eq("ok")).sum())
+    lo, hi = wilson(k, n)
+    t = spec.threshold if spec.threshold is not None else 0.5
+    verdict = "supported" if lo > t else "contradicted" if hi < t else "not supported"
+    effect = (
+        f"{k} of {n} runs feasible: {100 * k / max(n, 1):.0f}% [{100 * lo:.0f}, {100 * hi:.0f}]"
+    )
+    reason = f"the 95% Wilson interval against the pre-specified {100 * t:.0f}%"
+    return RateClaim(spec, verdict, effect, reason)
+
+
+def _named(spec: ClaimSpec) -> list[str]:
+    return list(dict(spec.family).get("problems", ()))
+
+
+def tracking_claim(spec: ClaimSpec, flights: pd.DataFrame) -> RateClaim:
+    """Every flight along the family's paths: no robot body touches an obstacle, the
+    robots keep apart, and the centre's RMS error stays below ``d_safe / 4``. Supported
+    if all do, contradicted if none does, otherwise not supported (with the worst case)."""
+    sel = flights[flights["problem"].isin(_named(spec))]
+    if sel.empty:
+        return RateClaim(spec, "not supported", "no flight stored", "the tracking stage is empty")
+    good = (
+        sel["collision_free"].astype(bool)
+        & sel["robots_separated"].astype(bool)
+        & (sel["centre_rms_error"] < sel["d_safe"] / 4)
+    )
+    k, n = int(good.sum()), len(sel)
+    verdict = "supported" if k == n else "contradicted" if k == 0 else "not supported"
+    worst = sel.loc[sel["min_clearance"].idxmin()]
+    effect = (
+        f"{k} of {n} flights ({sel['problem'].nunique()} scenarios x "
+        f"{sel['spawn'].nunique()} spawn layouts) pass; worst robot clearance "
+        f"{worst['min_clearance']:.3f} ({worst['problem']}), largest centre RMS error "
+        f"{sel['centre_rms_error'].max():.3f}"
+    )
+    return RateClaim(spec, verdict, effect, "every flight must pass (worst case reported)")

@@ -200,17 +200,22 @@ class StudyConfig:
             raise InputError(f"{self.source}: solver label {label!r} is already in the study")
         return replace(self, solvers=(*self.solvers, spec))
 
-    def with_overrides(self, *, runs: int | None = None, iterations: int | None = None):
-        """A copy with other runs or iterations (for quick reports and smoke tests)."""
-        new = self
-        if runs is not None:
-            new = replace(new, runs=runs)
+    def with_overrides(
+        self, *, runs: int | None = None, iterations: int | None = None, **params: Any
+    ) -> StudyConfig:
+        """A copy with other runs, iterations or solver parameters (for quick reports and
+        smoke tests); a parameter is set on the solvers that take it, the others keep theirs."""
+        new = self if runs is None else replace(self, runs=runs)
         if iterations is not None:
-            solvers = tuple(
-                replace(s, params=_with(s.params, iterations=iterations)) for s in new.solvers
-            )
-            new = replace(new, solvers=solvers)
-        return new
+            params = {"iterations": iterations, **params}
+        if not params:
+            return new
+        solvers = []
+        for s in new.solvers:
+            takes = {p.name for p in solver_parameters(s.name)}
+            changes = {k: v for k, v in params.items() if k in takes}
+            solvers.append(replace(s, params=_with(s.params, **changes)) if changes else s)
+        return replace(new, solvers=tuple(solvers))
 
 
 def _with(params: tuple[tuple[str, Any], ...], **changes: Any) -> tuple[tuple[str, Any], ...]:

@@ -1,17 +1,26 @@
-"""swarmpath report --quick: every file it links exists, each claim has a verdict, it resumes."""
+"""swarmpath report --quick: every file it links exists, each claim has a verdict, it resumes;
+and the evidence behind a function claim on synthetic stores whose truth is known."""
 
 from __future__ import annotations
 
 import re
 import sqlite3
 
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis._claims import VERDICTS, ClaimSpec
+from analysis._evidence import function_claim, stability_range, tuned_vmax, wilson
 from analysis._report import build_report
 from analysis.cli import main
 
+VERDICT = "|".join([*VERDICTS, "explained by step size", "not robust"])
 
-def _rowids(db):
+
+def _rows(db):
     with sqlite3.connect(db) as con:
-        return con.execute("SELECT rowid, problem, solver, run, fun FROM runs").fetchall()
+        return con.execute("SELECT id, problem, solver, run, fun FROM runs").fetchall()
 
 
 def test_quick_report_then_resume(tmp_path, capsys):
@@ -22,72 +31,97 @@ def test_quick_report_then_resume(tmp_path, capsys):
     text = (out / "README.md").read_text()
     for link in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text):
         assert (out / link).stat().st_size > 5_000, link
-    for name in re.findall(r"`([a-z_]+\.csv)`", text):
+    for name in re.findall(r"`([a-z_-]+\.csv)`", text):
         assert (out / name).exists(), name
-    for csv in ("functions_summary.csv", "functions_comparison.csv", "paths_summary.csv"):
+    for csv in ("paths_summary.csv", "paths_routes.csv", "tracking.csv", "claim_faster.csv"):
         assert (out / csv).exists()
-    assert (out / "tracking.csv").exists()
     claims = text.split("## Claims")[1].split("\n## ")[0]
     rows = [ln for ln in claims.splitlines() if ln.startswith("| ") and "---" not in ln][1:]
     assert len(rows) == 4
     for row in rows:
-        assert re.search(r"\*\*(supported|not supported|mixed)\*\*", row), row
-    assert "cells (hashes" in text and "numpy" in text and "master seed 2026" in text
+        assert re.search(rf"\*\*({VERDICT})\*\*", row), row
+    assert "numpy" in text and "master seed 2026" in text and "docs/model.md" in text
 
-    before = {db.name: _rowids(db) for db in out.glob("*.db")}
+    before = {db.name: _rows(db) for db in out.glob("*.db")}
     again = build_report(out, quick=True, workers=1, progress=False)
     assert all(ran == 0 and skipped > 0 for _, ran, skipped in again.studies)
-    assert {db.name: _rowids(db) for db in out.glob("*.db")} == before
+    assert {db.name: _rows(db) for db in out.glob("*.db")} == before
 
 
-def _synthetic(shift: dict[tuple[str, str], float], runs: int = 12):
-    """runs/history frames where solver s on problem p ends near shift[(p, s)]."""
-    import numpy as np
-    import pandas as pd
-
+def _store(effects: dict[str, float], problems: list[tuple[str, int]], runs: int = 12):
+    """runs/history/cells frames: solver s ends near ``base * effects[s]`` on every problem."""
     rng = np.random.default_rng(0)
-    hist, rows = [], []
-    for (problem, solver), level in shift.items():
-        for r in range(runs):
-            final = level + rng.random()
-            best = final + np.linspace(10.0, 0.0, 11) * (1 + level)
-            hist.append(
-                pd.DataFrame(
-                    {
-                        "problem": problem,
-                        "solver": solver,
-                        "run": r,
-                        "iteration": np.arange(11),
-                        "nfev": 20 * np.arange(1, 12),
-                        "best": best,
-                    }
-                )
+    rows, hist, cells = [], [], []
+    for fn, inst in problems:
+        name = f"{fn}-10d-i{inst}"
+        base = rng.random(runs) + 1.0
+        for solver, factor in effects.items():
+            cells.append(
+                {
+                    "problem": name,
+                    "solver": solver,
+                    "kind": "function",
+                    "config": {"problem": {"kind": "function", "function": fn, "instance": inst}},
+                }
             )
-            rows.append({"problem": problem, "solver": solver, "run": r, "fun": final})
-    return pd.DataFrame(rows).assign(status="ok"), pd.concat(hist, ignore_index=True)
+            for r in range(runs):
+                final = base[r] * factor * (1 + 0.05 * rng.random())
+                nfev = 20 * np.arange(1, 12)
+                best = final * np.geomspace(1e3, 1.0, 11)
+                rows.append({"problem": name, "solver": solver, "run": r, "fun": final})
+                hist.append(pd.DataFrame({"problem": name, "solver": solver, "run": r,
+                                          "nfev": nfev, "best": best}))  # fmt: skip
+    runs_df = pd.DataFrame(rows).assign(status="ok", f_opt=0.0)
+    runs_df["error"] = runs_df["fun"]
+    return runs_df, pd.concat(hist, ignore_index=True), pd.DataFrame(cells)
 
 
-def test_claim_verdicts_follow_the_evidence():
-    from analysis._report import _function_claims
+PROBLEMS = [(fn, i) for fn in ("sphere", "rastrigin") for i in (1, 2, 3, 4)]
 
-    # VPSO far better on the multimodal functions only: both claims hold.
-    levels = {
-        ("sphere-30d", "pso"): 1.0,
-        ("sphere-30d", "vpso"): 1.0,
-        ("rastrigin-30d", "pso"): 5.0,
-        ("rastrigin-30d", "vpso"): 1.0,
-        ("griewank-30d", "pso"): 5.0,
-        ("griewank-30d", "vpso"): 1.0,
-    }
-    claims, _ = _function_claims(*_synthetic(levels))
-    assert claims[1].verdict == "supported", claims[1]
-    # VPSO better only on the unimodal function: "especially for a local minimum" fails,
-    # and PSO is never significantly better, so the speed claim is not "not supported".
-    levels = {k: (5.0 if k == ("sphere-30d", "pso") else 1.0) for k in levels}
-    claims, _ = _function_claims(*_synthetic(levels))
-    assert claims[1].verdict == "not supported", claims[1]
-    assert claims[0].verdict in ("mixed", "not supported")
-    # VPSO worse everywhere: the speed claim is not supported.
-    levels = {k: (5.0 if k[1] == "vpso" else 1.0) for k in levels}
-    claims, _ = _function_claims(*_synthetic(levels))
-    assert claims[0].verdict == "not supported" and claims[1].verdict == "not supported"
+
+def _spec(**kw):
+    base = dict(
+        id="c", text="t", measure="final", treatment="vpso", control="pso",
+        controls=("pso-vmatch",), boundaries=("reflect", "clip"),
+        family=(("instances", (1, 2, 3, 4)),),
+    )  # fmt: skip
+    return ClaimSpec(**(base | kw))
+
+
+def _effects(vpso: float, pso: float = 1.0, vmatch: float = 1.0, clip_vpso: float | None = None):
+    out = {}
+    for mode in ("reflect", "clip"):
+        v = vpso if clip_vpso is None or mode == "reflect" else clip_vpso
+        out |= {f"vpso-{mode}": v, f"pso-{mode}": pso, f"pso-vmatch-{mode}": vmatch}
+    return out
+
+
+def test_function_claim_on_synthetic_stores():
+    # A real effect: VPSO ends 10x lower than PSO and the matched-step PSO, in both modes.
+    fc = function_claim(_spec(), *_store(_effects(0.1), PROBLEMS))
+    assert fc.judgement.verdict == "supported", fc.judgement.reason
+    # A pure step-size effect: the matched-step PSO is as good as VPSO.
+    fc = function_claim(_spec(), *_store(_effects(0.1, vmatch=0.1), PROBLEMS))
+    assert fc.judgement.verdict == "explained by step size", fc.judgement.reason
+    # A boundary artefact: VPSO better only under clip.
+    fc = function_claim(_spec(), *_store(_effects(1.0, clip_vpso=0.1), PROBLEMS))
+    assert fc.judgement.verdict == "not robust", fc.judgement.reason
+    # "Especially": better everywhere by the same factor is not especially on rastrigin.
+    spec = _spec(family=(("functions", ("rastrigin",)),), contrast=(("functions", ("sphere",)),))
+    fc = function_claim(spec, *_store(_effects(0.1), PROBLEMS))
+    assert fc.judgement.verdict == "not supported"
+    d, lo, hi = fc.contrast["reflect"]
+    assert lo <= 0 <= hi
+
+
+def test_tuning_rule_wilson_and_stability():
+    rows = []
+    for p in ("a", "b", "c"):
+        for v, err in ((0.05, 3.0), (0.1, 1.0), (0.2, 2.0)):
+            rows += [{"problem": p, "solver": f"pso-v{v}-reflect", "run": r, "status": "ok",
+                      "error": err + 0.01 * r} for r in range(3)]  # fmt: skip
+    assert tuned_vmax(pd.DataFrame(rows)) == {"reflect": 0.1}
+    lo, hi = wilson(20, 20)
+    assert 0.83 < lo < 0.84 and hi == pytest.approx(1.0)
+    assert stability_range(2.0, 2.0) == (1 / 3, 0.5)
+    assert stability_range(1.49445, 1.49445)[1] > 0.7298  # the constriction setting is stable
