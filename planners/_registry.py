@@ -157,8 +157,7 @@ def register_solver(
     if name in _SOLVERS and not overwrite:
         raise ValueError(f"solver {name!r} is already registered (pass overwrite=True)")
     if description is None:
-        doc = inspect.getdoc(factory) or ""
-        description = doc.strip().splitlines()[0] if doc.strip() else ""
+        description = _summary(factory)
     _SOLVERS[name] = _Entry(factory, description, dict(defaults or {}))
     _resolve.cache_clear()
 
@@ -167,6 +166,12 @@ def unregister_solver(name: str) -> None:
     """Forget a registered solver (tests and interactive sessions); unknown names are ignored."""
     _SOLVERS.pop(name, None)
     _resolve.cache_clear()
+
+
+def _summary(factory: Any) -> str:
+    """The first paragraph of a factory's docstring, on one line."""
+    doc = (inspect.getdoc(factory) or "").strip()
+    return " ".join(doc.split("\n\n")[0].split())
 
 
 def solver_names() -> list[str]:
@@ -248,8 +253,7 @@ def _resolve(name: str) -> tuple[Callable[..., Any], dict[str, Any], str]:
         factory = _import(name)
         if not callable(factory):
             raise InputError(f"solver {shown(name)}: is not a class or factory")
-        doc = (inspect.getdoc(factory) or "").strip()
-        return factory, {}, doc.splitlines()[0] if doc else ""
+        return factory, {}, _summary(factory)
     known = ", ".join(solver_names())
     raise InputError(
         f"unknown solver {shown(name)}; choose from {known}, NAME+ipopt, or package.module:Name"
