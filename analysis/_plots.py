@@ -267,12 +267,7 @@ def ecdf_plot(
     first = first.groupby(level=RUN_KEYS, sort=False).min()
     start, budget = max(float(nfev.min()), 1.0), float(nfev.max())
     for solver, runs in first.groupby(level="solver", sort=False):
-        evals = runs.to_numpy().ravel()
-        reached = np.sort(evals[np.isfinite(evals)])
-        share = np.arange(1, reached.size + 1) / evals.size
-        xs = np.concatenate([[start], reached, [budget]])
-        ys = np.concatenate([[0.0], share, share[-1:] if share.size else [0.0]])
-        ax.step(xs, ys, where="post", label=str(solver))
+        ecdf_step(ax, runs.to_numpy().ravel(), start, budget, str(solver))
     ax.set_xscale("log")
     ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel("function evaluations")
@@ -280,6 +275,17 @@ def ecdf_plot(
     ax.set_title(f"{problem}: {t.size} targets")
     outside_legend(ax, "right")
     return ax
+
+
+def ecdf_step(ax: Axes, evals: np.ndarray, start: float, budget: float, label: str) -> None:
+    """Draw one ECDF: the share of ``evals`` (evaluations to reach a target; ``inf`` for
+    never) at or below each evaluation count, as a step line from ``start`` to ``budget``."""
+    evals = np.asarray(evals, dtype=float)
+    reached = np.sort(evals[np.isfinite(evals)])
+    share = np.arange(1, reached.size + 1) / max(evals.size, 1)
+    xs = np.concatenate([[start], reached, [budget]])
+    ys = np.concatenate([[0.0], share, share[-1:] if share.size else [0.0]])
+    ax.step(xs, ys, where="post", label=label)
 
 
 def box_plot(

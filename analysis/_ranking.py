@@ -415,7 +415,7 @@ def aggregated_ecdf(
         One step line per solver (``ax.lines``, labelled with the solver); the legend
         outside the axes, on the right.
     """
-    from ._plots import outside_legend
+    from ._plots import ecdf_step, outside_legend
 
     first = runtime_ecdf(history, targets_per_problem)
     nfev = pd.to_numeric(history["nfev"], errors="coerce")
@@ -424,12 +424,7 @@ def aggregated_ecdf(
         ax = Figure(figsize=(6.0, 4.0), layout="constrained").subplots()
     n_problems = first["problem"].nunique()
     for solver, rows in first.groupby("solver", sort=True):
-        evals = rows["evaluations"].to_numpy(float)
-        reached = np.sort(evals[np.isfinite(evals)])
-        share = np.arange(1, reached.size + 1) / evals.size
-        xs = np.concatenate([[start], reached, [budget]])
-        ys = np.concatenate([[0.0], share, share[-1:] if share.size else [0.0]])
-        ax.step(xs, ys, where="post", label=str(solver))
+        ecdf_step(ax, rows["evaluations"].to_numpy(float), start, budget, str(solver))
     ax.set_xscale("log")
     ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel("function evaluations")

@@ -152,7 +152,8 @@ def _reset_scaled(
 def apply_bounds(
     X: np.ndarray, V: np.ndarray, lower: np.ndarray, upper: np.ndarray, mode: str
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Bring positions that left the box back into it.
+    """Bring positions that left the box back into it (in place: ``X`` and ``V`` are
+    overwritten and returned).
 
     Modes
     -----
@@ -169,15 +170,18 @@ def apply_bounds(
         points out again and is clipped again (measured: PSO on shifted 30-D Sphere ends
         near 2e3 with ``clip`` against 2e-3 with ``absorb`` or ``reflect``).
     """
-    if mode == "clip":
-        np.maximum(X, lower, out=X)
-        return np.minimum(X, upper, out=X), V
-    below, above = X < lower, X > upper
-    out = below | above
-    if mode == "absorb":
-        return np.clip(X, lower, upper), np.where(out, 0.0, V)
-    X = np.where(below, 2 * lower - X, np.where(above, 2 * upper - X, X))
-    return np.clip(X, lower, upper), np.where(out, -V, V)
+    if mode != "clip":
+        below, above = X < lower, X > upper
+        out = below | above
+        if out.any():  # most iterations have few or none: skip the masked work then
+            if mode == "absorb":
+                V[out] = 0.0
+            else:  # mirror at the bound crossed, reverse that velocity component
+                np.subtract(2 * lower, X, out=X, where=below)
+                np.subtract(2 * upper, X, out=X, where=above)
+                np.negative(V, out=V, where=out)
+    np.maximum(X, lower, out=X)  # clip (reflect: steps longer than the box)
+    return np.minimum(X, upper, out=X), V
 
 
 _PARAMETERS = """\

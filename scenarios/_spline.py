@@ -14,14 +14,37 @@ Per segment ``r(t) = c0 + c1 t + c2 t^2 + c3 t^3`` on ``t in [0, 1]`` with ::
     c0 = P0    c1 = P0'    c2 = -3 P0 + 3 P1 - 2 P0' - P1'    c3 = 2 P0 - 2 P1 + P0' + P1'
 
 
+Length
+------
+``path_length`` integrates the speed ``|r'(t)|`` over every segment. With
+``LENGTH_METHOD = "adaptive"`` (the default) the quadrature is built around the near-cusps
+of each segment: the velocity ``x' + i y'`` is a complex quadratic ``A (t - z1) (t - z2)``,
+so ``|r'(t)| = |A| |t - z1| |t - z2|`` and the only places where the speed can nearly vanish
+(where fixed Gauss-Legendre rules lose accuracy) are the real parts of ``z1``, ``z2``. Each
+segment is cut there into four panels, each graded towards the point next to a root (see
+``_adaptive_panels``); the result is within about 1e-9 relative of an adaptive reference on
+every segment, near-cusps included. ``LENGTH_METHOD = "gauss-legendre-32"`` (or an explicit
+``nodes=``) is the former fixed rule, ``LENGTH_NODES`` Gauss-Legendre nodes per segment,
+which is exact to rounding on smooth paths but can be off by 1e-3 relative on a segment
+whose speed drops to a few percent of its maximum. ``bending_energy`` uses the same panels.
+
 Curvature
 ---------
 Signed curvature ``k = (x' y'' - y' x'') / |r'|^3``. Where the speed is exactly zero the cross
 product vanishes as well and ``k`` is reported as 0 (never NaN); close to such a point it is
 large and finite. ``max_curvature`` samples ``|k|`` densely on every segment and refines the
 best sample of each segment by golden-section search in its two neighbouring sample
-intervals; ``bending_energy`` integrates ``k^2 ds = cross^2 / |r'|^5 dt`` by Gauss-Legendre
-quadrature.
+intervals; ``bending_energy`` integrates ``k^2 ds = cross^2 / |r'|^5 dt`` on the length's
+panels (or by Gauss-Legendre quadrature with the former method).
+
+Batch independence
+------------------
+Every value computed for one path is the same, bit for bit, whatever batch the path is
+evaluated in (alone, in a subset, permuted): the adaptive length and bending energy and the
+map clearance use elementwise operations, reductions in a fixed order and matrix products of
+a fixed shape per path (``_path_rows``), never one product over the whole batch, whose BLAS
+kernels change their summation order with its width. The former Gauss-Legendre rule (and an
+explicit ``nodes=``) keeps its matrix products over the batch, and so its numbers.
 """
 
 from __future__ import annotations
@@ -36,16 +59,27 @@ from planners.validation import InputError
 
 __all__ = ["HERMITE", "segment_coefficients", "evaluate", "path_length", "curvature"]
 __all__ += ["max_curvature", "bending_energy", "map_clearance", "LENGTH_NODES"]
+__all__ += ["LENGTH_METHOD", "LENGTH_METHODS"]
 
 
-#: Gauss-Legendre nodes per segment for ``path_length`` and ``bending_energy``. The speed
+#: Gauss-Legendre nodes per segment of the former length rule (``LENGTH_METHOD =
+#: "gauss-legendre-32"``; also the node count of an explicit ``nodes=``). The speed
 #: ``|r'(t)|`` is the square root of a quartic, analytic on ``[0, 1]`` unless the path nearly
 #: stops, so the error falls geometrically with the node count at a rate set by how much the
 #: speed varies on a segment. Measured against ``scipy.integrate.quad`` on random paths: with
 #: 32 nodes the relative error is below 2e-12 when the speed stays within a factor 3 on every
 #: segment and below 2e-10 within a factor 5; near-cusps (speed under a few percent of its
-#: maximum) can leave 1e-6 and more.
+#: maximum) can leave 1e-6 and more (up to 1e-3 on a segment).
 LENGTH_NODES = 32
+
+#: The quadratures ``LENGTH_METHOD`` may name.
+LENGTH_METHODS = ("gauss-legendre-32", "adaptive")
+#: Quadrature of ``path_length``, ``bending_energy`` and ``_clearance.length_and_clearance``
+#: when no ``nodes`` are given: ``"adaptive"`` (panels cut at the near-cusps, accurate to about
+#: 1e-9 relative on every segment, batch independent) or ``"gauss-legendre-32"`` (the former
+#: rule: ``LENGTH_NODES`` Gauss-Legendre nodes per segment, today's numbers bit for bit). A
+#: module switch, read at every call.
+LENGTH_METHOD = "adaptive"
 
 
 #: Hermite basis to power form: ``C = HERMITE @ [P0, P1, P0', P1']`` (the one copy of it:
@@ -148,21 +182,37 @@ def _check_nodes(nodes: int) -> int:
     return int(nodes)
 
 
-def path_length(K: np.ndarray, T: np.ndarray, nodes: int = LENGTH_NODES) -> np.ndarray:
-    """Length of every path: Gauss-Legendre quadrature of ``|r'(t)|`` on each segment.
+def _length_method(nodes: int | None) -> str:
+    """The quadrature to use: ``"adaptive"`` when no node count is given and the module
+    switch ``LENGTH_METHOD`` says so, else ``"gauss-legendre"``."""
+    if nodes is not None:
+        return "gauss-legendre"
+    if LENGTH_METHOD not in LENGTH_METHODS:
+        choices = ", ".join(LENGTH_METHODS)
+        raise InputError(f"LENGTH_METHOD must be one of {choices}, got {LENGTH_METHOD!r}")
+    return "adaptive" if LENGTH_METHOD == "adaptive" else "gauss-legendre"
+
+
+def path_length(K: np.ndarray, T: np.ndarray, nodes: int | None = None) -> np.ndarray:
+    """Length of every path: quadrature of ``|r'(t)|`` on each segment.
 
     Parameters
     ----------
     K, T : array_like, shape (..., S + 1, 2)
         Knots and tangents.
-    nodes : int
-        Gauss-Legendre nodes per segment (see ``LENGTH_NODES`` for the accuracy).
+    nodes : int, optional
+        Gauss-Legendre nodes per segment (see ``LENGTH_NODES`` for the accuracy). By default
+        the quadrature named by ``LENGTH_METHOD``: the adaptive panels (accurate to about
+        1e-9 relative, near-cusps included) or ``LENGTH_NODES`` Gauss-Legendre nodes.
 
     Returns
     -------
     ndarray, shape (...)
     """
-    nodes = _check_nodes(nodes)
+    if _length_method(nodes) == "adaptive":
+        K, T = _check_path(K, T)
+        return _adaptive_of(K, T, False).reshape(K.shape[:-2])
+    nodes = _check_nodes(LENGTH_NODES if nodes is None else nodes)
     K, T = _check_path(K, T)
     V = _gauss_legendre(nodes)[2] @ _layout(K, T)
     return _length_flat(V, nodes, K.shape[-2] - 1).reshape(K.shape[:-2])
@@ -178,6 +228,200 @@ def _length_flat(V: np.ndarray, nodes: int, S: int) -> np.ndarray:
 def _length_weights(nodes: int, S: int) -> np.ndarray:
     """Gauss-Legendre weight of node ``k`` at row ``k S + s``: weights and sum over segments."""
     return np.repeat(_gauss_legendre(nodes)[1], S)
+
+
+def _length_flat_fixed(V: np.ndarray, nodes: int, S: int) -> np.ndarray:
+    """``_length_flat`` without matrix products: every path's length is summed in one fixed
+    order (nodes, then segments), whatever the batch, so it does not depend on the batch."""
+    speed = V[0] * V[0]
+    speed += V[1] * V[1]
+    np.sqrt(speed, out=speed)
+    speed *= _gauss_legendre(nodes)[1][:, None]
+    per_segment = _sum_rows(speed)  # (S * B,)
+    return _sum_rows(per_segment.reshape(S, -1))
+
+
+def _sum_rows(a: np.ndarray) -> np.ndarray:
+    """``a[0] + a[1] + ...`` (left to right) for ``a`` of shape (m, k), the same bits for
+    every ``k``: ``np.add.reduce`` over the first axis adds rows in order when ``k >= 2``
+    but switches to pairwise summation for a single column, which is then done here."""
+    if a.shape[1] >= 2:
+        return np.add.reduce(a, axis=0)
+    out = a[0].copy()
+    for row in a[1:]:
+        out += row
+    return out
+
+
+# --------------------------------------------------------------------------- adaptive length
+
+#: Nodes per panel of the adaptive length, and the grading of the panel rule: Gauss-Legendre
+#: nodes ``x`` on [0, 1] mapped by ``u = x^p``, crowded at the panel's end next to a root.
+_PANEL_NODES = 24
+_GRADING_POWER = 4
+
+
+@functools.lru_cache(maxsize=1)
+def _panel_rule() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The panel rule: ``weights`` (nodes,) and the rows (nodes, 3) giving ``w(e + h u)`` and
+    ``dw / du`` at the nodes from ``[W0, W1, W2]`` (``w = W0 + W1 u + W2 u^2``).
+
+    ``_PANEL_NODES`` Gauss-Legendre nodes ``x`` on [0, 1] are mapped by ``u = x^p``: near the
+    graded end ``u = 0`` the nodes reach down to ``~ (1 / nodes^2)^p`` (1e-11 here), so a
+    near-zero of the speed at any distance of that end is resolved (an exact zero costs
+    nothing: the integrand is then polynomial in ``x``), and far from it the rule is an
+    ordinary Gauss rule of ``x``. Measured against a fine reference on 3,000 segments whose
+    velocity roots are drawn anywhere near [0, 1] at distances 1e-10 to 2: relative error at
+    most 1.3e-10 per segment.
+    """
+    x, w = np.polynomial.legendre.leggauss(_PANEL_NODES)
+    x, w = (x + 1.0) / 2.0, w / 2.0
+    p = _GRADING_POWER
+    u, weight = x**p, w * p * x ** (p - 1)
+    value = np.stack((np.ones_like(u), u, u * u), axis=1)
+    slope = np.stack((np.zeros_like(u), np.ones_like(u), 2.0 * u), axis=1)
+    return weight, value, slope
+
+
+#: Rows mapping ``[P0, P1, P0', P1']`` to ``A = 3 c3``, ``B = 2 c2`` and ``C = c1``: the
+#: velocity ``w(t) = A t^2 + B t + C`` of a segment (exact small integers).
+_VELOCITY_ROWS = np.array([[6.0, -6.0, 3.0, 3.0], [-6.0, 6.0, -4.0, -2.0], [0.0, 0.0, 1.0, 0.0]])
+
+
+def _aligned_empty(shape: tuple[int, ...]) -> np.ndarray:
+    """An uninitialised float array whose data start on a 64-byte boundary."""
+    size = math.prod(shape)
+    buf = np.empty(size + 8)
+    start = (-buf.ctypes.data % 64) // 8
+    return buf[start : start + size].reshape(shape)
+
+
+def _path_rows(K: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """``X`` (B, 4, 2 S): per path, the rows ``[P0, P1, P0', P1']`` of its segments, columns
+    ``(segment, coordinate)``.
+
+    Matrix products ``M @ X`` are then one product of a fixed shape per path, each starting on
+    a 64-byte boundary (a slice is 64 S bytes): numpy makes the same BLAS call for every path,
+    so a path's rows do not depend on the batch (unlike one product over all the batch, whose
+    kernels and summation order change with its width).
+    """
+    S = K.shape[-2] - 1
+    n_paths = math.prod(K.shape[:-2])
+    Y = np.concatenate((K.reshape(-1, S + 1, 2), T.reshape(-1, S + 1, 2)), axis=1)
+    X = _aligned_empty((n_paths, 4, S, 2))
+    np.take(Y, _segment_index(S), axis=1, out=X)
+    return X.reshape(n_paths, 4, 2 * S)
+
+
+def _velocity_complex(V: np.ndarray) -> np.ndarray:
+    """``A, B, C`` (3, B * S) complex from the per-path rows ``_VELOCITY_ROWS @ X`` (B, 3, 2 S);
+    segment ``s`` of path ``b`` at ``b S + s``."""
+    n_paths, _, S2 = V.shape
+    W = np.ascontiguousarray(V.transpose(1, 0, 2)).view(complex)
+    return W.reshape(3, n_paths * (S2 // 2))
+
+
+def _adaptive_of(K: np.ndarray, T: np.ndarray, bending: bool) -> np.ndarray:
+    """``_adaptive_integral`` of checked paths ``K, T``: per path (flat batch)."""
+    ABC = _velocity_complex(np.matmul(_VELOCITY_ROWS, _path_rows(K, T)))
+    return _adaptive_integral(ABC, K.shape[-2] - 1, bending)
+
+
+def _adaptive_panels(ABC: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The panels of every segment, from its velocity ``ABC`` (3, N) (``_velocity_complex``).
+
+    The velocity ``w(t) = x' + i y' = A t^2 + B t + C`` (``A = 3 c3``, ``B = 2 c2``,
+    ``C = c1`` as complex numbers) has the roots ``z1, z2`` (stable quadratic formula; a
+    missing root, ``A = 0``, is NaN or infinite and ignored) and ``|r'(t)| = |w(t)|``. With
+    ``a <= b`` the real parts of the roots clipped to [0, 1] and ``m = (a + b) / 2``, the
+    segment is cut into ``[0, a]``, ``[a, m]``, ``[m, b]`` and ``[b, 1]``, each panel
+    ``t = e + h u`` (``u`` in [0, 1]) starting from its end ``e`` next to a root (``e = a``
+    or ``b``, so ``h`` may be negative); the panel rule is graded towards ``e``
+    (``_panel_rule``). An empty panel (``h = 0``) has zero width and contributes nothing.
+
+    Returns
+    -------
+    W : ndarray, complex, shape (3, 4, N)
+        ``w(e + h u) = W[0] + W[1] u + W[2] u^2`` on the four panels of every segment.
+    width : ndarray, shape (4, N)
+        ``|h|``.
+    """
+    A, B, C = ABC
+    n_seg = C.size
+    roots = np.empty((2, n_seg), dtype=complex)
+    s = B * B
+    s -= 4.0 * (A * C)
+    np.sqrt(s, out=s)
+    np.negative(s, out=s, where=(B.conj() * s).real < 0.0)  # |B + s| >= |B - s|
+    q = B + s
+    q *= -0.5
+    np.divide(q, A, out=roots[0])
+    np.divide(C, q, out=roots[1])
+    x = np.fmin(np.fmax(roots.real, 0.0), 1.0)  # NaN -> 0
+    E = np.zeros((4, n_seg), dtype=complex)  # the end e of each panel next to a root
+    np.fmin(x[0], x[1], out=E.real[0])
+    np.fmax(x[0], x[1], out=E.real[2])
+    E[1], E[3] = E[0], E[2]
+    H = np.empty((4, n_seg), dtype=complex)  # e + h is the other end
+    np.add(E[0], E[2], out=H[1])
+    H[1] *= 0.5
+    H[0], H[2], H[3] = 0.0, H[1], 1.0
+    H -= E
+    width = np.abs(H.real)
+    # Taylor expansion of w at e in u: w(e) + h w'(e) u + h^2 A u^2
+    W = np.empty((3, 4, n_seg), dtype=complex)
+    np.multiply(A, E, out=W[2])
+    np.add(W[2], B, out=W[0])
+    np.add(W[0], W[2], out=W[1])  # w'(e) = B + 2 A e
+    W[0] *= E
+    W[0] += C
+    W[1] *= H
+    H *= H
+    np.multiply(A, H, out=W[2])
+    return W, width
+
+
+def _adaptive_integral(ABC: np.ndarray, S: int, bending: bool) -> np.ndarray:
+    """Per path (flat batch): length, or bending energy if ``bending``, of the segments with
+    velocity ``ABC`` (3, B * S) (``_velocity_complex``).
+
+    Every panel of ``_adaptive_panels`` is integrated with ``_panel_rule``: the velocity at
+    the nodes of all the panels of a path is one matrix product of a fixed shape per path
+    (the same BLAS call for every path), then sums run over nodes and panels in a fixed order,
+    so each path's value does not depend on the batch.
+    """
+    n_paths = ABC.shape[1] // S if S else 0
+    with np.errstate(all="ignore"):  # roots at infinity (A = 0), overflow: handled
+        W, width = _adaptive_panels(ABC)
+    weight, value, slope = _panel_rule()
+    if not bending:
+        W *= width  # |h| dt-scaling and the weights go into the product: sum |rows @ W|
+        value = value * weight[:, None]
+    Wp = _aligned_empty((n_paths, 3, 8 * S))  # per path: coefficient, (panel, segment), x / y
+    Wp.view(complex).reshape(n_paths, 3, 4, S)[...] = W.reshape(3, 4, n_paths, S).transpose(
+        2, 0, 1, 3
+    )
+    V = np.matmul(value, Wp).view(complex)  # (B, nodes, 4 S): w at the nodes of every panel
+    if bending:
+        # k^2 ds = (w' x w'')^2 / |w|^5 dt, with d/dt = (1 / h) d/du and dt = |h| du
+        dV = np.matmul(slope, Wp).view(complex)
+        values = (V.conj() * dV).imag
+        values *= values
+        s2 = V.real * V.real
+        s2 += V.imag * V.imag
+        den = s2 * s2
+        den *= np.sqrt(s2)
+        # zero speed forces a zero cross product; the floor turns 0/0 into 0, never NaN
+        np.maximum(den, np.finfo(float).tiny, out=den)
+        values /= den
+        values *= weight[:, None]
+    else:
+        values = np.abs(V)  # hypot: no overflow
+    per_panel = np.add.reduce(values, axis=1)  # over the nodes, in order: (B, 4 S)
+    if bending:
+        width = width.reshape(4, n_paths, S).transpose(1, 0, 2).reshape(n_paths, 4 * S)
+        per_panel = np.divide(per_panel, width, out=np.zeros_like(per_panel), where=width > 0)
+    return np.add.reduce(per_panel, axis=-1)
 
 
 def _cross_speed(C: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -271,18 +515,23 @@ def max_curvature(K: np.ndarray, T: np.ndarray, samples_per_segment: int = 64) -
     return out.reshape(K.shape[:-2])
 
 
-def bending_energy(K: np.ndarray, T: np.ndarray, nodes: int = LENGTH_NODES) -> np.ndarray:
-    """Bending energy ``integral k^2 ds`` of every path by Gauss-Legendre quadrature.
+def bending_energy(K: np.ndarray, T: np.ndarray, nodes: int | None = None) -> np.ndarray:
+    """Bending energy ``integral k^2 ds`` of every path.
 
-    Computed as ``sum over segments of integral cross^2 / |r'|^5 dt`` with ``nodes`` nodes per
-    segment. Paths that nearly stop (a speed close to zero) make the integrand sharply
-    peaked and the quadrature under-resolved, but the result stays finite.
+    Computed as ``sum over segments of integral cross^2 / |r'|^5 dt``: by default
+    (``LENGTH_METHOD = "adaptive"``) on the panels of the adaptive length, whose nodes crowd
+    where the speed nearly vanishes; with ``nodes`` (or the former method) by Gauss-Legendre
+    quadrature with ``nodes`` nodes per segment (``LENGTH_NODES`` by default). Paths that
+    nearly stop make the integrand sharply peaked, but the result stays finite.
 
     Returns
     -------
     ndarray, shape (...)
     """
-    x, w, _ = _gauss_legendre(_check_nodes(nodes))
+    if _length_method(nodes) == "adaptive":
+        K, T = _check_path(K, T)
+        return _adaptive_of(K, T, True).reshape(K.shape[:-2])
+    x, w, _ = _gauss_legendre(_check_nodes(LENGTH_NODES if nodes is None else nodes))
     C = _coefficients(*_check_path(K, T))
     cross, s2 = _cross_speed(C, np.broadcast_to(x, C.shape[:-2] + x.shape))
     integrand = cross * cross / np.maximum(s2 * s2 * np.sqrt(s2), np.finfo(float).tiny)
@@ -362,16 +611,38 @@ def _outside_depth(K: np.ndarray, T: np.ndarray, lower: np.ndarray, upper: np.nd
     """``max(0, -map_clearance)`` per path, cheaply, for knots inside the map (the box
     bounds of the particles): a segment lies in the convex hull of its Bezier control
     points ``P0, P0 + P0'/3, P1 - P1'/3, P1``, so only the coordinates of segments whose
-    inner control points leave the map need the exact check."""
-    p0, p1, t0, t1 = _hermite_parts(K, T)
-    b1, b2 = p0 + t0 / 3.0, p1 - t1 / 3.0
-    hull = np.minimum(np.minimum(b1, b2) - lower, upper - np.maximum(b1, b2))  # (..., S, 2)
-    batch = K.shape[:-2]
-    depth = np.zeros(math.prod(batch))
-    bad = np.nonzero(hull.reshape(-1, *hull.shape[-2:]) < 0)  # (path, segment, coordinate)
-    if bad[0].size:
-        flat = [a.reshape(-1, *a.shape[-2:]) for a in (p0, p1, t0, t1)]
-        coord = bad[-1]
-        margin = _interior_margin(*(a[bad] for a in flat), lower[coord], upper[coord])
-        np.maximum.at(depth, bad[0], -margin)  # knots are inside: ends add nothing
+    inner control points leave the map need the exact check.
+
+    The work runs on the flat knots and tangents (one long contiguous row; the entries that
+    would join two paths are masked), elementwise, so every path's value is independent of
+    the batch."""
+    K, T = np.asarray(K, dtype=float), np.asarray(T, dtype=float)
+    batch, S = K.shape[:-2], K.shape[-2] - 1
+    n_paths = math.prod(batch)
+    depth = np.zeros(n_paths)
+    if not n_paths:
+        return depth.reshape(batch)
+    k, t = K.reshape(-1), T.reshape(-1)  # (n_paths * (2 S + 2),): p0 at j, p1 at j + 2
+    valid, lo, hi = _flat_bounds(
+        S, n_paths, float(lower[0]), float(lower[1]), float(upper[0]), float(upper[1])
+    )
+    b1, b2 = k[:-2] + t[:-2] / 3.0, k[2:] - t[2:] / 3.0
+    hull = np.minimum(np.minimum(b1, b2) - lo, hi - np.maximum(b1, b2))
+    bad = np.flatnonzero((hull < 0) & valid)  # (path, segment, coordinate), in order
+    if bad.size:
+        margin = _interior_margin(k[bad], k[bad + 2], t[bad], t[bad + 2], lo[bad], hi[bad])
+        np.maximum.at(depth, bad // (2 * S + 2), -margin)  # knots are inside: ends add nothing
     return depth.reshape(batch)
+
+
+@functools.lru_cache(maxsize=16)
+def _flat_bounds(S: int, n_paths: int, x0: float, y0: float, x1: float, y1: float):
+    """For ``_outside_depth``: which flat entries start a segment coordinate, and the lower
+    and upper map bound of each (read-only)."""
+    j = np.arange(n_paths * (2 * S + 2) - 2)
+    valid = j % (2 * S + 2) < 2 * S
+    even = j % 2 == 0
+    lo, hi = np.where(even, x0, y0), np.where(even, x1, y1)
+    for a in (valid, lo, hi):
+        a.setflags(write=False)
+    return valid, lo, hi

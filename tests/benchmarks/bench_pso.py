@@ -25,9 +25,21 @@ from scenarios import benchmark
 
 
 def floor_pso(
-    problem, rng, n=20, iters=1000, w0=0.9, w1=0.4, c1=2.0, c2=2.0, vfrac=0.2, reset=False
+    problem,
+    rng,
+    n=20,
+    iters=1000,
+    w0=0.9,
+    w1=0.4,
+    c1=2.0,
+    c2=2.0,
+    vfrac=0.2,
+    reset=False,
+    boundary="reflect",
 ):
-    """The minimal numpy PSO: clamp (or, ``reset=True``, VPSO-reset) velocity, clip positions."""
+    """The minimal numpy PSO: clamp (or, ``reset=True``, VPSO-reset) velocity, then the
+    positions brought back into the box (``clip``, or ``reflect``: mirrored at the bound
+    with that velocity component reversed, as the solvers' default does)."""
     lo, hi = problem.lower, problem.upper
     d = lo.size
     vmax = vfrac * (hi - lo)
@@ -45,7 +57,12 @@ def floor_pso(
             )
         else:
             V = np.clip(V, -vmax, vmax)
-        X = np.clip(X + V, lo, hi)
+        X = X + V
+        if boundary == "reflect":
+            below, above = X < lo, X > hi
+            X = np.where(below, 2 * lo - X, np.where(above, 2 * hi - X, X))
+            V = np.where(below | above, -V, V)
+        X = np.clip(X, lo, hi)
         f = problem.evaluate(X)
         better = f < Pf
         P[better], Pf[better] = X[better], f[better]
@@ -67,23 +84,34 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=7)
     args = ap.parse_args()
     print("one run, 30-D, 20 particles, 1000 iterations (median of --repeats, interleaved)")
-    head = ["problem", "floor ms", "PSO ms", "PSO/floor", "vfloor ms", "VPSO ms", "VPSO/vfloor"]
+    head = ["problem", "boundary", "floor ms", "PSO ms", "PSO/floor", "vfloor ms", "VPSO ms"]
+    head.append("VPSO/vfloor")
     print("".join(f"{h:>12}" for h in head))
     for name in ("sphere", "rastrigin"):
-        f = benchmark(name, 30)
-        # Interleave the three so that machine noise hits each alike.
-        floor, pso, vfloor, vpso = [], [], [], []
-        for k in range(args.repeats):
-            floor.append(_median_time(lambda k=k: floor_pso(f, np.random.default_rng(k)), 1))
-            pso.append(_median_time(lambda k=k: PSO().solve(f, rng=k), 1))
-            vfloor.append(
-                _median_time(lambda k=k: floor_pso(f, np.random.default_rng(k), reset=True), 1)
-            )
-            vpso.append(_median_time(lambda k=k: VPSO().solve(f, rng=k), 1))
-        tf, tp, tvf, tv = (statistics.median(x) for x in (floor, pso, vfloor, vpso))
-        cells = [f.name, f"{tf * 1e3:.1f}", f"{tp * 1e3:.1f}", f"{tp / tf:.2f}"]
-        cells += [f"{tvf * 1e3:.1f}", f"{tv * 1e3:.1f}", f"{tv / tvf:.2f}"]
-        print("".join(f"{c:>12}" for c in cells))
+        for mode in ("reflect", "clip"):
+            f = benchmark(name, 30)
+            # Interleave the four so that machine noise hits each alike.
+            floor, pso, vfloor, vpso = [], [], [], []
+            for k in range(args.repeats):
+                floor.append(
+                    _median_time(
+                        lambda k=k: floor_pso(f, np.random.default_rng(k), boundary=mode), 1
+                    )
+                )
+                pso.append(_median_time(lambda k=k: PSO(boundary=mode).solve(f, rng=k), 1))
+                vfloor.append(
+                    _median_time(
+                        lambda k=k: floor_pso(
+                            f, np.random.default_rng(k), reset=True, boundary=mode
+                        ),
+                        1,
+                    )
+                )
+                vpso.append(_median_time(lambda k=k: VPSO(boundary=mode).solve(f, rng=k), 1))
+            tf, tp, tvf, tv = (statistics.median(x) for x in (floor, pso, vfloor, vpso))
+            cells = [f.name, mode, f"{tf * 1e3:.1f}", f"{tp * 1e3:.1f}", f"{tp / tf:.2f}"]
+            cells += [f"{tvf * 1e3:.1f}", f"{tv * 1e3:.1f}", f"{tv / tvf:.2f}"]
+            print("".join(f"{c:>12}" for c in cells))
 
     print()
     print("30 seeds: 30 separate solve() calls against one solve_many() (median of 3)")

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import hashlib
+import warnings
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.integrate import quad
+from scipy.integrate import IntegrationWarning, quad
 from scipy.optimize import minimize_scalar
 
 from planners.validation import InputError
@@ -22,6 +25,8 @@ from scenarios import (
     sampled_clearance,
     segment_coefficients,
 )
+from scenarios import _clearance as clearance_module
+from scenarios import _spline as spline_module
 from scenarios._clearance import length_and_clearance
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
@@ -395,3 +400,209 @@ def test_cheap_input_checks_keep_their_meaning():
             length_and_clearance(K, T, [[1.0, 2.0]], radii)
     empty = length_and_clearance(K[None][:0], T[None][:0], [[1.0, 2.0]], [0.0])
     assert empty[0].shape == empty[1].shape == (0,)
+
+
+# --------------------------------------------------------------------------- length methods
+
+
+def near_cusp_path(rng, S=3):
+    """A C1 path whose every segment has a root of its velocity next to [0, 1].
+
+    The velocity of a segment is the complex quadratic ``w(t) = A (t - z1) (t - z2)``; ``z1``
+    is drawn at a distance from 1e-12 to 0.3 of the real axis over ``[-0.2, 1.2]`` (exactly on
+    it, a cusp, one time in ten), and ``z2`` follows from the tangent shared with the previous
+    segment. The speed ``|w|`` then drops to a tiny fraction of its maximum in the segment.
+    """
+    K, T = np.zeros((S + 1, 2)), np.zeros((S + 1, 2))
+    w_in = None
+    for i in range(S):
+        y = 0.0 if rng.random() < 0.1 else rng.choice([-1.0, 1.0]) * 10 ** rng.uniform(-12, -0.5)
+        z1 = rng.uniform(-0.2, 1.2) + 1j * y
+        A = 10 ** rng.uniform(0.0, 1.0) * np.exp(2j * np.pi * rng.random())
+        if w_in is None:
+            w_in = A * z1 * (rng.uniform(-0.5, 1.5) + 1j * rng.normal(0.0, 0.5))
+        z2 = w_in / (A * z1)
+        c1, c2, c3 = w_in, -A * (z1 + z2) / 2, A / 3  # w = c1 + 2 c2 t + 3 c3 t^2
+        chord = c1 + c2 + c3
+        T[i] = c1.real, c1.imag
+        K[i + 1] = K[i] + (chord.real, chord.imag)
+        w_in = c1 + 2 * c2 + 3 * c3
+    T[S] = w_in.real, w_in.imag
+    return K, T
+
+
+def random_splines(seed, n, S=3):
+    """``n`` paths: near-cusp ones, random ones with a vanishing or nearly cancelling tangent,
+    and plain random ones, in turn."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        if i % 3 == 0:
+            out.append(near_cusp_path(rng, S))
+            continue
+        K, T = random_path(rng, S=S, spread=1.0, tangent=2.0)
+        if i % 3 == 1:
+            j = int(rng.integers(0, S + 1))
+            T[j] *= 10 ** rng.uniform(-12, -1)  # the path nearly stops at a knot
+            if rng.random() < 0.5:  # P1' nearly cancels P0' against the chord: a near-cusp
+                s = min(j, S - 1)
+                jitter = 1 + 10 ** rng.uniform(-8, -1) * rng.normal()
+                T[s + 1] = -T[s] + 3 * (K[s + 1] - K[s]) * jitter
+        out.append((K, T))
+    return out
+
+
+def quad_length(K, T):
+    """Adaptive reference: ``scipy.integrate.quad`` of the speed per segment.
+
+    The speed can nearly vanish only next to the roots ``z`` of the complex velocity; their
+    real parts ``x`` and the points ``x +- 10^k d`` (``d`` the distance of ``z`` from the
+    segment, k = 0, 1, 2) are given to ``quad`` as break points, without which it can stop
+    early, off by 1e-7, when such a root sits at an end of the segment."""
+    total = 0.0
+    for c in segment_coefficients(K, T):
+        w = 3 * c[3] @ [1, 1j], 2 * c[2] @ [1, 1j], c[1] @ [1, 1j]
+        roots = np.roots(w) if w[0] != 0 else [-w[2] / w[1]] if w[1] != 0 else []
+        points = set()
+        for z in roots:
+            x = float(np.clip(z.real, 0.0, 1.0))
+            d = abs(z - x)
+            points |= {x} | {
+                float(np.clip(x + s * d * 10**k, 0, 1)) for s in (-1, 1) for k in (0, 1, 2)
+            }
+        points = sorted(points - {0.0, 1.0})
+
+        def speed(t, c=c):
+            return float(np.hypot(*(c[1] + 2 * c[2] * t + 3 * c[3] * t * t)))
+
+        total += quad(speed, 0.0, 1.0, epsabs=0.0, epsrel=1e-13, limit=200, points=points)[0]
+    return total
+
+
+def _check_lengths_against_quad(n, seed):
+    splines = random_splines(seed, n)
+    K, T = np.stack([k for k, _ in splines]), np.stack([t for _, t in splines])
+    got = path_length(K, T)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IntegrationWarning)  # roundoff at the cusps
+        ref = np.array([quad_length(k, t) for k, t in splines])
+    np.testing.assert_allclose(got, ref, rtol=1e-9, atol=0)
+    # each path alone gives its value of the batch, bit for bit
+    assert all(path_length(k, t) == g for (k, t), g in zip(splines[:30], got, strict=False))
+    return np.abs(got - ref) / ref
+
+
+def test_adaptive_length_matches_quad_on_near_cusps():
+    _check_lengths_against_quad(90, seed=2024)
+
+
+@pytest.mark.slow
+def test_adaptive_length_matches_quad_on_1000_splines():
+    err = _check_lengths_against_quad(1000, seed=7)
+    assert err.max() <= 1e-9
+
+
+def test_former_rule_misses_near_cusps_and_stays_available(monkeypatch):
+    splines = random_splines(3, 30)
+    K, T = np.stack([k for k, _ in splines]), np.stack([t for _, t in splines])
+    adaptive = path_length(K, T)
+    gl32 = path_length(K, T, nodes=32)
+    monkeypatch.setattr(spline_module, "LENGTH_METHOD", "gauss-legendre-32")
+    np.testing.assert_array_equal(path_length(K, T), gl32)  # the switch selects the old rule
+    assert np.abs(gl32 / adaptive - 1).max() > 1e-7  # ... which is off on near-cusps
+    monkeypatch.setattr(spline_module, "LENGTH_METHOD", "simpson")
+    with pytest.raises(InputError, match="LENGTH_METHOD"):
+        path_length(K, T)
+
+
+def test_batch_independent_switch_is_checked(monkeypatch):
+    K, T = random_path(np.random.default_rng(0))
+    monkeypatch.setattr(clearance_module, "BATCH_INDEPENDENT", "yes")
+    with pytest.raises(InputError, match="BATCH_INDEPENDENT"):
+        clearance(K, T, [[1.0, 2.0]], [0.5])
+
+
+def test_adaptive_length_of_degenerate_segments():
+    K = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 0.0], [2.0, 0.0], [4.0, 0.0]])
+    T = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 0.0], [1.0, 0.0], [3.0, 0.0]])
+    # a line with a stop at a knot, a point, a straight unit-speed segment, a quadratic one
+    assert path_length(K, T) == pytest.approx(4.0, rel=1e-14)
+    assert path_length(K[None] * 1e-150, T[None] * 1e-150)[0] == pytest.approx(4e-150, rel=1e-14)
+    cusp = np.array([[0.0, 0.0], [0.0, 0.0]]), np.array([[3.0, 0.0], [3.0, 0.0]])  # and back
+    assert path_length(*cusp) == pytest.approx(quad_length(*cusp), rel=1e-12)
+
+
+# --------------------------------------------------------------------------- former numbers
+
+# sha256 (first 20 hex digits) of the float64 results computed by the code as it was before
+# the adaptive length and the batch-independent kernels (commit 3529334, on this project's
+# machine: OpenBLAS 0.3.31), with ``reference_inputs``. Setting ``LENGTH_METHOD =
+# "gauss-legendre-32"`` and ``BATCH_INDEPENDENT = False`` must reproduce them bit for bit.
+# (The former kernels' last bits depend on the BLAS library and its kernels: another machine
+# may differ there, which is why the new defaults avoid them.)
+FORMER_DIGESTS = {
+    "evaluate/cluttered/paper": "a4b8bfe0b5b33d9a6017",
+    "evaluate/cluttered/penalty": "a2f1b0bb8c05f9a293f7",
+    "evaluate/corridor/paper": "2224f416d2c8a4171594",
+    "evaluate/corridor/penalty": "fa71f97d7ca4c56c99c6",
+    "evaluate/paper/paper": "25e76c5bf2bc7059f7fd",
+    "evaluate/paper/penalty": "caf2905bdac5f124ed34",
+    "evaluate/single-disk/paper": "3a542640121211142355",
+    "evaluate/single-disk/penalty": "7150deb72ef65a4913bc",
+    "path_length": "228a852d470cf5a45698",
+    "bending_energy": "207129d17c8700986295",
+    "length_and_clearance": "623a9aad49e8786d22a6",
+    "clearance": "ce250d966b3e34b7d47e",
+    "clearance_where": "cf7e57fcfa0361b98079",
+}
+
+
+def _digest(a):
+    a = np.ascontiguousarray(np.asarray(a, dtype="<f8"))
+    return hashlib.sha256(a.tobytes()).hexdigest()[:20]
+
+
+def reference_results():
+    """The digests of ``FORMER_DIGESTS`` for the current code and switches."""
+    from scenarios import SplinePathProblem, list_scenarios, load_scenario
+
+    out = {}
+    for name in list_scenarios():
+        for fitness in ("paper", "penalty"):
+            prob = SplinePathProblem(load_scenario(name), fitness=fitness)
+            X = np.random.default_rng(2024).uniform(prob.lower, prob.upper, (20, prob.dim))
+            X[0] = prob.straight_line()
+            out[f"evaluate/{name}/{fitness}"] = _digest(prob.evaluate(X))
+    rng = np.random.default_rng(7)
+    K = np.linspace([0.0, 0.0], [10.0, 10.0], 6) + rng.normal(0.0, 1.0, (30, 6, 2))
+    T = rng.normal(1.0, 2.0, (30, 6, 2))
+    centers, radii = rng.uniform(0, 10, (6, 2)), rng.uniform(0, 1, 6)
+    out["path_length"] = _digest(path_length(K, T))
+    out["bending_energy"] = _digest(bending_energy(K, T))
+    out["length_and_clearance"] = _digest(
+        np.concatenate(length_and_clearance(K, T, centers, radii))
+    )
+    out["clearance"] = _digest(clearance(K, T, centers, radii, per_obstacle=True))
+    w = clearance_where(K, T, centers, radii)
+    out["clearance_where"] = _digest(np.concatenate([w.value, w.t, w.segment, w.obstacle]))
+    return out
+
+
+def test_former_switches_reproduce_the_former_numbers_bit_for_bit(monkeypatch):
+    monkeypatch.setattr(spline_module, "LENGTH_METHOD", "gauss-legendre-32")
+    monkeypatch.setattr(clearance_module, "BATCH_INDEPENDENT", False)
+    assert reference_results() == FORMER_DIGESTS
+
+
+def test_new_defaults_change_the_numbers_only_slightly():
+    assert spline_module.LENGTH_METHOD == "adaptive" and clearance_module.BATCH_INDEPENDENT
+    rng = np.random.default_rng(7)
+    smooth = [smooth_path(rng) for _ in range(5)]  # where 32 Gauss-Legendre nodes are exact
+    Ks, Ts = np.stack([k for k, _ in smooth]), np.stack([t for _, t in smooth])
+    np.testing.assert_allclose(path_length(Ks, Ts), path_length(Ks, Ts, nodes=32), rtol=1e-11)
+    K, T = random_path(rng, batch=(30,), S=5)
+    centers, radii = rng.uniform(0, 10, (6, 2)), rng.uniform(0, 1, 6)
+    new = clearance(K, T, centers, radii, per_obstacle=True)
+    old = clearance_module._clearance(K, T, centers, radii, True, 8, False)
+    assert isinstance(old, np.ndarray)
+    np.testing.assert_allclose(new, old, rtol=0, atol=1e-12)
