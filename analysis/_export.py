@@ -141,6 +141,66 @@ def _info(algorithm_info: str | Mapping[str, str] | None, solver: str) -> str:
     return str(algorithm_info.get(solver, f"swarmpath {solver}"))
 
 
+def _check_meta(ok: pd.DataFrame) -> None:
+    """Make the runs' ``function_id, dim, instance`` integers (in place) and check that no
+    solver gives one function id two names."""
+    for col in ("function_id", "dim", "instance"):
+        values = pd.to_numeric(ok[col], errors="coerce")
+        if values.isna().any() or (values != values.round()).any():
+            raise InputError(f"runs: {col} must be integers, got {shown(ok[col].tolist())}")
+        ok[col] = values.astype(np.int64)
+    names = ok.groupby(["solver", "function_id"])["function_name"].nunique()
+    if (names > 1).any():
+        solver, fid = names[names > 1].index[0]
+        raise InputError(f"runs: solver {solver!r}, function_id {fid}: more than one name")
+
+
+def _raw_blocks(ok: pd.DataFrame, hist: pd.DataFrame) -> dict[Any, pd.DataFrame]:
+    """Each run's history with ``raw_y`` (best-so-far minus the known ``f_opt``), by run key;
+    the runs get their shift as the column ``ioh_shift`` (in place)."""
+    f_opt = pd.to_numeric(ok["f_opt"], errors="coerce").to_numpy(dtype=float)
+    ok["ioh_shift"] = np.where(np.isfinite(f_opt), f_opt, 0.0)
+    hist = hist.merge(ok[[*RUN_KEYS, "ioh_shift"]], on=RUN_KEYS, how="left")
+    hist["raw_y"] = hist["best"].to_numpy(dtype=float) - hist["ioh_shift"].to_numpy()
+    return {k: g for k, g in hist.groupby(RUN_KEYS, sort=False)}
+
+
+def _run_block(row: Any, g: pd.DataFrame) -> tuple[str, dict[str, Any]]:
+    """One run's ``.dat`` block and its entry in the JSON file's ``runs``."""
+    evals = g["nfev"].to_numpy()
+    y = g["raw_y"].to_numpy(dtype=float)
+    n_evals = pd.to_numeric(getattr(row, "nfev", evals[-1]), errors="coerce")
+    n_evals = int(evals[-1]) if pd.isna(n_evals) else max(int(n_evals), evals[-1])
+    block = _block(evals, y, n_evals)
+    best_y = float(row.fun) - float(row.ioh_shift)
+    hit = np.flatnonzero(y <= best_y)
+    meta = {
+        "instance": int(row.instance),
+        "evals": int(n_evals),
+        "best": {
+            "evals": int(evals[hit[0]] if hit.size else evals[-1]),
+            "y": json_scalar(best_y),
+            "x": _position(getattr(row, "x", None)),
+        },
+    }
+    return block, meta
+
+
+def _write_scenario(
+    folder: Path, rel: str, dim: int, scen: pd.DataFrame, blocks: dict[Any, pd.DataFrame]
+) -> tuple[Path, dict[str, Any]]:
+    """Write the ``.dat`` file of one (solver, function, dimension); its path and its
+    scenario entry in the JSON file."""
+    text, meta_runs = [], []
+    for row in scen.itertuples(index=False):
+        block, meta = _run_block(row, blocks[(row.problem, row.solver, row.run)])
+        text.append(block)
+        meta_runs.append(meta)
+    path = folder / rel
+    path.write_text("".join(text), encoding="utf-8")
+    return path, {"dimension": dim, "path": rel, "runs": meta_runs}
+
+
 def export_ioh(
     runs: pd.DataFrame,
     history: pd.DataFrame,
@@ -183,21 +243,8 @@ def export_ioh(
     ok = _ok_runs(runs, _RUN_COLUMNS + _META_COLUMNS)
     hist = _history(history, ok)
     out = Path(out_dir)
-    for col in ("function_id", "dim", "instance"):
-        values = pd.to_numeric(ok[col], errors="coerce")
-        if values.isna().any() or (values != values.round()).any():
-            raise InputError(f"runs: {col} must be integers, got {shown(ok[col].tolist())}")
-        ok[col] = values.astype(np.int64)
-    names = ok.groupby(["solver", "function_id"])["function_name"].nunique()
-    if (names > 1).any():
-        solver, fid = names[names > 1].index[0]
-        raise InputError(f"runs: solver {solver!r}, function_id {fid}: more than one name")
-
-    f_opt = pd.to_numeric(ok["f_opt"], errors="coerce").to_numpy(dtype=float)
-    ok["ioh_shift"] = np.where(np.isfinite(f_opt), f_opt, 0.0)
-    hist = hist.merge(ok[[*RUN_KEYS, "ioh_shift"]], on=RUN_KEYS, how="left")
-    hist["raw_y"] = hist["best"].to_numpy(dtype=float) - hist["ioh_shift"].to_numpy()
-    blocks = {k: g for k, g in hist.groupby(RUN_KEYS, sort=False)}
+    _check_meta(ok)
+    blocks = _raw_blocks(ok, hist)
 
     written_json: list[Path] = []
     written_dat: list[Path] = []
@@ -210,32 +257,9 @@ def export_ioh(
         scenarios = []
         for dim, scen in cell.groupby("dim", sort=True):
             rel = f"data_{stem}/IOHprofiler_f{fid}_DIM{dim}.dat"
-            text, meta_runs = [], []
-            for row in scen.itertuples(index=False):
-                key = (row.problem, row.solver, row.run)
-                g = blocks[key]
-                evals = g["nfev"].to_numpy()
-                y = g["raw_y"].to_numpy(dtype=float)
-                n_evals = pd.to_numeric(getattr(row, "nfev", evals[-1]), errors="coerce")
-                n_evals = int(evals[-1]) if pd.isna(n_evals) else max(int(n_evals), evals[-1])
-                text.append(_block(evals, y, n_evals))
-                best_y = float(row.fun) - float(row.ioh_shift)
-                hit = np.flatnonzero(y <= best_y)
-                meta_runs.append(
-                    {
-                        "instance": int(row.instance),
-                        "evals": int(n_evals),
-                        "best": {
-                            "evals": int(evals[hit[0]] if hit.size else evals[-1]),
-                            "y": json_scalar(best_y),
-                            "x": _position(getattr(row, "x", None)),
-                        },
-                    }
-                )
-            path = folder / rel
-            path.write_text("".join(text), encoding="utf-8")
+            path, scenario = _write_scenario(folder, rel, int(dim), scen, blocks)
             written_dat.append(path)
-            scenarios.append({"dimension": int(dim), "path": rel, "runs": meta_runs})
+            scenarios.append(scenario)
         meta = {
             "version": IOH_VERSION,
             "suite": suite,

@@ -11,9 +11,10 @@ from typing import Any
 import numpy as np
 
 from planners import InputError, OptimizeResult, make_solver
-from planners.validation import json_scalar
+from planners.validation import json_scalar, shown
 
 __all__ = ["PlanOutcome", "plan", "plan_record", "load_plan", "track", "TRACK_SPEED"]
+__all__ += ["scenario_digest", "MAX_PLAN_BYTES"]
 
 #: Default reference speed along the centre path (map units per second).
 TRACK_SPEED = 1.0
@@ -55,6 +56,7 @@ def plan_record(out: PlanOutcome) -> dict[str, Any]:
     record: dict[str, Any] = {
         "scenario": out.problem.scenario.name,
         "scenario_source": _absolute_source(out.problem.scenario.source),
+        "scenario_digest": scenario_digest(out.problem.scenario),
         "fitness_kind": out.problem.fitness,
         "solver": res.solver,
         "seed": res.seed,
@@ -93,33 +95,49 @@ def _absolute_source(source: str) -> str:
     return str(Path(source).resolve())
 
 
-def load_plan(path: str | Path) -> tuple[Any, np.ndarray]:
-    """Read a plan JSON written by ``swarmpath plan --json``: (problem, particle x).
+#: Largest plan file read (bytes); a plan is a few kilobytes.
+MAX_PLAN_BYTES = 1 << 24
 
-    The scenario is the one the plan names (library name or file, relative paths taken
-    from the JSON file's folder); the plan's start and goal must be the scenario's.
-    """
-    from scenarios import SplinePathProblem, load_scenario
 
-    path = Path(path)
-    where = f"--path {path}"
+def scenario_digest(scenario: Any) -> str:
+    """A short SHA-256 of a scenario's content (its canonical TOML), stored in a plan so
+    that a plan for a since-edited scenario is refused."""
+    import hashlib
+
+    from scenarios import scenario_to_toml
+
+    return hashlib.sha256(scenario_to_toml(scenario).encode()).hexdigest()[:16]
+
+
+def _read_plan(path: Path, where: str) -> dict[str, Any]:
+    """The JSON object of a plan file, or one line saying why not."""
     try:
-        data = json.loads(path.read_text())
+        if path.stat().st_size > MAX_PLAN_BYTES:
+            raise InputError(f"{where}: larger than {MAX_PLAN_BYTES} bytes: not a plan")
+        data = json.loads(path.read_bytes().decode("utf-8-sig"))
     except OSError as exc:
         raise InputError(f"{where}: cannot read ({exc.strerror})") from None
     except UnicodeDecodeError:
         raise InputError(f"{where}: not a text file") from None
     except json.JSONDecodeError as exc:
         raise InputError(f"{where}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    except RecursionError:
+        raise InputError(f"{where}: not a plan (JSON nested too deeply)") from None
+    except ValueError as exc:  # an integer of more digits than Python converts
+        raise InputError(f"{where}: not a plan ({shown(str(exc), 120)})") from None
     if not isinstance(data, dict):
         raise InputError(f"{where}: must hold a JSON object (a plan), got {type(data).__name__}")
-    for key in ("knots", "tangents"):
-        if key not in data:
-            raise InputError(f"{where}: {key}: missing required key")
+    return data
+
+
+def _plan_scenario(data: dict[str, Any], path: Path, where: str) -> Any:
+    """The scenario a plan names, checked against its name and content digest."""
+    from scenarios import load_scenario
+
     source = data.get("scenario_source", data.get("scenario"))
     if not isinstance(source, str) or not source:
         raise InputError(
-            f"{where}: scenario_source: must be a scenario name or file, got {source!r}"
+            f"{where}: scenario_source: must be a scenario name or file, got {shown(source)}"
         )
     if source.startswith("library:"):
         name = source[len("library:") :]
@@ -127,15 +145,53 @@ def load_plan(path: str | Path) -> tuple[Any, np.ndarray]:
         name = str(path.parent / source)  # absolute stays absolute
     else:
         name = source
-    scn = load_scenario(name)
+    try:
+        scn = load_scenario(name)
+    except InputError:
+        raise
+    except (OSError, ValueError) as exc:  # a name the file system refuses (a NUL byte)
+        raise InputError(f"{where}: scenario_source: cannot load {shown(source)} ({exc})") from None
+    named = data.get("scenario", scn.name)
+    if named != scn.name:
+        raise InputError(
+            f"{where}: scenario: {shown(named)} disagrees with scenario_source {shown(source)}, "
+            f"which holds scenario {scn.name!r}"
+        )
+    digest = data.get("scenario_digest")
+    if digest is not None and digest != scenario_digest(scn):
+        raise InputError(
+            f"{where}: scenario {scn.name!r} ({shown(source)}) has changed since the plan was "
+            "made; plan it again"
+        )
+    return scn
+
+
+def load_plan(path: str | Path) -> tuple[Any, np.ndarray]:
+    """Read a plan JSON written by ``swarmpath plan --json``: (problem, particle x).
+
+    The scenario is the one the plan names (library name or file, relative paths taken
+    from the JSON file's folder); it must hold the plan's ``scenario`` and, when the plan
+    records one, have the same content digest (:func:`scenario_digest`). The plan's start
+    and goal must be the scenario's, its knots inside the map and its tangents within the
+    problem's bounds. Every refusal is one :class:`InputError` line.
+    """
+    from scenarios import SplinePathProblem
+
+    path = Path(path)
+    where = f"--path {path}"
+    data = _read_plan(path, where)
+    for key in ("knots", "tangents"):
+        if key not in data:
+            raise InputError(f"{where}: {key}: missing required key")
+    scn = _plan_scenario(data, path, where)
     fitness = data.get("fitness_kind", "paper")
     if not isinstance(fitness, str):
-        raise InputError(f"{where}: fitness_kind: must be a string, got {fitness!r}")
+        raise InputError(f"{where}: fitness_kind: must be a string, got {shown(fitness)}")
     problem = SplinePathProblem(scn, fitness=fitness)
     try:
         K = np.asarray(data["knots"], dtype=float)
         T = np.asarray(data["tangents"], dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"{where}: knots/tangents: must be lists of [x, y]") from None
     want = (scn.n_splines + 1, 2)
     if K.shape != want or T.shape != want or not (np.isfinite(K).all() and np.isfinite(T).all()):
@@ -146,7 +202,24 @@ def load_plan(path: str | Path) -> tuple[Any, np.ndarray]:
                 f"{where}: {key}: must be the scenario's {'start' if k == 0 else 'goal'} "
                 f"{end.tolist()}, got {K[k].tolist()}"
             )
-    return problem, problem.encode(K, T)
+    x = problem.encode(K, T)
+    _check_inside(x, problem, where)
+    return problem, x
+
+
+def _check_inside(x: np.ndarray, problem: Any, where: str) -> None:
+    """Knots in the map and tangents within their bounds (a little rounding allowed)."""
+    slack = 1e-9 * np.maximum(1.0, np.abs(problem.upper - problem.lower))
+    out = np.flatnonzero((x < problem.lower - slack) | (x > problem.upper + slack))
+    if out.size:
+        i = int(out[0])
+        n_inner = 2 * (problem.n_splines - 1)
+        what = f"knots[{i // 2 + 1}]" if i < n_inner else f"tangents[{(i - n_inner) // 2}]"
+        bound = "the map" if i < n_inner else "the tangent bounds"
+        raise InputError(
+            f"{where}: {what}: outside {bound} "
+            f"[{problem.lower[i]:g}, {problem.upper[i]:g}], got {x[i]:g}"
+        )
 
 
 def track(

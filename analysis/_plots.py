@@ -8,7 +8,6 @@ Library code never calls ``plt.show()``.
 
 from __future__ import annotations
 
-import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -25,6 +24,7 @@ from matplotlib.transforms import ScaledTranslation
 
 from planners.validation import InputError
 
+from ._output_paths import unique_slugs
 from ._stats import RUN_KEYS
 
 __all__ = ["box_plot", "convergence_plot", "default_targets", "ecdf_plot", "save_figures"]
@@ -382,10 +382,6 @@ def default_targets(
     return np.quantile(final.to_numpy(float), np.linspace(0, 1, N_TARGETS))
 
 
-def _slug(name: str) -> str:
-    return re.sub(r"[^\w.-]+", "_", name).strip("_") or "problem"
-
-
 def save_figures(
     runs: pd.DataFrame,
     history: pd.DataFrame,
@@ -409,6 +405,7 @@ def save_figures(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
+    slugs = unique_slugs(pd.unique(runs["problem"]))
     for problem in pd.unique(runs["problem"]):
         if not (history["problem"] == problem).any():
             continue  # a problem whose runs all failed before recording history
@@ -419,7 +416,7 @@ def save_figures(
             "box": box_plot(runs, problem),
         }
         for kind, ax in axes.items():
-            path = out / f"{kind}_{_slug(str(problem))}.png"
+            path = out / f"{kind}_{slugs[str(problem)]}.png"
             ax.figure.savefig(path, dpi=dpi)
             paths.append(path)
     return paths

@@ -76,6 +76,60 @@ def _friedman(scores: np.ndarray) -> tuple[float, float]:
     return float(res.statistic), float(res.pvalue)
 
 
+def _complete_medians(rows: pd.DataFrame, metric: str) -> tuple[pd.DataFrame, list[str]]:
+    """Per-problem (rows) and per-solver (columns) medians of ``metric``, restricted to the
+    problems on which every solver has a value, and the problems dropped."""
+    medians = rows.pivot_table(index="problem", columns="solver", values=metric, aggfunc="median")
+    if medians.shape[1] < 2:
+        raise InputError(
+            f"ranking_table: needs at least 2 solvers with finished runs, got "
+            f"{shown(list(medians.columns))}"
+        )
+    complete = medians.notna().all(axis=1)
+    dropped = [str(p) for p in medians.index[~complete]]
+    return medians[complete], dropped
+
+
+def _omnibus(scores: np.ndarray) -> dict[str, Any]:
+    """The omnibus test of ``scores`` (problems x solvers): Friedman's for three solvers or
+    more, the Wilcoxon signed-rank test for two."""
+    n, k = scores.shape
+    if k >= 3:
+        stat, p = _friedman(scores)
+        test = {"name": "friedman", "note": "Friedman chi-square test over problems"}
+    else:
+        stat, p = _wilcoxon(scores[:, 0], scores[:, 1])
+        test = {
+            "name": "wilcoxon",
+            "note": "2 solvers: Wilcoxon signed-rank test over problems (Friedman needs 3)",
+        }
+    test |= {"statistic": stat, "pvalue": p, "n_problems": n, "n_solvers": k}
+    return test
+
+
+def _pairwise(
+    scores: np.ndarray, solvers: list[str], mean_rank: pd.Series, alpha: float
+) -> pd.DataFrame:
+    """Pairwise Wilcoxon signed-rank tests of the solvers (columns of ``scores``) over the
+    problems, Holm-adjusted over all pairs."""
+    pairs = list(combinations(range(scores.shape[1]), 2))
+    tested = [_wilcoxon(scores[:, i], scores[:, j]) for i, j in pairs]
+    pvalues = np.array([t[1] for t in tested], dtype=float)
+    adjusted = holm(pvalues) if pairs else pvalues
+    return pd.DataFrame(
+        {
+            "solver_a": [solvers[i] for i, _ in pairs],
+            "solver_b": [solvers[j] for _, j in pairs],
+            "mean_rank_a": [float(mean_rank.iloc[i]) for i, _ in pairs],
+            "mean_rank_b": [float(mean_rank.iloc[j]) for _, j in pairs],
+            "statistic": [t[0] for t in tested],
+            "pvalue": pvalues,
+            "pvalue_holm": adjusted,
+            "significant": adjusted < alpha,
+        }
+    )
+
+
 def ranking_table(
     runs: pd.DataFrame,
     metric: str = "fun",
@@ -131,16 +185,7 @@ def ranking_table(
     problems. With few problems (fewer than about 10) their p-values are coarse.
     """
     alpha = real(alpha, "ranking_table", "alpha", minimum=0.0, maximum=1.0, strict=True)
-    rows = _finished(runs, metric)
-    medians = rows.pivot_table(index="problem", columns="solver", values=metric, aggfunc="median")
-    if medians.shape[1] < 2:
-        raise InputError(
-            f"ranking_table: needs at least 2 solvers with finished runs, got "
-            f"{shown(list(medians.columns))}"
-        )
-    complete = medians.notna().all(axis=1)
-    dropped = [str(p) for p in medians.index[~complete]]
-    medians = medians[complete]
+    medians, dropped = _complete_medians(_finished(runs, metric), metric)
     solvers = [str(s) for s in medians.columns]
     scores = medians.to_numpy(float) * (1.0 if lower_is_better else -1.0)
     ranks = pd.DataFrame(
@@ -150,35 +195,6 @@ def ranking_table(
     )
     n, k = scores.shape
     mean_rank = ranks.mean(axis=0) if n else pd.Series(np.nan, index=medians.columns)
-
-    if k >= 3:
-        stat, p = _friedman(scores)
-        test = {"name": "friedman", "note": "Friedman chi-square test over problems"}
-    else:
-        stat, p = _wilcoxon(scores[:, 0], scores[:, 1])
-        test = {
-            "name": "wilcoxon",
-            "note": "2 solvers: Wilcoxon signed-rank test over problems (Friedman needs 3)",
-        }
-    test |= {"statistic": stat, "pvalue": p, "n_problems": n, "n_solvers": k}
-
-    pairs = list(combinations(range(k), 2))
-    tested = [_wilcoxon(scores[:, i], scores[:, j]) for i, j in pairs]
-    pvalues = np.array([t[1] for t in tested], dtype=float)
-    adjusted = holm(pvalues) if pairs else pvalues
-    pairwise = pd.DataFrame(
-        {
-            "solver_a": [solvers[i] for i, _ in pairs],
-            "solver_b": [solvers[j] for _, j in pairs],
-            "mean_rank_a": [float(mean_rank.iloc[i]) for i, _ in pairs],
-            "mean_rank_b": [float(mean_rank.iloc[j]) for _, j in pairs],
-            "statistic": [t[0] for t in tested],
-            "pvalue": pvalues,
-            "pvalue_holm": adjusted,
-            "significant": adjusted < alpha,
-        }
-    )
-
     table = pd.DataFrame(
         {
             "solver": solvers,
@@ -191,8 +207,8 @@ def ranking_table(
         "metric": metric,
         "lower_is_better": bool(lower_is_better),
         "alpha": alpha,
-        "test": test,
-        "pairwise": pairwise,
+        "test": _omnibus(scores),
+        "pairwise": _pairwise(scores, solvers, mean_rank, alpha),
         "ranks": ranks,
         "medians": medians,
         "dropped": dropped,
@@ -213,6 +229,73 @@ def _cliques(order: list[str], same: set[frozenset[str]]) -> list[tuple[int, int
         if j > i and not any(a <= i and j <= b for a, b in spans):
             spans.append((i, j))
     return spans
+
+
+def _not_different(pw: pd.DataFrame, alpha: float) -> set[frozenset[str]]:
+    """The pairs of solvers of a ``pairwise`` table whose Holm-adjusted p-value is not
+    below ``alpha``."""
+    return {
+        frozenset((str(a), str(b)))
+        for a, b, q in zip(pw["solver_a"], pw["solver_b"], pw["pvalue_holm"], strict=True)
+        if not q < alpha  # NaN (untestable) counts as not different
+    }
+
+
+def _draw_rank_axis(ax: Axes, lo: float, hi: float, axis_y: float) -> None:
+    """The rank axis from ``lo`` to ``hi`` at height ``axis_y``, a tick per rank."""
+    ax.set_xlim(lo - 0.6, hi + 0.6)
+    ax.hlines(axis_y, lo, hi, color="black", lw=1.2)
+    for r in range(1, int(hi) + 1):
+        ax.vlines(r, axis_y, axis_y + 0.12, color="black", lw=1.0)
+        ax.text(r, axis_y + 0.18, str(r), ha="center", va="bottom", fontsize=9)
+
+
+def _draw_solver_labels(
+    ax: Axes,
+    order: list[str],
+    ranks: np.ndarray,
+    frame: tuple[float, float, float],
+    label_top: float,
+    step: float,
+) -> None:
+    """Each solver's mean rank marked on the axis and labelled, the better half on the left
+    (``frame`` is ``(lo, hi, axis_y)`` of the rank axis)."""
+    lo, hi, axis_y = frame
+    k = len(order)
+    half = (k + 1) // 2
+    for idx, (name, r) in enumerate(zip(order, ranks, strict=True)):
+        left = idx < half
+        level = idx if left else k - 1 - idx
+        y = label_top - step * level
+        x_text = lo - 0.5 if left else hi + 0.5
+        ax.plot([r, r, x_text], [axis_y, y, y], color="0.25", lw=0.9)
+        ax.plot([r], [axis_y], "o", color="0.25", ms=3)
+        ax.text(
+            x_text + (-0.05 if left else 0.05),
+            y,
+            f"{name} ({r:.2f})",
+            ha="right" if left else "left",
+            va="center",
+            fontsize=9,
+        )
+
+
+def _draw_cd_bars(
+    ax: Axes, ranks: np.ndarray, spans: list[tuple[int, int]], bar_y: list[float], alpha: float
+) -> None:
+    """The thick bars (gid ``"cd-bar"``) joining the solvers not significantly different."""
+    for m, (i, j) in enumerate(spans):
+        ax.plot(
+            [ranks[i] - 0.03, ranks[j] + 0.03],
+            [bar_y[m], bar_y[m]],
+            color="tab:red",
+            lw=3.0,
+            solid_capstyle="round",
+            label=f"not significantly different (Holm-adjusted p >= {alpha:g})"
+            if m == 0
+            else "_nolegend_",
+            gid="cd-bar",
+        )
 
 
 def critical_difference_plot(ranking: pd.DataFrame, ax: Axes | None = None) -> Axes:
@@ -244,13 +327,7 @@ def critical_difference_plot(ranking: pd.DataFrame, ax: Axes | None = None) -> A
     ranks = table["mean_rank"].to_numpy(float)
     k = len(order)
     alpha = float(ranking.attrs.get("alpha", 0.05))
-    pw = ranking.attrs["pairwise"]
-    same = {
-        frozenset((str(a), str(b)))
-        for a, b, q in zip(pw["solver_a"], pw["solver_b"], pw["pvalue_holm"], strict=True)
-        if not q < alpha  # NaN (untestable) counts as not different
-    }
-    spans = _cliques(order, same)
+    spans = _cliques(order, _not_different(ranking.attrs["pairwise"], alpha))
 
     from ._plots import outside_legend
 
@@ -262,42 +339,13 @@ def critical_difference_plot(ranking: pd.DataFrame, ax: Axes | None = None) -> A
             figsize=(6.4, 1.2 + legend + 0.32 * (rows + len(spans))), layout="constrained"
         ).subplots()
     lo, hi = 1.0, float(max(k, 2))
-    ax.set_xlim(lo - 0.6, hi + 0.6)
     axis_y = 0.0
-    ax.hlines(axis_y, lo, hi, color="black", lw=1.2)
-    for r in range(1, int(hi) + 1):
-        ax.vlines(r, axis_y, axis_y + 0.12, color="black", lw=1.0)
-        ax.text(r, axis_y + 0.18, str(r), ha="center", va="bottom", fontsize=9)
+    _draw_rank_axis(ax, lo, hi, axis_y)
     step = 0.35
     bar_y = [-(0.25 + 0.18 * m) for m in range(len(spans))]
     label_top = (bar_y[-1] if bar_y else -0.1) - 0.2
-    for idx, (name, r) in enumerate(zip(order, ranks, strict=True)):
-        left = idx < half
-        level = idx if left else k - 1 - idx
-        y = label_top - step * level
-        x_text = lo - 0.5 if left else hi + 0.5
-        ax.plot([r, r, x_text], [axis_y, y, y], color="0.25", lw=0.9)
-        ax.plot([r], [axis_y], "o", color="0.25", ms=3)
-        ax.text(
-            x_text + (-0.05 if left else 0.05),
-            y,
-            f"{name} ({r:.2f})",
-            ha="right" if left else "left",
-            va="center",
-            fontsize=9,
-        )
-    for m, (i, j) in enumerate(spans):
-        ax.plot(
-            [ranks[i] - 0.03, ranks[j] + 0.03],
-            [bar_y[m], bar_y[m]],
-            color="tab:red",
-            lw=3.0,
-            solid_capstyle="round",
-            label=f"not significantly different (Holm-adjusted p >= {alpha:g})"
-            if m == 0
-            else "_nolegend_",
-            gid="cd-bar",
-        )
+    _draw_solver_labels(ax, order, ranks, (lo, hi, axis_y), label_top, step)
+    _draw_cd_bars(ax, ranks, spans, bar_y, alpha)
     bottom = label_top - step * (rows - 1) - 0.3
     ax.set_ylim(bottom, axis_y + 0.5)
     ax.set_axis_off()

@@ -28,8 +28,8 @@ from typing import Any
 from planners import InputError
 
 from ._evidence import feasible_rate_claim, function_claim, tracking_claim, tuned_vmax
+from ._reading import read_cells, read_history, read_runs, read_tracking
 from ._report_text import Claim, render
-from ._store import read_cells, read_history, read_runs, read_tracking
 from ._study import run_study
 from ._studyfile import StudyConfig, load_study
 

@@ -18,7 +18,7 @@ import pandas as pd
 from planners import make_solver, problem_kind
 from planners.validation import InputError, shown
 
-from ._store import metric_types, read_cells, read_history, read_runs
+from ._reading import metric_types, read_cells, read_history, read_runs
 from ._study import code_fingerprint
 
 __all__ = ["Results", "load_results", "expand_stores", "stale_mask", "suite_metadata"]

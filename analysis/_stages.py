@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ._plan import track
-from ._store import read_runs
+from ._reading import read_runs
 from ._studyfile import StudyConfig
 
 __all__ = ["run_tracking_stage", "spawn_seed", "TRAJECTORY_SAMPLES"]

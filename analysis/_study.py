@@ -28,8 +28,7 @@ import time
 import traceback
 import zlib
 from collections.abc import Callable, Iterator
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
+from contextlib import closing
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -40,8 +39,9 @@ import numpy as np
 from planners import Counted, check_result, problem_kind
 from planners.validation import InputError, json_scalar
 
+from ._executors import MAX_WORKERS, WorkerLost, execute
 from ._store import Store
-from ._studyfile import ProblemSpec, SolverSpec, StudyConfig
+from ._studyfile import MAX_RUNS, ProblemSpec, SolverSpec, StudyConfig
 
 __all__ = ["run_seed", "Task", "plan_tasks", "execute_task", "run_study", "StudyOutcome"]
 __all__ += ["WorkerLost", "code_fingerprint"]
@@ -273,10 +273,6 @@ def _version() -> str:
         return "0+unknown"
 
 
-#: Most worker processes (more than the cores only adds memory and start-up time).
-MAX_WORKERS = 256
-
-
 def default_batch(total_runs: int, runs: int, workers: int) -> int:
     """Runs per task: large for vectorised speed, small enough to feed every worker."""
     return max(1, min(runs, 30, math.ceil(total_runs / (4 * max(1, workers)))))
@@ -328,12 +324,25 @@ def run_study(
         Wait for another study holding the store instead of refusing at once.
     on_task : callable, optional
         Called with the number of runs stored after each task (tests use it).
+
+    Raises
+    ------
+    InputError
+        Bad input (a store that is not one, a changed cell, a Dask address that does not
+        answer), one line.
+    WorkerLost
+        A worker process died or the Dask cluster failed; the finished runs are stored.
+    KeyboardInterrupt
+        Ctrl-C: the workers are stopped at once; the finished runs are stored, the runs
+        in flight are not (running the study again computes them).
     """
     t0 = time.perf_counter()
     if workers is None:
         workers = os.cpu_count() or 1
     if not 1 <= workers <= MAX_WORKERS:
         raise InputError(f"--workers must be between 1 and {MAX_WORKERS}, got {workers}")
+    if not 1 <= config.runs <= MAX_RUNS:  # an override (--runs) is not checked by the file
+        raise InputError(f"runs: must be between 1 and {MAX_RUNS}, got {config.runs}")
     cells = config.cells()
     kinds = {p.name: problem_kind(p.kind) for p in config.problems}
     with Store(db, wait=wait) as store:
@@ -347,28 +356,8 @@ def run_study(
         tasks = plan_tasks(config, done, size)
         todo = sum(len(t.runs) for t in tasks)
         skipped = total - todo
-        failed = ran = 0
-        from tqdm import tqdm
-
-        bar = tqdm(
-            total=total,
-            initial=skipped,
-            unit="run",
-            desc=config.name,
-            disable=not progress,
-            file=sys.stderr,
-            dynamic_ncols=True,
-        )
-        try:
-            for records in _execute(tasks, workers, scheduler):
-                store.write(records)
-                ran += len(records)
-                failed += sum(rec["status"] != "ok" for rec in records)
-                bar.update(len(records))
-                if on_task is not None:
-                    on_task(len(records))
-        finally:
-            bar.close()
+        ran, failed = _drive(store, tasks, total, skipped, config.name, workers, scheduler,
+                             progress, on_task)  # fmt: skip
         tracked = 0
         if config.tracking is not None:
             from ._stages import run_tracking_stage
@@ -379,74 +368,37 @@ def run_study(
     )
 
 
-def _execute(tasks: list[Task], workers: int, scheduler: str | None) -> Iterator[list[dict]]:
-    """Yield each task's records as it finishes, on the chosen executor."""
-    if not tasks:
-        return
-    if scheduler is not None:
-        yield from _execute_dask(tasks, scheduler)
-    elif workers == 1 or len(tasks) == 1:
-        for task in tasks:
-            yield execute_task(task)
-    else:
-        yield from _execute_processes(tasks, workers)
+def _drive(store, tasks, total, skipped, name, workers, scheduler, progress, on_task):
+    """Execute the tasks, store each task's records as they come, show progress; returns
+    ``(runs stored, runs failed)``."""
+    from tqdm import tqdm
 
-
-def _execute_processes(tasks: list[Task], workers: int) -> Iterator[list[dict]]:
-    import multiprocessing
-
-    # spawn: no fork of a process holding threads (tqdm) or an open SQLite file.
-    ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(
-        max_workers=min(workers, len(tasks)),
-        mp_context=ctx,
-        initializer=_watch_parent,
-        initargs=(os.getpid(),),
+    failed = ran = 0
+    bar = tqdm(
+        total=total,
+        initial=skipped,
+        unit="run",
+        desc=name,
+        disable=not progress,
+        file=sys.stderr,
+        dynamic_ncols=True,
     )
+    # closing: an interrupt between two tasks stops the workers now, not at exit.
     try:
-        pending = {pool.submit(execute_task, t) for t in tasks}
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                try:
-                    yield fut.result()
-                except BrokenProcessPool:
-                    raise WorkerLost("a worker process died") from None
+        with closing(_execute(tasks, workers, scheduler)) as results:
+            for records in results:
+                store.write(records)
+                ran += len(records)
+                failed += sum(rec["status"] != "ok" for rec in records)
+                bar.update(len(records))
+                if on_task is not None:
+                    on_task(len(records))
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        bar.close()
+    return ran, failed
 
 
-def _watch_parent(parent: int) -> None:
-    """Worker initializer: exit when the driver dies (even by SIGKILL), not linger orphaned."""
-    import threading
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(0.5)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True, name="swarmpath-parent-watch").start()
-
-
-class WorkerLost(RuntimeError):
-    """A worker process died; the runs finished before are stored."""
-
-
-def _execute_dask(tasks: list[Task], scheduler: str) -> Iterator[list[dict]]:
-    try:
-        from distributed import Client, as_completed
-    except ImportError:
-        raise InputError(
-            "--scheduler needs Dask distributed: pip install 'swarmpath[dask]'"
-        ) from None
-    try:
-        client = Client(scheduler, timeout="10s")
-    except (OSError, TimeoutError, ValueError, TypeError) as exc:
-        reason = " ".join(str(exc).split()) or type(exc).__name__
-        raise InputError(f"--scheduler {scheduler}: cannot connect ({reason})") from None
-    try:
-        futures = client.map(execute_task, tasks, pure=False)
-        for fut in as_completed(futures):
-            yield fut.result()
-    finally:
-        client.close()
+def _execute(tasks: list[Task], workers: int, scheduler: str | None) -> Iterator[list[dict]]:
+    """Yield each task's records as it finishes, on the chosen executor (see
+    :mod:`analysis._executors`: interrupts stop the workers at once)."""
+    return execute(tasks, execute_task, workers, scheduler)

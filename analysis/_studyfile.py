@@ -392,4 +392,6 @@ def load_study(name_or_path: str | Path) -> StudyConfig:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{where}: not valid TOML: {exc}") from None
+    except (ValueError, RecursionError) as exc:  # huge integers, absurd nesting
+        raise InputError(f"{where}: not a study file ({type(exc).__name__})") from None
     return parse_study(data, where, base)

@@ -15,18 +15,17 @@ This package imports nothing from ``scenarios`` or ``analysis``.
 from ._baselines import RandomSearch
 from ._cmaes import CMAES
 from ._contract import Counted, check_result
-from ._kinds import Metric, ProblemKind
-from ._polish import Polish, Polishable, Polished
-from ._problem import Problem, check_problem, resolve_rng
-from ._pso import (
+from ._kernels import (
     BOUNDARY_MODES,
-    PSO,
-    VPSO,
     apply_bounds,
     clamp_velocity,
     reset_velocity,
     velocity_update,
 )
+from ._kinds import Metric, ProblemKind
+from ._polish import Polish, Polishable, Polished
+from ._problem import Problem, check_problem, resolve_rng
+from ._pso import PSO, VPSO
 from ._registry import (
     Parameter,
     Solver,

@@ -36,6 +36,33 @@ from planners.validation import InputError
 __all__ = ["ShortestPath", "shortest_path", "scenario_optimum", "polyline_clearance"]
 
 _TWO_PI = 2.0 * np.pi
+#: Most (row, disk) pairs whose temporaries exist at once: the tangent graph of O disks has
+#: ~4 O^2 nodes, each checked against every disk, so it is done in blocks of rows
+#: (~100 MB of temporaries each; 500 disks need ~1 GiB in all, not ~8 GiB at once).
+BLOCK_PAIRS = 1 << 22
+
+
+def _blocks(n_rows: int, n_cols: int) -> list[slice]:
+    """Row slices with at most :data:`BLOCK_PAIRS` (row, column) pairs each."""
+    step = max(1, BLOCK_PAIRS // max(1, n_cols))
+    return [slice(a, min(a + step, n_rows)) for a in range(0, n_rows, step)]
+
+
+def _outside_disks(P: np.ndarray, C: np.ndarray, R: np.ndarray, tol: float) -> np.ndarray:
+    """Which points ``P`` (N, 2) lie outside every open disk (within ``tol``), in blocks."""
+    ok = np.ones(len(P), dtype=bool)
+    for b in _blocks(len(P), len(C)):
+        dx, dy = P[b, 0, None] - C[:, 0], P[b, 1, None] - C[:, 1]
+        ok[b] = np.all(np.sqrt(dx * dx + dy * dy) >= R - tol, axis=1)  # = norm, bit for bit
+    return ok
+
+
+def _clear_segments(a: np.ndarray, b: np.ndarray, C: np.ndarray, R: np.ndarray, tol: float):
+    """Which segments ``a -> b`` enter no open disk (within ``tol``), in blocks."""
+    ok = np.ones(len(a), dtype=bool)
+    for s in _blocks(len(a), len(C)):
+        ok[s] = np.all(_segment_disk_distance(a[s], b[s], C) >= R - tol, axis=1)
+    return ok
 
 
 @dataclass(frozen=True)
@@ -248,11 +275,13 @@ def _arcs(circ, ang, valid, phi, alpha, R, tol):
     u, v = idx[keep], idx[nxt[keep]]
     a0, c = a[keep], c[keep]
     sweep = np.mod(a[nxt[keep]] - a0, _TWO_PI)
-    # Distance from each blocker's centre direction to the arc [a0, a0 + sweep].
-    w = np.mod(phi[c] - a0[:, None], _TWO_PI)
-    gap = np.where(w <= sweep[:, None], 0.0, np.minimum(w - sweep[:, None], _TWO_PI - w))
-    blocked = np.any(gap < alpha[c] - tol / R[c][:, None], axis=1)
-    ok = ~blocked
+    # Distance from each blocker's centre direction to the arc [a0, a0 + sweep], in blocks.
+    ok = np.ones(u.size, dtype=bool)
+    for b in _blocks(u.size, phi.shape[1]):
+        w = np.mod(phi[c[b]] - a0[b, None], _TWO_PI)
+        sw = sweep[b, None]
+        gap = np.where(w <= sw, 0.0, np.minimum(w - sw, _TWO_PI - w))
+        ok[b] = ~np.any(gap < alpha[c[b]] - tol / R[c[b]][:, None], axis=1)
     return u[ok], v[ok], a0[ok], sweep[ok], c[ok]
 
 
@@ -427,7 +456,7 @@ def tangent_graph(ends, C, R, lower, upper, tol: float) -> TangentGraph:
 
     valid = np.ones(N, dtype=bool)
     if n_obs:
-        valid &= np.all(np.linalg.norm(P[:, None, :] - C, axis=-1) >= R - tol, axis=1)
+        valid &= _outside_disks(P, C, R, tol)
     if lower is not None:
         valid &= np.all((P >= lower - tol) & (P <= upper + tol), axis=1)
     valid[:2] = True
@@ -442,8 +471,7 @@ def tangent_graph(ends, C, R, lower, upper, tol: float) -> TangentGraph:
     seg_ok = valid[seg_u] & valid[seg_v]
     seg_u, seg_v = seg_u[seg_ok], seg_v[seg_ok]
     if n_obs:
-        dist = _segment_disk_distance(P[seg_u], P[seg_v], C)
-        clear = np.all(dist >= R - tol, axis=1)
+        clear = _clear_segments(P[seg_u], P[seg_v], C, R, tol)
         seg_u, seg_v = seg_u[clear], seg_v[clear]
     seg_w = np.linalg.norm(P[seg_v] - P[seg_u], axis=1)
 

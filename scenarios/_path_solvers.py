@@ -138,7 +138,7 @@ class OMPLPlanner:
         return OptimizeResult(
             x=x, fun=fun, nfev=0, nit=0, history=np.array([fun]), history_nfev=np.array([0]),
             wall_time_s=time.perf_counter() - t0, solver=self.name, problem=str(problem.name),
-            success=bool(ok), message=f"{path.status} in {path.time_s:.3g} s",
+            success=bool(ok), message=path.status,
             seed=seed, solution=path.points,
             extra={"ompl_time_s": path.time_s, "ompl_exact": bool(path.exact)},
         )  # fmt: skip

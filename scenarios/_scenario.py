@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from planners.validation import InputError, integer, real
+from planners.validation import InputError, integer, real, shown
 from planners.validation import check_keys as _check_keys
 from planners.validation import fail as _fail
 
@@ -53,6 +53,8 @@ __all__ = [
 MAX_OBSTACLES = 500
 MAX_SPLINES = 50
 MAX_COORDINATE = 1e6
+#: Longest scenario file read (bytes): MAX_OBSTACLES obstacles take about 30 kB.
+MAX_SCENARIO_BYTES = 1 << 20
 #: generate_scenario: more obstacles on its 10 x 10 map are rarely solvable.
 MAX_GENERATED = 100
 
@@ -298,6 +300,8 @@ def scenario_from_toml(text: str, source: str = "<string>") -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{source}: not valid TOML: {exc}") from None
+    except (ValueError, RecursionError) as exc:  # over 4300 digits; nested too deeply
+        raise InputError(f"{source}: not a scenario ({shown(str(exc), 100)})") from None
     return _from_dict(data, source)
 
 
@@ -328,11 +332,16 @@ def read_scenario_text(source: str) -> str:
                 f"unknown scenario {name!r}; the library has {', '.join(list_scenarios())}"
             )
         return _library().joinpath(f"{name}.toml").read_text(encoding="utf-8")
-    try:
-        return Path(source).read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        reason = exc.strerror if isinstance(exc, OSError) else "not UTF-8 text"
-        raise InputError(f"{source}: cannot read scenario file: {reason}") from None
+    path, reason = Path(source), "bad file name"
+    try:  # not a folder, /dev/zero or a pipe; not a huge file
+        if path.exists() and (not path.is_file() or path.stat().st_size > MAX_SCENARIO_BYTES):
+            reason = f"not a regular file of at most {MAX_SCENARIO_BYTES} bytes"
+        else:
+            return path.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError, ValueError) as exc:  # ValueError: a NUL in the name
+        reason = "not UTF-8 text" if isinstance(exc, UnicodeDecodeError) else reason
+        reason = exc.strerror if isinstance(exc, OSError) else reason
+    raise InputError(f"{source}: cannot read scenario file: {reason}")
 
 
 def load_scenario(name_or_path: str | os.PathLike[str]) -> Scenario:

@@ -19,6 +19,7 @@ import argparse
 import logging
 import os
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 
 from planners import InputError
@@ -96,10 +97,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        The exit status: 0 on success, 2 for bad input, 130 when interrupted, 141 when
-        stdout was closed (a pipe into ``head``). Argparse errors, ``--help`` and
-        ``--version`` exit through :class:`SystemExit` as usual.
+        The exit status: 0 on success; 2 for bad input, a file that cannot be read or
+        written, or a problem too big for the memory (one line on stderr); 130 when
+        interrupted; 141 when stdout was closed (a pipe into ``head``). Argparse errors,
+        ``--help`` and ``--version`` exit through :class:`SystemExit` as usual. Python
+        warnings (numpy's RuntimeWarning) are not shown, except as log records with
+        ``-v``.
     """
+    with warnings.catch_warnings():
+        # A numpy RuntimeWarning (an overflow in a fitness) is not a message for the user
+        # of a command: warnings are shown, as log records, only with -v.
+        warnings.simplefilter("ignore")
+        return _main(argv)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     prog = "swarmpath"
     try:
         parser = build_parser()
@@ -115,6 +127,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             level={0: logging.WARNING, 1: logging.INFO}.get(args.verbose, logging.DEBUG),
             format="%(levelname)s %(name)s: %(message)s",
         )
+        if args.verbose:
+            warnings.simplefilter("default")
+            logging.captureWarnings(True)
         run: Callable[[argparse.Namespace], int] = args.run
         status = run(args)
         sys.stdout.flush()
@@ -128,3 +143,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:
         _silence_stdout()
         return BROKEN_PIPE_STATUS
+    except RecursionError:  # a file nested too deeply for the parser (TOML, JSON)
+        logging.getLogger(__name__).debug("%s failed", prog, exc_info=True)
+        print(f"{prog}: error: input nested too deeply to read", file=sys.stderr)
+        return 2
+    except ValueError as exc:
+        if "integer string conversion" not in str(exc):
+            raise
+        # An integer of more than 4300 digits in a file: Python refuses to convert it.
+        print(f"{prog}: error: a number with too many digits ({one_line(exc)})", file=sys.stderr)
+        return 2
+    except MemoryError as exc:  # a problem too big for this machine (particles x dimension)
+        print(f"{prog}: error: out of memory: {one_line(exc) or 'MemoryError'}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a file that could not be written (a full disk, a read-only folder)
+        logging.getLogger(__name__).debug("%s failed", prog, exc_info=True)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"{prog}: error: {one_line(f'{where}{exc.strerror or exc}')}", file=sys.stderr)
+        return 2
+    finally:
+        logging.captureWarnings(False)

@@ -26,6 +26,8 @@ from typing import Any, NoReturn
 from planners import BOUNDARY_MODES, InputError, solver_parameters
 from planners.validation import shown
 
+from .._executors import MAX_WORKERS as _LIBRARY_MAX_WORKERS
+
 __all__ = [
     "Parser",
     "HelpFormatter",
@@ -58,9 +60,9 @@ __all__ = [
 #: Largest seed accepted on the command line: the seeds the library draws itself
 #: (:func:`planners.resolve_rng`) are 128-bit integers.
 SEED_MAX = 2**128 - 1
-#: Largest number of local worker processes. The library sets no limit, but a process pool
-#: starts its processes at once: ``--workers 10**6`` would exhaust the machine.
-MAX_WORKERS = 1024
+#: Largest number of local worker processes: the library's limit (a process pool starts its
+#: processes at once: ``--workers 10**6`` would exhaust the machine).
+MAX_WORKERS = _LIBRARY_MAX_WORKERS
 
 # What a default_text callable is stored under on an argparse action (see set_default_text).
 _DEFAULT_TEXT = "swarmpath_default_text"

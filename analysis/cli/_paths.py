@@ -7,6 +7,7 @@ import argparse
 import dataclasses
 import inspect
 import math
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -129,10 +130,20 @@ def _number(value: Any) -> float | None:
     return None if value is None or not math.isfinite(value) else float(value)
 
 
-def _print_plan(out: Any) -> None:
+def _print_plan(out: Any, prog: str) -> None:
     m, res = out.metrics, out.result
     gap, optimum = _number(m["optimality_gap"]), _number(m["optimal_length"])
     optimum_text = "none known" if optimum is None else f"{optimum:.4f}"
+    if m["optimal_length"] is not None and math.isinf(m["optimal_length"]):
+        optimum_text = "none: no feasible path"
+        # Not an error: the scenario is valid and the plan is written (feasible: false);
+        # one line says why no solver can make it feasible.
+        print(
+            f"{prog}: warning: no feasible path exists: {out.problem.scenario.name!r} has "
+            "start and goal separated by obstacles (or a wall) inflated by d_safe; the plan "
+            "is the solver's best path, which is NOT feasible",
+            file=sys.stderr,
+        )
     gap_text = "" if gap is None else f", gap {100 * gap:.2f}%"
     print(
         f"{res.solver} on {out.problem.name}: length {m['length']:.4f} "
@@ -154,7 +165,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from .._plan import plan_record
 
     out = _plan_from_args(args)
-    _print_plan(out)
+    _print_plan(out, args.prog)
     if args.json is not None:
         write_json(args.json, plan_record(out))
         print(f"wrote {args.json}")
@@ -167,13 +178,15 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 
 
 def _cmd_track(args: argparse.Namespace) -> int:
-    from planners.tracking import MAX_ROBOTS
+    from planners.tracking import MAX_ROBOTS, MAX_SPEED
 
     from .._plan import load_plan, track
 
     # every check before any planning work
     if args.robots is not None and args.robots > MAX_ROBOTS:
         raise InputError(f"--robots: at most {MAX_ROBOTS}, got {args.robots}")
+    if args.speed is not None and args.speed > MAX_SPEED:
+        raise InputError(f"--speed: at most {MAX_SPEED:g}, got {args.speed:g}")
     tracking = _tracking_params(args)
     if args.path is not None:
         problem, x = load_plan(args.path)
@@ -189,7 +202,7 @@ def _cmd_track(args: argparse.Namespace) -> int:
         raise InputError("give a SCENARIO to plan, or --path PLAN.json")
     else:
         out = _plan_from_args(args)
-        _print_plan(out)
+        _print_plan(out, args.prog)
         problem, x = out.problem, out.result.x
     given = {o.dest: getattr(args, o.dest) for o in _TRACK_OPTIONS if o.field is None}
     given = {k: v for k, v in given.items() if v is not None}
@@ -260,7 +273,9 @@ def add_commands(sub: Any) -> None:
         "plan",
         help="plan a path through an obstacle scenario",
         description="Plan a string of Ferguson splines from start to goal with a solver; "
-        "report its exact length, clearance, feasibility and optimality gap.",
+        "report its exact length, clearance, feasibility and optimality gap. On a scenario "
+        "where no feasible path exists the plan is still made and written (feasible: false), "
+        "with a warning line on stderr and exit status 0.",
     )
     _add_plan_options(p, solver_default=None)
     p.add_argument(

@@ -50,7 +50,7 @@ from ._model import (
     interaction_forces,
     pd_control,
 )
-from ._reference import PathReference, Reference
+from ._reference import MAX_SPEED, PathReference, Reference
 from ._simulate import (
     MAX_ROBOTS,
     MAX_STEPS,
@@ -62,6 +62,7 @@ from ._simulate import (
 
 __all__ = [
     "MAX_ROBOTS",
+    "MAX_SPEED",
     "MAX_STEPS",
     "MAX_TRAJECTORY_BYTES",
     "METHODS",

@@ -10,7 +10,12 @@ import numpy as np
 
 from ..validation import InputError
 
-__all__ = ["PathReference", "Reference", "sample_reference"]
+__all__ = ["PathReference", "Reference", "sample_reference", "MAX_SPEED"]
+
+#: Fastest reference speed (map units per second): robots under PD control cannot follow a
+#: reference that crosses a map in a few steps, and a huge speed only makes the run
+#: meaningless (a duration of zero steps).
+MAX_SPEED = 1e3
 
 
 @runtime_checkable
@@ -88,7 +93,7 @@ class PathReference:
             dropped; a single point (or all points equal) gives a reference that holds
             that point, with ``duration = 0``.
         speed : float, optional
-            Speed along the path, > 0.
+            Speed along the path, ``0 < speed <= MAX_SPEED``.
         total_time : float, optional
             Time to traverse the path, > 0; sets ``speed = length / total_time``.
             Give exactly one of ``speed`` and ``total_time``.
@@ -119,6 +124,11 @@ class PathReference:
         if name == "total_time":
             # A path of zero length holds its point; any positive speed will do.
             value = length / value if length > 0 else 1.0
+        if value > MAX_SPEED:
+            raise InputError(
+                f"PathReference: speed must be <= {MAX_SPEED:g}, got {value:g}"
+                + (f" (length {length:g} in total_time {total_time:g})" if total_time else "")
+            )
         P.setflags(write=False)
         arc.setflags(write=False)
         return cls(points=P, arc=arc, speed=value)

@@ -127,6 +127,11 @@ def _settings(
     t_end = duration + p.settle_time if t_end is None else float(t_end)
     if not (math.isfinite(t_end) and t_end >= 0):
         raise InputError(f"simulate: t_end must be finite and >= 0, got {t_end}")
+    if not t_end / dt <= MAX_STEPS + 1:  # before counting them (a subnormal dt: infinity)
+        raise InputError(
+            f"simulate: {t_end / dt:.3g} steps (t_end {t_end:g} / dt {dt:g}) exceed "
+            f"{MAX_STEPS}; raise the speed or dt"
+        )
     return dt, t_end, duration
 
 

@@ -9,7 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis._store import Store, read_cells, read_history, read_runs
+from analysis._reading import read_cells, read_history, read_runs
+from analysis._store import Store
 from analysis._study import run_study
 from analysis._studyfile import load_study
 from planners import InputError, make_solver

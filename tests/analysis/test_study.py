@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analysis._store import read_history, read_meta, read_runs
+from analysis._reading import read_history, read_meta, read_runs
 from analysis._study import execute_task, plan_tasks, run_seed, run_study
 from analysis._studyfile import load_study
 from analysis.cli import main
@@ -106,7 +106,7 @@ def test_serial_processes_and_dask_agree(tmp_path):
     for other in ("procs.db", "dask.db"):
         pd.testing.assert_frame_equal(serial, _comparable(read_runs(tmp_path / other)))
     h1, h2 = read_history(tmp_path / "serial.db"), read_history(tmp_path / "dask.db")
-    key = ["problem", "solver", "run", "iteration"]
+    key = ["problem", "solver", "run", "point"]
     pd.testing.assert_frame_equal(
         h1.sort_values(key).reset_index(drop=True), h2.sort_values(key).reset_index(drop=True)
     )

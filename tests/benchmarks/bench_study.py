@@ -21,7 +21,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_pso import floor_pso  # noqa: E402
 
-from analysis._store import read_runs  # noqa: E402
+from analysis._reading import read_runs  # noqa: E402
 from analysis._study import run_study  # noqa: E402
 from analysis._studyfile import load_study  # noqa: E402
 from analysis._tables import comparison_table, to_markdown  # noqa: E402

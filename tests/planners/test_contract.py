@@ -44,11 +44,15 @@ SMALL = {
     "popsize": 3,
     "max_iter": 30,  # IPOPT's iterations
     "rounds": 1,
+    "routes": 1,
+    "k": 2,
 }
 USER = "user"
-NAMES = planners.solver_names()
-CASES = [(n, "sphere") for n in [*NAMES, USER]]
-CASES += [(n, "path") for n in NAMES if "+ipopt" in n]
+# PRM* plans in a thread of its own: not reproducible from a seed, by OMPL's design.
+NAMES = [n for n in planners.solver_names() if n != "ompl-prmstar"]
+PATH_ONLY = {n for n in NAMES if n.startswith(("graph", "ompl-"))}  # need a scene
+CASES = [(n, "sphere") for n in [*NAMES, USER] if n not in PATH_ONLY]
+CASES += [(n, "path") for n in NAMES if "+ipopt" in n or n in PATH_ONLY]
 
 
 def _build(name: str):
@@ -83,7 +87,8 @@ def _same(a: OptimizeResult, b: OptimizeResult) -> None:
 def _axis_ok(res: OptimizeResult, problem) -> None:
     axis = res.history_nfev
     assert axis is not None and axis.shape == res.history.shape and axis.size >= 1
-    assert np.all(np.diff(axis) >= 0) and axis[0] >= 1 and axis[-1] == res.nfev
+    assert np.all(np.diff(axis) >= 0) and axis[-1] == res.nfev
+    assert axis[0] >= 1 or res.nfev == 0  # a sampling planner evaluates no fitness
     assert np.all(np.diff(res.history) <= 0)  # the best so far
     assert res.history[-1] == res.fun
     assert res.x.shape == (problem.dim,)

@@ -1,0 +1,316 @@
+"""Where a study's tasks run: in this process, in a local process pool, or on Dask.
+
+Every executor yields each task's records as the task finishes; the driver stores them.
+What happens when things go wrong:
+
+- Ctrl-C (``KeyboardInterrupt`` in the driver): pool workers ignore SIGINT (a Ctrl-C at a
+  terminal reaches the whole process group; the driver alone decides), and the driver
+  terminates them at once, without waiting for the tasks that run; Dask futures are
+  cancelled. The tasks in flight are lost, the stored ones kept.
+- A worker process dies, the Dask scheduler goes away, or a Dask cluster has had no
+  worker for :data:`NO_WORKER_TIMEOUT_S` seconds: :class:`WorkerLost`, one line.
+- A Dask address that does not answer within :data:`CONNECT_TIMEOUT_S` seconds (nothing
+  listening, or something that is not a scheduler): :class:`InputError`, one line.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, CancelledError, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+
+from planners.validation import InputError, shown
+
+__all__ = ["WorkerLost", "execute", "MAX_WORKERS", "CONNECT_TIMEOUT_S", "NO_WORKER_TIMEOUT_S"]
+
+log = logging.getLogger(__name__)
+
+#: Most local worker processes (more than the cores only adds memory and start-up time; a
+#: pool starts its processes at once). The command line's ``--workers`` has the same limit.
+MAX_WORKERS = 256
+#: Seconds a Dask scheduler has to answer the first connection.
+CONNECT_TIMEOUT_S = 10.0
+#: Seconds a Dask study waits with no worker in the cluster before it stops.
+NO_WORKER_TIMEOUT_S = 60.0
+#: Seconds between two looks at a Dask cluster while waiting for results.
+POLL_S = 1.0
+
+
+class WorkerLost(RuntimeError):
+    """A worker process died or the Dask cluster failed; the runs finished before are stored."""
+
+
+def execute(
+    tasks: Sequence[Any], run: Callable[[Any], list[dict]], workers: int, scheduler: str | None
+) -> Iterator[list[dict]]:
+    """Yield ``run(task)`` for every task as it finishes, on the chosen executor.
+
+    Parameters
+    ----------
+    tasks : sequence
+        Picklable tasks.
+    run : callable
+        A module-level function (workers import it by name).
+    workers : int
+        Local processes; 1 (or a single task) runs serially in this process.
+    scheduler : str, optional
+        A Dask ``distributed`` scheduler address; overrides ``workers``.
+    """
+    if not tasks:
+        return
+    if scheduler is not None:
+        yield from _execute_dask(tasks, run, scheduler)
+    elif workers == 1 or len(tasks) == 1:
+        for task in tasks:
+            yield run(task)
+    else:
+        yield from _execute_processes(tasks, run, workers)
+
+
+# ----------------------------------------------------------------------------- processes
+def _execute_processes(tasks: Sequence[Any], run: Callable, workers: int) -> Iterator[list[dict]]:
+    import multiprocessing
+
+    # spawn: no fork of a process holding threads (tqdm) or an open SQLite file.
+    ctx = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(
+        max_workers=min(workers, len(tasks)),
+        mp_context=ctx,
+        initializer=_worker_init,
+        initargs=(os.getpid(),),
+    )
+    done = False
+    try:
+        pending = {pool.submit(run, t) for t in tasks}
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                yield _pool_result(fut)
+        done = True
+    finally:
+        if done:
+            pool.shutdown(wait=True)
+        else:  # interrupted, failed or closed early: stop the workers now, not after their tasks
+            _terminate(pool)
+
+
+def _pool_result(fut: Any) -> list[dict]:
+    """A finished task's records; a dead worker or a task that could not run is one line."""
+    try:
+        return fut.result()
+    except BrokenProcessPool:
+        raise WorkerLost("a worker process died") from None
+    except Exception as exc:  # the task never ran (pickling, import): run() catches the rest
+        log.debug("task failed in a worker process", exc_info=True)
+        raise WorkerLost(f"a task failed in a worker process ({_failure(exc)})") from None
+
+
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool's workers at once (their running tasks are lost) and reap them."""
+    stop = getattr(pool, "terminate_workers", None)  # Python >= 3.14
+    if stop is not None:
+        stop()
+        return
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        p.terminate()
+    for p in processes:
+        p.join(timeout=5)
+        if p.is_alive():  # pragma: no cover - SIGTERM is not ignored by the workers
+            p.kill()
+            p.join(timeout=5)
+
+
+def _worker_init(parent: int) -> None:
+    """Pool worker initializer: ignore SIGINT (the driver handles Ctrl-C and stops the
+    workers), and exit when the driver dies (even by SIGKILL), not linger orphaned."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="swarmpath-parent-watch").start()
+
+
+# ----------------------------------------------------------------------------- Dask
+def _execute_dask(tasks: Sequence[Any], run: Callable, scheduler: str) -> Iterator[list[dict]]:
+    with _quiet_dask():
+        client = _connect(scheduler)
+        futures: list[Any] = []
+        try:
+            futures = client.map(run, list(tasks), pure=False)
+            yield from _dask_results(client, futures, scheduler)
+        finally:
+            try:
+                if futures:
+                    client.cancel(futures)
+            except Exception:  # the scheduler may be gone; closing is enough
+                pass
+            client.close(timeout=5)
+
+
+@contextlib.contextmanager
+def _quiet_dask() -> Iterator[None]:
+    """Dask's own log records (a lost scheduler logs tracebacks) only at debug level: what
+    went wrong is reported as one line (:class:`WorkerLost`)."""
+    if log.isEnabledFor(logging.DEBUG):
+        yield
+        return
+    try:
+        import distributed  # noqa: F401 - its loggers exist once it is imported
+    except ImportError:  # reported by _connect
+        yield
+        return
+
+    names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] == "distributed"]
+    loggers = [logging.getLogger(n) for n in ["distributed", *names]]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        for lg, level in zip(loggers, levels, strict=True):
+            lg.setLevel(level)
+
+
+def _connect(scheduler: str) -> Any:
+    """A Dask client of ``scheduler``, or one line saying why not (within the timeout)."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise InputError(
+            "--scheduler needs Dask distributed: pip install 'swarmpath[dask]'"
+        ) from None
+    where = f"--scheduler {shown(scheduler)}"
+    reason = _probe(scheduler, CONNECT_TIMEOUT_S)
+    if reason is not None:
+        raise InputError(f"{where}: cannot connect ({reason})")
+    try:
+        return Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        raise InputError(f"{where}: cannot connect ({_describe(exc)})") from None
+
+
+def _probe(address: str, seconds: float) -> str | None:
+    """Why a Dask handshake with ``address`` fails within ``seconds``, or None.
+
+    The client's own timeout does not cover a listener that accepts and stays silent;
+    this handshake runs on its own event loop in a thread and is given up on time.
+    """
+    import asyncio
+
+    from distributed.comm import connect
+
+    outcome: dict[str, BaseException | None] = {}
+
+    async def handshake() -> None:
+        comm = await asyncio.wait_for(connect(address, timeout=seconds), seconds)
+        await comm.close()
+
+    def attempt() -> None:
+        try:
+            asyncio.run(handshake())
+            outcome["error"] = None
+        except BaseException as exc:  # reported as the reason
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=attempt, daemon=True, name="swarmpath-dask-probe")
+    thread.start()
+    thread.join(seconds + 2.0)
+    if "error" not in outcome:
+        return f"no answer within {seconds:g} s"
+    exc = outcome["error"]
+    if exc is None:
+        return None
+    if isinstance(exc, TimeoutError | asyncio.TimeoutError):
+        return f"no answer within {seconds:g} s"
+    return _describe(exc)
+
+
+def _dask_results(client: Any, futures: list[Any], scheduler: str) -> Iterator[list[dict]]:
+    """Each future's result as it finishes; :class:`WorkerLost` when the cluster fails."""
+    from distributed import wait as dask_wait
+
+    pending = set(futures)
+    idle_since: float | None = None
+    while pending:
+        try:
+            done, pending = _dask_wait(dask_wait, pending)
+        except (OSError, CancelledError) as exc:
+            raise WorkerLost(f"the Dask scheduler {scheduler} failed ({_cancelled(exc)})") from None
+        for fut in done:
+            yield _dask_result(fut, scheduler)
+        if done or not pending:
+            idle_since = None
+            continue
+        if _n_workers(client, scheduler) > 0:
+            idle_since = None
+        elif idle_since is None:
+            idle_since = time.monotonic()
+        elif time.monotonic() - idle_since > NO_WORKER_TIMEOUT_S:
+            raise WorkerLost(
+                f"the Dask cluster at {scheduler} has had no worker for {NO_WORKER_TIMEOUT_S:g} s"
+            )
+
+
+def _dask_wait(dask_wait: Callable, pending: set) -> tuple[set, set]:
+    """The futures that finished within :data:`POLL_S` seconds, and the others."""
+    try:
+        done, rest = dask_wait(list(pending), timeout=POLL_S, return_when="FIRST_COMPLETED")
+    except TimeoutError:
+        return set(), pending
+    return set(done), set(rest)
+
+
+def _dask_result(fut: Any, scheduler: str) -> list[dict]:
+    """A finished future's records; a cancelled or lost task is :class:`WorkerLost`."""
+    try:
+        return fut.result()
+    except CancelledError as exc:
+        reason = _cancelled(exc)
+        raise WorkerLost(f"the Dask scheduler {scheduler} cancelled a task ({reason})") from None
+    except OSError as exc:
+        raise WorkerLost(f"the Dask scheduler {scheduler} failed ({_describe(exc)})") from None
+    except Exception as exc:  # a worker died, or the task could not run there
+        log.debug("task failed on a Dask worker", exc_info=True)
+        if type(exc).__name__ == "KilledWorker":
+            raise WorkerLost(f"Dask workers died running a task ({_describe(exc)})") from None
+        raise WorkerLost(f"a task failed on a Dask worker ({_failure(exc)})") from None
+
+
+def _n_workers(client: Any, scheduler: str) -> int:
+    """Workers in the cluster now; :class:`WorkerLost` if the scheduler does not answer."""
+    try:
+        try:
+            info = client.scheduler_info(n_workers=-1)
+        except TypeError:  # distributed before 2025: every worker by default
+            info = client.scheduler_info()
+        return len(info.get("workers", {}))
+    except (OSError, TimeoutError, CancelledError) as exc:
+        raise WorkerLost(f"the Dask scheduler {scheduler} failed ({_describe(exc)})") from None
+
+
+def _describe(exc: BaseException) -> str:
+    return " ".join(str(exc).split())[:300] or type(exc).__name__
+
+
+def _cancelled(exc: BaseException) -> str:
+    """Why Dask cancelled futures, without the list of every future's key."""
+    reason = getattr(exc, "reason", None)
+    text = _describe(exc).split(" Futures: [")[0]
+    return f"cancelled: {reason}" if reason and len(text) > 200 else text[:200]
+
+
+def _failure(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {_describe(exc)}"

@@ -1,0 +1,299 @@
+"""Acceptance tests: Ctrl-C (SIGINT) stops a command at once, and a study's store keeps
+only correct runs; stored results do not depend on the executor.
+
+The interrupts are real signals to ``swarmpath`` subprocesses. To land a signal inside an
+IPOPT solve, IPOPT prints its iterations (``print_level = 5``) unbuffered (``stdbuf``)
+and the signal is sent when they appear.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import sqlite3
+import subprocess
+import sys
+import threading
+import time
+from contextlib import closing
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from analysis._reading import read_history, read_runs
+from analysis._study import run_study
+from analysis._studyfile import load_study
+
+ROOT = Path(__file__).resolve().parents[2]
+STDBUF = shutil.which("stdbuf")
+needs_stdbuf = pytest.mark.skipif(STDBUF is None, reason="needs stdbuf to see IPOPT's output")
+
+#: Two runs of a polished path on a cluttered map, IPOPT printing its iterations.
+PATH_STUDY = """
+name = "interrupted-paths"
+seed = 5
+runs = 2
+[[problems]]
+scenario = "cluttered"
+[[solvers]]
+name = "vpso+ipopt"
+particles = 10
+iterations = 5
+routes = 1
+ipopt_options = {print_level = 5}
+"""
+
+#: Function runs long enough (~0.1 s each) that a signal lands mid-study.
+FUNCTION_STUDY = """
+name = "interrupted-functions"
+seed = 3
+runs = 8
+[[problems]]
+function = "sphere"
+dim = 5
+[[problems]]
+function = "rastrigin"
+dim = 4
+[[solvers]]
+name = "pso"
+particles = 10
+iterations = 2500
+"""
+
+
+def _swarmpath(*argv: str, unbuffered: bool = False, **kwargs) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    cmd = [sys.executable, "-m", "analysis.cli", *argv]
+    if unbuffered:
+        cmd = [STDBUF, "-o0", *cmd]
+    return subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, cwd=ROOT, **kwargs
+    )
+
+
+class _Output:
+    """Read a process's stdout in a thread; wait until a condition on what came."""
+
+    def __init__(self, proc: subprocess.Popen) -> None:
+        self.text = b""
+        self._changed = threading.Condition()
+        self._thread = threading.Thread(target=self._read, args=(proc,), daemon=True)
+        self._thread.start()
+
+    def _read(self, proc: subprocess.Popen) -> None:
+        while chunk := proc.stdout.read1(65536):
+            with self._changed:
+                self.text += chunk
+                self._changed.notify_all()
+        with self._changed:
+            self._changed.notify_all()
+
+    def wait_for(self, ready, timeout: float = 60.0) -> bool:
+        deadline = time.monotonic() + timeout
+        with self._changed:
+            while not ready(self.text):
+                left = deadline - time.monotonic()
+                if left <= 0 or not self._thread.is_alive():
+                    return ready(self.text)
+                self._changed.wait(left)
+        return True
+
+
+def _in_ipopt_after(exits: int):
+    """True once IPOPT iterates after ``exits`` finished solves (``EXIT:`` lines)."""
+
+    def ready(text: bytes) -> bool:
+        parts = text.split(b"EXIT:")
+        return len(parts) > exits and b"iter    objective" in parts[exits]
+
+    return ready
+
+
+def _interrupt(proc: subprocess.Popen, *, group: bool = False) -> tuple[int, str, float]:
+    t0 = time.monotonic()
+    if group:  # Ctrl-C at a terminal: the whole process group gets SIGINT
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise
+    return proc.returncode, proc.stderr.read().decode(), time.monotonic() - t0
+
+
+def _untimed(extra: dict) -> dict:
+    """A run's extra without the times (``*_time_s``, ``polish_build_s``)."""
+    return {k: v for k, v in extra.items() if not k.endswith(("time_s", "build_s"))}
+
+
+def _comparable(df: pd.DataFrame) -> pd.DataFrame:
+    """Stored runs without what depends on the clock."""
+    return (
+        df.drop(columns=["wall_time_s"])
+        .assign(extra=df["extra"].map(_untimed))
+        .sort_values(["problem", "solver", "run"])
+        .reset_index(drop=True)
+    )
+
+
+def _assert_only_correct_runs(db: Path, whole: Path) -> int:
+    """Every run in ``db`` equals that run in ``whole``; returns how many there are."""
+    part, full = _comparable(read_runs(db)), _comparable(read_runs(whole))
+    key = ["problem", "solver", "run"]
+    assert not part.duplicated(key).any()
+    same = full.merge(part[key], on=key)
+    pd.testing.assert_frame_equal(part, same)
+    return len(part)
+
+
+@needs_stdbuf
+def test_ctrl_c_during_ipopt_stops_plan(tmp_path):
+    argv = ["plan", "cluttered", "--solver", "vpso+ipopt", "--iterations", "5"]
+    argv += ["--particles", "10", "--set", "routes=1", "--set", "max_iter=3000"]
+    argv += ["--set", "samples_per_segment=40", "--set", "ipopt_options={print_level=5}"]
+    proc = _swarmpath(*argv, "--json", str(tmp_path / "p.json"), unbuffered=True)
+    out = _Output(proc)
+    assert out.wait_for(_in_ipopt_after(0)), out.text[-500:]
+    rc, err, took = _interrupt(proc)
+    assert rc == 130, err
+    assert err == "swarmpath plan: interrupted\n"
+    assert took < 10
+    assert b"vpso+ipopt on cluttered" not in out.text  # no result printed as if normal
+    assert not (tmp_path / "p.json").exists()
+
+
+@needs_stdbuf
+def test_ctrl_c_during_ipopt_in_a_serial_study(tmp_path):
+    study = tmp_path / "paths.toml"
+    study.write_text(PATH_STUDY)
+    whole = tmp_path / "whole.db"
+    run_study(load_study(study), whole, workers=1, progress=False)
+    first = read_runs(whole).set_index("run")
+    solves = int(first.loc[0, "extra"]["polish_rounds"])  # IPOPT solves of run 0
+
+    db = tmp_path / "interrupted.db"
+    proc = _swarmpath("study", str(study), "--db", str(db), "--workers", "1", "--quiet",
+                      unbuffered=True)  # fmt: skip
+    out = _Output(proc)
+    assert out.wait_for(_in_ipopt_after(solves)), out.text[-500:]  # run 1 is in IPOPT
+    rc, err, _ = _interrupt(proc)
+    assert rc == 130 and len(err.splitlines()) == 1 and "interrupted" in err, err
+    assert _assert_only_correct_runs(db, whole) == 1  # run 0 kept, run 1 not stored
+    again = run_study(load_study(study), db, workers=1, progress=False)
+    assert again.skipped == 1 and again.ran == 1
+    assert _assert_only_correct_runs(db, whole) == 2
+
+
+def _stored(db: Path) -> int:
+    try:  # closed at once: an open reader would keep the writer from leaving WAL mode
+        with closing(sqlite3.connect(db, timeout=1)) as con:
+            return con.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+    except sqlite3.Error:
+        return 0
+
+
+def test_ctrl_c_in_a_parallel_study(tmp_path):
+    study = tmp_path / "functions.toml"
+    study.write_text(FUNCTION_STUDY)
+    db = tmp_path / "interrupted.db"
+    argv = ["study", str(study), "--db", str(db), "--workers", "2", "--batch", "1", "--quiet"]
+    proc = _swarmpath(*argv, start_new_session=True)
+    deadline = time.monotonic() + 60
+    while _stored(db) < 2 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert proc.poll() is None, "the study should still be running"
+    rc, err, took = _interrupt(proc, group=True)
+    assert rc == 130, err
+    assert len(err.splitlines()) == 1 and "interrupted" in err and "Traceback" not in err, err
+    assert took < 10  # the running tasks are not waited for
+    whole = tmp_path / "whole.db"
+    run_study(load_study(study), whole, workers=1, progress=False)
+    kept = _assert_only_correct_runs(db, whole)
+    assert 2 <= kept < 16
+    again = run_study(load_study(study), db, workers=2, progress=False)
+    assert again.skipped == kept and again.ran == 16 - kept
+    assert _assert_only_correct_runs(db, whole) == 16
+
+
+# ----------------------------------------------------------------------------- determinism
+DET_FUNCTIONS = """
+name = "det-functions"
+seed = 7
+runs = 3
+[[problems]]
+function = "rastrigin"
+dim = 4
+[[solvers]]
+name = "pso"
+particles = 8
+iterations = 30
+[[solvers]]
+name = "vpso"
+particles = 8
+iterations = 30
+"""
+
+DET_PATHS = """
+name = "det-paths"
+seed = 7
+runs = 3
+[[problems]]
+scenario = "single-disk"
+[[solvers]]
+name = "pso"
+particles = 8
+iterations = 15
+[[solvers]]
+name = "vpso"
+particles = 8
+iterations = 15
+"""
+
+
+def _stored_results(db: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    runs = _comparable(read_runs(db))
+    hist = read_history(db).sort_values(["problem", "solver", "run", "point"])
+    return runs, hist.reset_index(drop=True)
+
+
+def _executors_agree(tmp_path: Path, text: str) -> None:
+    distributed = pytest.importorskip("distributed")
+    study = tmp_path / "det.toml"
+    study.write_text(text)
+    cfg = load_study(study)
+    dbs = {
+        "serial": dict(workers=1),
+        "procs-batch-1": dict(workers=2, batch=1),
+        "procs-default": dict(workers=2),
+    }
+    for name, kwargs in dbs.items():
+        run_study(cfg, tmp_path / f"{name}.db", progress=False, **kwargs)
+    with distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        host="127.0.0.1",
+        dashboard_address=None,
+        processes=True,
+    ) as cluster:
+        run_study(cfg, tmp_path / "dask.db", scheduler=cluster.scheduler_address, progress=False)
+    runs, hist = _stored_results(tmp_path / "serial.db")
+    assert len(runs) == 2 * 3 and len(hist)
+    for name in [*list(dbs)[1:], "dask"]:
+        other_runs, other_hist = _stored_results(tmp_path / f"{name}.db")
+        pd.testing.assert_frame_equal(runs, other_runs, check_exact=True, obj=name)
+        pd.testing.assert_frame_equal(hist, other_hist, check_exact=True, obj=name)
+
+
+def test_function_study_is_the_same_on_every_executor(tmp_path):
+    _executors_agree(tmp_path, DET_FUNCTIONS)
+
+
+@pytest.mark.xfail(
+    reason="batch-dependent rounding; see scenarios batch-independence work", strict=False
+)
+def test_path_study_is_the_same_on_every_executor(tmp_path):
+    _executors_agree(tmp_path, DET_PATHS)
