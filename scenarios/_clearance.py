@@ -1,6 +1,8 @@
 """Exact clearance of Ferguson spline paths from disk obstacles: a certified branch-and-bound.
 
-Paths are knots ``K`` and tangents ``T`` of shape ``(..., S + 1, 2)`` as in ``_spline``.
+Paths are knots ``K`` and tangents ``T`` of shape ``(..., S + 1, 2)`` as in ``_spline``. The
+rows of step 1 (the one matrix product that gives every point) are built in
+``_clearance_rows``.
 
 Exact clearance
 ---------------
@@ -62,9 +64,8 @@ Batch independence
 ------------------
 With ``BATCH_INDEPENDENT`` (the default) a path's clearance is the same, bit for bit, in
 every batch (alone, in a subset, permuted). The matrix product of step 1 is then one product
-of a fixed shape per path (``_rows_fixed``: numpy makes the same BLAS call, on data aligned
-the same way, for every path, where one product over the whole batch changes its kernels
-and summation order with the batch width), and the kernels of steps 2 to 5 are the
+of a fixed shape per path (``_rows_fixed`` of ``_clearance_rows``, the same BLAS call on
+data aligned the same way for every path), and the kernels of steps 2 to 5 are the
 elementwise ``_fixed`` variants of ``_bernstein``: no matrix product or einsum over the
 surviving pieces (whose number depends on the batch), and a Newton iteration whose number
 of steps is decided row by row. Everything else is elementwise or a minimum, exact in any
@@ -73,9 +74,7 @@ order. ``BATCH_INDEPENDENT = False`` restores the former kernels and today's num
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
-from math import comb
 
 import numpy as np
 
@@ -83,7 +82,6 @@ from planners.validation import InputError
 
 from ._bernstein import (
     _HALVES_T,
-    _POW4,
     _bernstein_sq,
     _bernstein_sq_fixed,
     _bezier_norm,
@@ -94,24 +92,18 @@ from ._bernstein import (
     _minimiser_fixed,
     _polygon_root,
 )
+from ._clearance_rows import _rows, _rows_fixed, _tables, _tables_velocity
+from ._length import _adaptive_integral, _adaptive_of, _path_rows, _velocity_complex
 from ._spline import (
-    _VELOCITY_ROWS,
-    HERMITE,
     LENGTH_NODES,
-    _adaptive_integral,
-    _adaptive_of,
     _check_nodes,
     _check_path,
     _coefficients,
     _finite,
-    _gauss_legendre,
-    _layout,
     _length_flat,
     _length_flat_fixed,
     _length_method,
-    _path_rows,
     _power_basis,
-    _velocity_complex,
     path_length,
 )
 
@@ -199,37 +191,6 @@ def sampled_clearance(
     return dist.min(axis=(-2, -1))
 
 
-@functools.lru_cache(maxsize=16)
-def _tables(n: int, nodes: int = 0) -> np.ndarray:
-    """Matrix ``M`` (nodes + 9n, 4): ``M @ X`` maps ``X = [P0, P1, P0', P1']`` to, in order,
-
-    the velocity at each of ``nodes`` Gauss-Legendre nodes (no rows by default), the point at
-    the middle of each piece (n rows), each control point of each piece minus that point (4n,
-    row ``i n + k``), and the control points themselves (4n, row ``4k + i``). Piece ``k`` is
-    ``t in [k/n, (k + 1)/n]``.
-    """
-    to_bernstein = np.array(
-        [[comb(i, j) / comb(3, j) if j <= i else 0.0 for j in range(4)] for i in range(4)]
-    )
-    h = 1.0 / n
-    pieces = []
-    for k in range(n):
-        a = k * h
-        # shift[j, m]: coefficient of u^j in (a + h u)^m, so piece power coefficients in u
-        shift = np.array(
-            [
-                [comb(m, j) * a ** (m - j) * h**j if j <= m else 0.0 for m in range(4)]
-                for j in range(4)
-            ]
-        )
-        pieces.append(to_bernstein @ shift)
-    pieces = np.stack(pieces)  # (n, 4 control points, 4 power coefficients)
-    mids = ((np.arange(n) + 0.5) / n)[:, None] ** _POW4
-    offsets = (pieces - mids[:, None]).transpose(1, 0, 2).reshape(4 * n, 4)
-    rows = np.concatenate((mids, offsets, pieces.reshape(4 * n, 4))) @ HERMITE
-    return np.concatenate((_gauss_legendre(nodes)[2], rows)) if nodes else rows
-
-
 class _Best:
     """Running minimum per key, with where it is attained when ``where`` is set."""
 
@@ -276,35 +237,7 @@ def _clearance_flat(
     _, _, S, nb = Z.shape
     n_obs = radii.size
 
-    # 1. Exact distances from the middle point of every piece: upper bounds. Squared
-    # distances are minimised directly where that is monotone in the clearance (one obstacle
-    # at a time, or equal radii), which saves a square root over the largest array.
-    diff = Z[:, None, :n] - centers.T[:, :, None, None, None]
-    diff *= diff
-    sq = diff[0] + diff[1]  # (n_obs, n, S, nb)
-    squared = per_obstacle or radii.min() == radii.max()
-    work = sq if squared else np.sqrt(sq) - radii[:, None, None, None]
-    if where:
-        axis = 1 if per_obstacle else 0
-        flat = work.reshape(n_obs, n * S, nb) if per_obstacle else work.reshape(-1, nb)
-        g = flat.argmin(axis=axis)  # (n_obs, nb) or (nb,)
-        low = np.take_along_axis(flat, np.expand_dims(g, axis), axis=axis).squeeze(axis)
-    elif per_obstacle:
-        low = work.reshape(n_obs, n * S, nb).min(axis=1)
-    else:  # over obstacles first: long contiguous rows
-        low = np.minimum.reduce(work.reshape(n_obs, -1)).reshape(n * S, nb).min(axis=0)
-    if squared:
-        low = np.sqrt(low) - (radii[:, None] if per_obstacle else radii[0])
-    if where:
-        if per_obstacle:
-            k, seg = np.divmod(g.T.ravel(), S)
-            obst = np.tile(np.arange(n_obs), nb)
-        else:
-            obst, g = np.divmod(g, n * S)
-            k, seg = np.divmod(g, S)
-        best = _Best(low.T.ravel(), seg, (k + 0.5) / n, obst, True)
-    else:
-        best = _Best(low.T.ravel(), None, None, None, False)
+    best, sq, low, squared = _middle_bounds(Z, centers, radii, per_obstacle, n, where)
 
     # Disc lower bounds: a piece lies within `reach` of its middle point (the disc holds its
     # control points), so it may hold the minimum only if that point is nearer than
@@ -361,6 +294,45 @@ def _clearance_flat(
         else:
             np.minimum.at(best.value, key0[src], value)
     return best
+
+
+def _middle_bounds(Z, centers, radii, per_obstacle: bool, n: int, where: bool):
+    """Step 1 of ``_clearance_flat``: the running minimum ``best`` started from the middle
+    points of the pieces, their squared distances ``sq`` (n_obs, n, S, nb), the upper bound
+    ``low`` per path (or per obstacle and path) and whether ``squared`` distances were used."""
+    _, _, S, nb = Z.shape
+    n_obs = radii.size
+
+    # 1. Exact distances from the middle point of every piece: upper bounds. Squared
+    # distances are minimised directly where that is monotone in the clearance (one obstacle
+    # at a time, or equal radii), which saves a square root over the largest array.
+    diff = Z[:, None, :n] - centers.T[:, :, None, None, None]
+    diff *= diff
+    sq = diff[0] + diff[1]  # (n_obs, n, S, nb)
+    squared = per_obstacle or radii.min() == radii.max()
+    work = sq if squared else np.sqrt(sq) - radii[:, None, None, None]
+    if where:
+        axis = 1 if per_obstacle else 0
+        flat = work.reshape(n_obs, n * S, nb) if per_obstacle else work.reshape(-1, nb)
+        g = flat.argmin(axis=axis)  # (n_obs, nb) or (nb,)
+        low = np.take_along_axis(flat, np.expand_dims(g, axis), axis=axis).squeeze(axis)
+    elif per_obstacle:
+        low = work.reshape(n_obs, n * S, nb).min(axis=1)
+    else:  # over obstacles first: long contiguous rows
+        low = np.minimum.reduce(work.reshape(n_obs, -1)).reshape(n * S, nb).min(axis=0)
+    if squared:
+        low = np.sqrt(low) - (radii[:, None] if per_obstacle else radii[0])
+    if where:
+        if per_obstacle:
+            k, seg = np.divmod(g.T.ravel(), S)
+            obst = np.tile(np.arange(n_obs), nb)
+        else:
+            obst, g = np.divmod(g, n * S)
+            k, seg = np.divmod(g, S)
+        best = _Best(low.T.ravel(), seg, (k + 0.5) / n, obst, True)
+    else:
+        best = _Best(low.T.ravel(), None, None, None, False)
+    return best, sq, low, squared
 
 
 def _pending(best: _Best, d, unresolved, key, r) -> np.ndarray:
@@ -429,28 +401,6 @@ def _clearance(K, T, centers, radii, per_obstacle: bool, subintervals: int, wher
         best.t.reshape(shape),
         best.obst.reshape(shape),
     )
-
-
-def _rows(M: np.ndarray, K: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """``M @ X`` for the segments of all paths: shape (2, len(M), S, B)."""
-    S = K.shape[-2] - 1
-    Z = M @ _layout(K, T)
-    return Z.reshape(2, len(M), S, Z.shape[2] // S)
-
-
-def _rows_fixed(M: np.ndarray, K: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """``_rows`` by one matrix product per path, all of the same shape and alignment
-    (``_spline._path_rows``), so that no path's rows depend on the batch."""
-    S = K.shape[-2] - 1
-    X = _path_rows(K, T)
-    Z = np.matmul(M, X)  # (B, len(M), 2 S)
-    return np.ascontiguousarray(Z.reshape(len(X), len(M), S, 2).transpose(3, 1, 2, 0))
-
-
-@functools.lru_cache(maxsize=16)
-def _tables_velocity(n: int) -> np.ndarray:
-    """``_tables(n)`` followed by the rows of the segment velocity (``_VELOCITY_ROWS``)."""
-    return np.concatenate((_tables(n), _VELOCITY_ROWS))
 
 
 def _batch_independent() -> bool:

@@ -150,6 +150,86 @@ def _state_checker(C: np.ndarray, R: np.ndarray, lower, upper, tol: float):
     return is_valid
 
 
+def _options(
+    planner: str, time_limit: float, seed: int, simplify: bool, iterations: int | None
+) -> tuple[float, int, bool, int | None]:
+    """The checked ``time_limit, seed, simplify, iterations`` of :func:`ompl_plan`."""
+    where = "ompl_plan"
+    choice(planner, PLANNERS, where, "planner")
+    limit = real(time_limit, where, "time_limit", minimum=0.0, strict=True, maximum=MAX_TIME)
+    seed = integer(seed, where, "seed", minimum=0, maximum=2**32 - 2)
+    simplify = boolean(simplify, where, "simplify")
+    if iterations is not None:
+        iterations = integer(iterations, where, "iterations", minimum=1)
+        if planner == "prmstar":
+            raise InputError(f"{where}: iterations: not for prmstar (it plans in two threads)")
+    return limit, seed, simplify, iterations
+
+
+def _scene_arrays(scenario: Any) -> tuple[np.ndarray, ...]:
+    """``C, R, lower, upper, start, goal`` of a scenario: the obstacles inflated by
+    ``d_safe`` (those of positive radius), the bounds and the ends."""
+    C = np.asarray(scenario.centers, dtype=float).reshape(-1, 2)
+    R = np.asarray(scenario.radii, dtype=float) + float(scenario.d_safe)
+    keep = R > 0.0
+    C, R = C[keep], R[keep]
+    lower, upper = np.asarray(scenario.lower, float), np.asarray(scenario.upper, float)
+    start, goal = np.asarray(scenario.start, float), np.asarray(scenario.goal, float)
+    return C, R, lower, upper, start, goal
+
+
+def _space_information(
+    base: Any, C: np.ndarray, R: np.ndarray, lower, upper, tol: float
+) -> tuple[Any, Any, Any]:
+    """The set-up ``SpaceInformation`` of the map, its state checker and motion validator."""
+    space = base.RealVectorStateSpace(2)
+    bounds = base.RealVectorBounds(2)
+    for k in range(2):
+        bounds.setLow(k, float(lower[k]))
+        bounds.setHigh(k, float(upper[k]))
+    space.setBounds(bounds)
+    si = base.SpaceInformation(space)
+    is_valid = _state_checker(C, R, lower, upper, tol)
+    si.setStateValidityChecker(is_valid)
+    validator = _segment_validator(base)(si, C, R, lower, upper, tol)
+    si.setMotionValidator(validator)
+    si.setup()
+    return si, is_valid, validator
+
+
+def _end_states(si: Any, is_valid: Any, scenario: Any, points: tuple[np.ndarray, ...]) -> list:
+    """OMPL states of the start and the goal, refused when invalid."""
+    ends = []
+    for p in points:
+        st = si.allocState()
+        st[0], st[1] = float(p[0]), float(p[1])
+        if not is_valid(st):
+            raise InputError(f"ompl_plan: {scenario.name}: start or goal {p.tolist()} is invalid")
+        ends.append(st)
+    return ends
+
+
+def _solve(
+    ss: Any, base: Any, limit: float, iterations: int | None, simplify: bool
+) -> tuple[Any, bool, float]:
+    """Run the planner (and the simplifier): its status, whether solved, and the time."""
+    t0 = time.perf_counter()
+    if iterations is None:
+        status = ss.solve(limit)
+    else:
+        deadline, polls = t0 + limit, [0]
+
+        def stop() -> bool:
+            polls[0] += 1
+            return polls[0] > iterations or time.perf_counter() >= deadline
+
+        status = ss.solve(base.PlannerTerminationCondition(stop))
+    solved = bool(status)
+    if solved and simplify:
+        ss.simplifySolution()
+    return status, solved, time.perf_counter() - t0
+
+
 def ompl_plan(
     scenario: Any,
     planner: str = "bitstar",
@@ -188,22 +268,9 @@ def ompl_plan(
         A bad parameter, or a start or goal that violates the clearance (OMPL would refuse
         it as invalid).
     """
-    where = "ompl_plan"
-    choice(planner, PLANNERS, where, "planner")
-    limit = real(time_limit, where, "time_limit", minimum=0.0, strict=True, maximum=MAX_TIME)
-    seed = integer(seed, where, "seed", minimum=0, maximum=2**32 - 2)
-    simplify = boolean(simplify, where, "simplify")
-    if iterations is not None:
-        iterations = integer(iterations, where, "iterations", minimum=1)
-        if planner == "prmstar":
-            raise InputError(f"{where}: iterations: not for prmstar (it plans in two threads)")
+    limit, seed, simplify, iterations = _options(planner, time_limit, seed, simplify, iterations)
     base, geometric, util = _import_ompl()
-    C = np.asarray(scenario.centers, dtype=float).reshape(-1, 2)
-    R = np.asarray(scenario.radii, dtype=float) + float(scenario.d_safe)
-    keep = R > 0.0
-    C, R = C[keep], R[keep]
-    lower, upper = np.asarray(scenario.lower, float), np.asarray(scenario.upper, float)
-    start, goal = np.asarray(scenario.start, float), np.asarray(scenario.goal, float)
+    C, R, lower, upper, start, goal = _scene_arrays(scenario)
     tol = FEASIBILITY_TOL
 
     previous = util.getLogLevel()
@@ -211,44 +278,13 @@ def ompl_plan(
         util.setLogLevel(util.LOG_NONE)  # silence "generation already started"
         util.RNG.setSeed(seed + 1)
         util.setLogLevel(util.LOG_WARN)
-        space = base.RealVectorStateSpace(2)
-        bounds = base.RealVectorBounds(2)
-        for k in range(2):
-            bounds.setLow(k, float(lower[k]))
-            bounds.setHigh(k, float(upper[k]))
-        space.setBounds(bounds)
-        si = base.SpaceInformation(space)
-        is_valid = _state_checker(C, R, lower, upper, tol)
-        si.setStateValidityChecker(is_valid)
-        validator = _segment_validator(base)(si, C, R, lower, upper, tol)
-        si.setMotionValidator(validator)
-        si.setup()
-        ends = []
-        for p in (start, goal):
-            st = si.allocState()
-            st[0], st[1] = float(p[0]), float(p[1])
-            if not is_valid(st):
-                raise InputError(f"{where}: {scenario.name}: start or goal {p.tolist()} is invalid")
-            ends.append(st)
+        si, is_valid, validator = _space_information(base, C, R, lower, upper, tol)
+        ends = _end_states(si, is_valid, scenario, (start, goal))
         ss = geometric.SimpleSetup(si)
         ss.setStartAndGoalStates(ends[0], ends[1])
         ss.setOptimizationObjective(base.PathLengthOptimizationObjective(si))
         ss.setPlanner(getattr(geometric, PLANNERS[planner])(si))
-        t0 = time.perf_counter()
-        if iterations is None:
-            status = ss.solve(limit)
-        else:
-            deadline, polls = t0 + limit, [0]
-
-            def stop() -> bool:
-                polls[0] += 1
-                return polls[0] > iterations or time.perf_counter() >= deadline
-
-            status = ss.solve(base.PlannerTerminationCondition(stop))
-        solved = bool(status)
-        if solved and simplify:
-            ss.simplifySolution()
-        elapsed = time.perf_counter() - t0
+        status, solved, elapsed = _solve(ss, base, limit, iterations, simplify)
         exact = bool(solved and ss.haveExactSolutionPath())
         if solved:
             states = ss.getSolutionPath().getStates()

@@ -118,7 +118,7 @@ class IpoptSettings:
         Further IPOPT options, e.g. ``(("mu_strategy", "adaptive"),)`` (a dict is accepted).
         IPOPT checks them when the settings are made: an unknown option or a value IPOPT
         refuses is an :class:`InputError`.
-    routes : int, default 4
+    routes : int, default 2
         Route classes to polish: the best particle of each of the ``routes`` best distinct
         route classes among the swarm's personal bests (``planners.Polished``); the
         shortest certified result is kept. 1 polishes the swarm's best only.
@@ -136,7 +136,7 @@ class IpoptSettings:
     keep_inside: bool = True
     tol: float = 1e-9
     ipopt_options: tuple[tuple[str, Any], ...] = ()
-    routes: int = 4
+    routes: int = 2
 
     def __post_init__(self) -> None:
         n = "ipopt"

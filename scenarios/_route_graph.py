@@ -99,6 +99,99 @@ def _trace(graph: Any, edges: list[int], signs: list[bool], arc_step: float) -> 
     return np.vstack(pieces)
 
 
+def _check_route_options(k: Any, arc_step: Any, max_states: Any) -> None:
+    where = "k_shortest_routes"
+    if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
+        raise InputError(f"{where}: k must be an integer >= 1, got {k!r}")
+    if isinstance(max_states, bool) or not isinstance(max_states, int) or max_states < 1:
+        raise InputError(f"{where}: max_states must be an integer >= 1, got {max_states!r}")
+    if not (isinstance(arc_step, int | float) and 0 < arc_step <= 1):
+        raise InputError(f"{where}: arc_step must be in (0, 1], got {arc_step!r}")
+
+
+def _route_scene(scenario: Any, use_bounds: bool) -> tuple[Any, ...] | None:
+    """``s, g, C, R, ends, graph``: the ends, the inflated disks (of positive radius) and
+    their tangent graph; None when an end is infeasible or the graph has no edge."""
+    box = (scenario.lower, scenario.upper) if use_bounds else (None, None)
+    s, g, C_all, r_all, d_safe, lower, upper = _check_inputs(
+        scenario.start, scenario.goal, scenario.centers, scenario.radii, scenario.d_safe, *box
+    )
+    R_all = r_all + d_safe
+    keep = R_all > 0.0
+    C, R = C_all[keep], R_all[keep]
+    scale = max(1.0, float(np.max(np.abs(np.vstack([s, g, C])))), float(np.max(R, initial=0)))
+    tol = 1e-9 * scale
+    ends = np.stack([s, g])
+    if lower is not None and np.any((ends < lower - tol) | (ends > upper + tol)):
+        return None
+    if C.shape[0] and np.any(np.linalg.norm(ends[:, None] - C, axis=-1) < R - tol):
+        return None
+    graph = tangent_graph(ends, C, R, lower, upper, tol)
+    if graph.eu.size == 0:
+        return None
+    return s, g, C, R, ends, graph
+
+
+def _incidence(graph: Any) -> tuple[np.ndarray, ...]:
+    """Incidence lists: edge e leaves eu forwards and ev backwards. ``bounds[n]`` to
+    ``bounds[n + 1]`` index node ``n``'s edges, their direction and far node."""
+    ends_e = np.concatenate([graph.eu, graph.ev])
+    order = np.argsort(ends_e, kind="stable")
+    bounds = np.searchsorted(ends_e[order], np.arange(len(graph.P) + 1))
+    n_e = graph.eu.size
+    inc_edge = order % n_e
+    inc_fwd = order < n_e
+    inc_to = np.where(inc_fwd, graph.ev[inc_edge], graph.eu[inc_edge])
+    return bounds, inc_edge, inc_fwd, inc_to
+
+
+def _class_search(
+    graph: Any, sweeps: np.ndarray, ref: np.ndarray, k: int, max_states: int
+) -> tuple[list[tuple[float, int]], list[int], list[int], list[bool]]:
+    """Dijkstra over (node, winding vector) states from the start (node 0): the ``(cost,
+    state)`` of the first ``k`` classes reaching the goal (node 1), and every state's parent,
+    edge and direction."""
+    bounds, inc_edge, inc_fwd, inc_to = _incidence(graph)
+    # States: node, accumulated sweep vector, parent state, edge and direction taken.
+    s_node, s_theta, s_parent, s_edge, s_fwd = [0], [np.zeros(ref.shape[1])], [-1], [-1], [True]
+    best: dict[tuple[int, bytes], float] = {}
+    settled: set[tuple[int, bytes]] = set()
+    heap = [(0.0, 0)]
+    found: list[tuple[float, int]] = []
+    goal_keys: set[bytes] = set()
+    while heap and len(found) < k and len(settled) < max_states:
+        cost, sid = heapq.heappop(heap)
+        node = s_node[sid]
+        key = (node, np.rint((s_theta[sid] - ref[node]) / _TWO_PI).astype(np.int64).tobytes())
+        if key in settled:
+            continue
+        settled.add(key)
+        if node == 1:
+            if key[1] not in goal_keys:
+                goal_keys.add(key[1])
+                found.append((cost, sid))
+            continue  # a route through the goal is never the shortest of its class
+        lo, hi = bounds[node], bounds[node + 1]
+        if lo == hi:
+            continue
+        e, fwd, to = inc_edge[lo:hi], inc_fwd[lo:hi], inc_to[lo:hi]
+        theta = s_theta[sid] + np.where(fwd[:, None], sweeps[e], -sweeps[e])
+        keys = np.rint((theta - ref[to]) / _TWO_PI).astype(np.int64)
+        new_cost = cost + graph.ew[e]
+        for j in range(e.size):  # the neighbours of one node: a handful
+            nk = (int(to[j]), keys[j].tobytes())
+            if nk in settled or new_cost[j] >= best.get(nk, math.inf):
+                continue
+            best[nk] = float(new_cost[j])
+            s_node.append(int(to[j]))
+            s_theta.append(theta[j])
+            s_parent.append(sid)
+            s_edge.append(int(e[j]))
+            s_fwd.append(bool(fwd[j]))
+            heapq.heappush(heap, (float(new_cost[j]), len(s_node) - 1))
+    return found, s_parent, s_edge, s_fwd
+
+
 def k_shortest_routes(
     scenario: Any,
     k: int,
@@ -136,79 +229,15 @@ def k_shortest_routes(
     path of that class. Classes are told apart by the winding vector around every inflated
     disk's centre; for feasible paths that is the same as telling their signatures apart.
     """
-    where = "k_shortest_routes"
-    if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
-        raise InputError(f"{where}: k must be an integer >= 1, got {k!r}")
-    if isinstance(max_states, bool) or not isinstance(max_states, int) or max_states < 1:
-        raise InputError(f"{where}: max_states must be an integer >= 1, got {max_states!r}")
-    if not (isinstance(arc_step, int | float) and 0 < arc_step <= 1):
-        raise InputError(f"{where}: arc_step must be in (0, 1], got {arc_step!r}")
-    box = (scenario.lower, scenario.upper) if use_bounds else (None, None)
-    s, g, C_all, r_all, d_safe, lower, upper = _check_inputs(
-        scenario.start, scenario.goal, scenario.centers, scenario.radii, scenario.d_safe, *box
-    )
-    R_all = r_all + d_safe
-    keep = R_all > 0.0
-    C, R = C_all[keep], R_all[keep]
-    scale = max(1.0, float(np.max(np.abs(np.vstack([s, g, C])))), float(np.max(R, initial=0)))
-    tol = 1e-9 * scale
-    ends = np.stack([s, g])
-    if lower is not None and np.any((ends < lower - tol) | (ends > upper + tol)):
+    _check_route_options(k, arc_step, max_states)
+    scene = _route_scene(scenario, use_bounds)
+    if scene is None:
         return []
-    if C.shape[0] and np.any(np.linalg.norm(ends[:, None] - C, axis=-1) < R - tol):
-        return []
-    graph = tangent_graph(ends, C, R, lower, upper, tol)
-    if graph.eu.size == 0:
-        return []
+    s, g, C, R, ends, graph = scene
     sweeps = _edge_sweeps(graph)  # (E, O)
     # The reference angle of every node: swept by the straight segment from the start.
     ref, _ = _swept(np.broadcast_to(s, graph.P.shape), graph.P, C, 0.0)  # (N, O)
-    # Incidence lists: edge e leaves eu forwards and ev backwards.
-    ends_e = np.concatenate([graph.eu, graph.ev])
-    order = np.argsort(ends_e, kind="stable")
-    bounds = np.searchsorted(ends_e[order], np.arange(len(graph.P) + 1))
-    n_e = graph.eu.size
-    inc_edge = order % n_e
-    inc_fwd = order < n_e
-    inc_to = np.where(inc_fwd, graph.ev[inc_edge], graph.eu[inc_edge])
-
-    # States: node, accumulated sweep vector, parent state, edge and direction taken.
-    s_node, s_theta, s_parent, s_edge, s_fwd = [0], [np.zeros(C.shape[0])], [-1], [-1], [True]
-    best: dict[tuple[int, bytes], float] = {}
-    settled: set[tuple[int, bytes]] = set()
-    heap = [(0.0, 0)]
-    found: list[tuple[float, int]] = []
-    goal_keys: set[bytes] = set()
-    while heap and len(found) < k and len(settled) < max_states:
-        cost, sid = heapq.heappop(heap)
-        node = s_node[sid]
-        key = (node, np.rint((s_theta[sid] - ref[node]) / _TWO_PI).astype(np.int64).tobytes())
-        if key in settled:
-            continue
-        settled.add(key)
-        if node == 1:
-            if key[1] not in goal_keys:
-                goal_keys.add(key[1])
-                found.append((cost, sid))
-            continue  # a route through the goal is never the shortest of its class
-        lo, hi = bounds[node], bounds[node + 1]
-        if lo == hi:
-            continue
-        e, fwd, to = inc_edge[lo:hi], inc_fwd[lo:hi], inc_to[lo:hi]
-        theta = s_theta[sid] + np.where(fwd[:, None], sweeps[e], -sweeps[e])
-        keys = np.rint((theta - ref[to]) / _TWO_PI).astype(np.int64)
-        new_cost = cost + graph.ew[e]
-        for j in range(e.size):  # the neighbours of one node: a handful
-            nk = (int(to[j]), keys[j].tobytes())
-            if nk in settled or new_cost[j] >= best.get(nk, math.inf):
-                continue
-            best[nk] = float(new_cost[j])
-            s_node.append(int(to[j]))
-            s_theta.append(theta[j])
-            s_parent.append(sid)
-            s_edge.append(int(e[j]))
-            s_fwd.append(bool(fwd[j]))
-            heapq.heappush(heap, (float(new_cost[j]), len(s_node) - 1))
+    found, s_parent, s_edge, s_fwd = _class_search(graph, sweeps, ref, k, max_states)
 
     routes = []
     for cost, sid in found:
