@@ -68,7 +68,10 @@ def run_tracking_stage(config: StudyConfig, store: Any) -> int:
     from planners.tracking import TrackingParams
 
     stage = config.tracking
-    params = TrackingParams(robot_radius=stage.robot_radius) if stage.robot_radius else None
+    settings = {"robot_radius": stage.robot_radius} if stage.robot_radius else {}
+    if stage.spawn_radius is not None:
+        settings["spawn_radius"] = stage.spawn_radius
+    params = TrackingParams(**settings) if settings else None
     done = store.tracked()
     runs = read_runs(store.path)
     written = 0

@@ -65,7 +65,7 @@ __all__ = [
 
 _TOP = {"name", "description", "seed", "runs", "problems", "solvers", "max_nfev", "tracking"}
 _TOP |= {"claims"}
-_TRACKING = {"solver", "runs", "spawn_seeds", "robots", "speed", "robot_radius"}
+_TRACKING = {"solver", "runs", "spawn_seeds", "robots", "speed", "robot_radius", "spawn_radius"}
 #: Most runs per cell a study may ask for (seeds are derived per run up front).
 MAX_RUNS = 100_000
 #: Longest study file read (bytes).
@@ -142,6 +142,7 @@ class TrackingStage:
     robots: int = 6
     speed: float = 1.0
     robot_radius: float = 0.0
+    spawn_radius: float | None = None
 
 
 @dataclass(frozen=True)
@@ -312,7 +313,15 @@ def _parse_tracking(data: Any, where: str, labels: list[str]) -> TrackingStage:
             minimum=0.0,
             maximum=100.0,
         ),  # fmt: skip
+        spawn_radius=_spawn_radius(data, where),
     )
+
+
+def _spawn_radius(data: dict[str, Any], where: str) -> float | None:
+    if "spawn_radius" not in data:
+        return None
+    key = "tracking.spawn_radius"
+    return real(data["spawn_radius"], where, key, minimum=0.0, strict=True, maximum=100.0)
 
 
 def parse_study(data: dict[str, Any], where: str, base: Path) -> StudyConfig:

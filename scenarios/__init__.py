@@ -100,5 +100,6 @@ register_solver(
     "graph+ipopt",
     compose("graph", "ipopt"),
     description="IPOPT from each of the k shortest visibility-graph routes (deterministic)",
+    defaults={"k": 4, "routes": 4},  # polish every route: their fitted splines rank poorly
     overwrite=True,
 )

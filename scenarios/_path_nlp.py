@@ -119,9 +119,11 @@ class IpoptSettings:
         IPOPT checks them when the settings are made: an unknown option or a value IPOPT
         refuses is an :class:`InputError`.
     routes : int, default 2
-        Route classes to polish: the best particle of each of the ``routes`` best distinct
-        route classes among the swarm's personal bests (``planners.Polished``); the
-        shortest certified result is kept. 1 polishes the swarm's best only.
+        Route classes to polish: the best point of each of the ``routes`` best distinct
+        route classes among the base solver's best, its final personal bests and its
+        initial swarm (``planners.Polished``); the shortest certified result is kept. 1
+        polishes the swarm's best only. 2 measured best within 0.5 s per plan
+        (``tests/benchmarks/bench_routes.py``).
     """
 
     method: ClassVar[str] = "ipopt"

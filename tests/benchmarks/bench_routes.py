@@ -5,7 +5,7 @@ in 3..15 from ``np.random.default_rng(2024)``, as ``bench_refine.py``); 10 seeds
 run, on the same scenes and seeds:
 
 1. ``vpso+ipopt`` (VPSO, 100 iterations, then the certified IPOPT polish) with ``routes`` =
-   1, 2, 4, 8: the best particle of each of the ``routes`` best distinct route classes among
+   1, 2, 3, 4, 8: the best particle of each of the ``routes`` best distinct route classes among
    the swarm's final personal bests and initial swarm is polished, the shortest certified
    path kept. Every ``routes`` value polishes the *same* VPSO runs (the swarm runs once per
    seed; a replaying base solver hands them to ``Polished``), so the comparison is paired.
@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import re
 import statistics
 import sys
 import time
@@ -168,6 +169,15 @@ def run_scene(scn: Any, seeds: list[int], args: argparse.Namespace) -> dict[str,
         results = replayed.solve_many(problem, seeds)
         out[f"r{k}"] = [spline_row(problem, r, r.extra["polish_accepted"]) for r in results]
         out[f"r{k}_starts"] = [r.extra["polish_starts"] for r in results]
+        both = zip(out[f"r{k}"], results, runs, out["vpso"], classes, strict=True)
+        for row, r, run, base, c in both:
+            kept = re.search(r"start (\d+) of", r.extra["polish_reason"])
+            j = int(kept.group(1)) if kept else 1
+            how = f"polished from start {j} ({c[j - 1][1]})"
+            if not r.extra["polish_accepted"]:
+                how = "polish rejected, VPSO's path kept"
+            vp = f"feasible, gap {pct(base.gap)}" if base.feasible else "infeasible"
+            row.note = f"{scn.name} seed {run.seed}: VPSO best {vp}; {how}"
 
     # Runs of the default that missed although an optimal class was among their starts:
     # polish that start alone to see why.
@@ -208,6 +218,8 @@ def summary(rows: list[Row]) -> dict[str, float]:
         "gap_med": statistics.median(gaps) if gaps else nan,
         "gap_p90": float(np.percentile(gaps, 90)) if gaps else nan,
         "gap_max": max(gaps) if gaps else nan,
+        "within_0.2": float(np.mean([r.feasible and r.gap <= 2e-3 for r in rows])) if rows else nan,
+        "within_2": float(np.mean([r.feasible and r.gap <= 2e-2 for r in rows])) if rows else nan,
         "t_med": statistics.median(times) if times else nan,
         "t_p90": float(np.percentile(times, 90)) if times else nan,
         "t_max": max(times) if times else nan,
@@ -245,6 +257,7 @@ def scene_line(res: dict[str, Any], args: argparse.Namespace) -> list[str]:
     cells += [f"{s['feasible']:.0%}", pct(s["gap_med"])]
     cells += [f"{statistics.median(res['n_classes']):.0f}", f"{np.mean(res['opt_in_pop']):.0%}"]
     cells += [f"{np.mean(res['vpso_opt']):.0%}"]
+    cells += [pct(summary(res[f"r{args.default}"])["gap_max"])]
     cells += [f"{statistics.median(r.time_s for r in res[f'r{args.default}']):.2f}"]
     return cells
 
@@ -268,7 +281,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="4 generated scenes, 3 seeds")
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--generated", type=int, default=20)
-    ap.add_argument("--routes", type=int, nargs="+", default=[1, 2, 4, 8])
+    ap.add_argument("--routes", type=int, nargs="+", default=[1, 2, 3, 4, 8])
     ap.add_argument("--graph-seeds", type=int, default=3, help="graph+ipopt is deterministic")
     ap.add_argument("--budgets", type=float, nargs="+", default=[0.1, 1.0])
     ap.add_argument("--ff-seeds", type=int, default=30, help="seeds of the fitness study")
@@ -291,6 +304,7 @@ def main() -> None:
         "feasible for VPSO and BIT*; 'gap' = median optimality gap of feasible runs; "
         "'cls' = median distinct route classes in VPSO's population; 'opt@pop' = runs whose "
         "population holds an optimal class; 'opt@best' = runs whose VPSO best is in one; "
+        f"'max r{args.default}' = worst gap and "
         f"'t r={args.default}' = median seconds per plan of vpso+ipopt r={args.default}."
     )
     head = ["scene", "O"]
@@ -300,8 +314,8 @@ def main() -> None:
         widths += [7, 8]
     head += ["ok gr", "gap gr", "ok vp", "gap vp", "ok bit", "gap bit", "cls", "opt@pop"]
     widths += [7, 8, 7, 8, 7, 8, 5, 8]
-    head += ["opt@best", f"t r={args.default}"]
-    widths += [9, 7]
+    head += ["opt@best", f"max r{args.default}", f"t r={args.default}"]
+    widths += [9, 8, 7]
     results = []
     line = cols(head, widths)
     print(line)
@@ -329,14 +343,20 @@ def main() -> None:
         cells.append(
             [label, str(s["n"]), pct(s["feasible"], 1), pct(s["certified"], 1)]
             + [pct(s["gap_med"], 3), pct(s["gap_p90"]), pct(s["gap_max"])]
+            + [pct(s["within_0.2"], 1), pct(s["within_2"], 1)]
             + [f"{s['t_med']:.3f}", f"{s['t_p90']:.3f}", f"{s['t_max']:.2f}"]
         )
     table(
         ["method", "runs", "feasible", "certified", "gap med", "gap p90", "gap max"]
-        + ["t med s", "t p90 s", "t max s"],
-        [-22, 6, 10, 10, 10, 9, 9, 9, 9, 9],
+        + ["<=0.2%", "<=2%", "t med s", "t p90 s", "t max s"],
+        [-22, 6, 10, 10, 10, 9, 9, 8, 8, 9, 9, 9],
         cells,
     )
+    print("('<=0.2%', '<=2%': runs, of all, that are feasible and within that gap)")
+    worst = sorted((r for r in rows_of[f"r{args.default}"] if r.feasible), key=lambda r: -r.gap)
+    print(f"Worst feasible runs of vpso+ipopt r={args.default}:")
+    for r in worst[:6]:
+        print(f"  gap {pct(r.gap):>7}  {r.note}")
 
     print()
     print("Route classes: how often the optimal class was within reach of the polish")
