@@ -41,7 +41,16 @@ class MySolver:
             history.append(fx)
         n = self.iterations + 1
         return OptimizeResult(
-            x=x, fun=fx, nfev=n, nit=self.iterations, history=np.array(history),
-            history_nfev=np.arange(1, n + 1), wall_time_s=0.0, solver=self.name,
-            problem=problem.name, success=False, message="iteration budget used", seed=seed,
-        )  # fmt: skip
+            x=x,
+            fun=fx,
+            nfev=n,
+            nit=self.iterations,
+            history=np.array(history),
+            history_nfev=np.arange(1, n + 1),
+            wall_time_s=0.0,
+            solver=self.name,
+            problem=problem.name,
+            success=False,
+            message="iteration budget used",
+            seed=seed,
+        )
