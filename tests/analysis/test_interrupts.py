@@ -292,8 +292,5 @@ def test_function_study_is_the_same_on_every_executor(tmp_path):
     _executors_agree(tmp_path, DET_FUNCTIONS)
 
 
-@pytest.mark.xfail(
-    reason="batch-dependent rounding; see scenarios batch-independence work", strict=False
-)
 def test_path_study_is_the_same_on_every_executor(tmp_path):
     _executors_agree(tmp_path, DET_PATHS)
