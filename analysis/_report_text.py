@@ -226,7 +226,8 @@ def _tracking_table(flights: pd.DataFrame, out: Path) -> list[str]:
         "Clearance is from the robots' bodies to the obstacles' surfaces; `kept_d_safe`: the "
         "bodies also kept the scenario's d_safe. Paths named `+m0.32` were planned with "
         "d_safe + 0.32, the formation's footprint (steady swarm radius plus robot radius); "
-        "`margin_covered`: the footprint that flew fitted that margin.",
+        "`formation_footprint`: the swarm radius at the end of the flight plus the robot "
+        "radius, and `margin_covered`: that footprint fitted the planned margin.",
         "",
         to_markdown(table),
         "",

@@ -50,7 +50,9 @@ def _row(problem: Any, run: Any, result: Any, stage: Any) -> dict[str, Any]:
     scn = problem.scenario
     m = result.metrics
     planned = float(scn.d_safe) - float(scn.base_d_safe)
-    footprint = float(m.max_swarm_radius) + float(stage.robot_radius)
+    # The formation as it flew once formed (the spawn layout is wider on purpose): the
+    # swarm radius at the end of the flight, plus the robots' bodies.
+    footprint = float(m.final_swarm_radius) + float(stage.robot_radius)
     return result.to_row() | {
         "path_feasible": bool(run.get("feasible")),
         "path_clearance": float(run.get("clearance", np.nan)),
