@@ -14,6 +14,9 @@ from scenarios import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
+# Files the developers' notes live in, outside the repository (spelled so this file does
+# not name them itself).
+OUTSIDE = ("NOTES" + ".md", ".." + "/shared")
 
 
 def test_no_reference_to_files_outside_the_repository():
@@ -26,7 +29,7 @@ def test_no_reference_to_files_outside_the_repository():
         if path.suffix not in (".py", ".md", ".toml", ".txt", ".cfg") or not path.is_file():
             continue
         text = path.read_text(errors="replace")
-        if name != "tests/test_docs.py" and ("NOTES.md" in text or "../shared" in text):
+        if any(needle in text for needle in OUTSIDE):
             outside.append(name)
     assert not outside
 

@@ -108,15 +108,15 @@ def parse_targets(text: str) -> tuple[str, np.ndarray]:
     where = "--targets"
     try:
         if ":" in text:
-            hi, lo, n = text.split(":")
-            hi_v = real(float(hi), where, "HI", minimum=0.0, strict=True)
-            lo_v = real(float(lo), where, "LO", minimum=0.0, strict=True)
-            count = int(n)
-            if not 2 <= count <= 200 or lo_v >= hi_v:
+            hi, lo, n = (float(v) for v in text.split(":"))
+            values = np.geomspace(hi, lo, int(n)) if hi > lo > 0 and 2 <= n <= 200 else None
+            if values is None:
                 raise InputError(f"{where}: expected HI:LO:N with HI > LO > 0, 2 <= N <= 200")
-            return "precision", np.geomspace(hi_v, lo_v, count)
-        values = np.array([float(v) for v in text.split(",")])
-    except ValueError:
+        else:
+            values = np.array([float(v) for v in text.split(",")])
+    except InputError:
+        raise
+    except (ValueError, OverflowError):
         raise InputError(
             f"{where}: expected HI:LO:N or a comma list of numbers, got {text!r}"
         ) from None
