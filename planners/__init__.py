@@ -60,7 +60,7 @@ from ._stepping import (
     IntermediateResult,
     capabilities,
 )
-from ._swarm import SwarmRun
+from ._swarm import RouteParticles, SwarmRun
 from .validation import InputError
 
 __all__ = [
@@ -87,6 +87,7 @@ __all__ = [
     "ProblemKind",
     "RandomSearch",
     "Recorded",
+    "RouteParticles",
     "STOPPED_BY_CALLBACK",
     "Solver",
     "SwarmRun",

@@ -6,7 +6,8 @@ along axis -1, so a batch of ``R`` runs of ``n`` particles in ``d`` dimensions i
 
 Random numbers: each run owns a :class:`numpy.random.Generator`. The initial swarm
 takes ``n*d`` uniforms for the positions then ``n*d`` for the velocities, so PSO
-and VPSO given the same seed start from the same swarm. Each iteration then takes
+and VPSO given the same seed start from the same swarm (with ``init_routes``, the route
+particles' jitter is drawn after both, see :mod:`._swarm`). Each iteration then takes
 ``m*n*d`` uniforms, ``m = 2`` for PSO (``r1``, ``r2``) and ``m = 3`` for VPSO (the
 reset factor too), drawn for a block of iterations at a time. A generator fills
 an array in order, so a run's numbers do not depend on the block size: that is why
@@ -71,10 +72,15 @@ _PARAMETERS = """\
         more than ``stall_tol`` since iteration ``t - stall_iterations``. A convergence
         test in scipy's sense: ``success`` is True (without a ``target``).
     stall_tol : float, default 0.0
-        The improvement that counts as progress for ``stall_iterations`` (absolute)."""
+        The improvement that counts as progress for ``stall_iterations`` (absolute).
+    init_routes : float, default 0.0
+        Share of the initial particles placed on the problem's route classes (a path
+        problem: splines fitted to its visibility graph's shortest routes of distinct
+        classes, jittered), the rest uniform; a problem that names no routes refuses it."""
 
 _NOTES = """\
-    The initial positions are uniform in the box and the initial velocities
+    The initial positions are uniform in the box (but the first
+    ``round(init_routes * particles)``, on the problem's routes) and the initial velocities
     uniform in ``[-Vmax, Vmax]``. A non-finite objective value (NaN, +-inf)
     ranks worst: it never becomes a personal or global best. ``success`` is True only
     when ``target`` was reached (a stop by the iteration or evaluation budget is not a
@@ -96,6 +102,7 @@ class SwarmParameters:
     target: float | None = None
     stall_iterations: int | None = None
     stall_tol: float = 0.0
+    init_routes: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -154,6 +161,7 @@ class PSO(SwarmParameters):
         if self.stall_iterations is not None:
             integer(self.stall_iterations, n, "stall_iterations", minimum=1)
         real(self.stall_tol, n, "stall_tol", minimum=0.0)
+        real(self.init_routes, n, "init_routes", minimum=0.0, maximum=1.0)
 
     # -- the velocity rule: the only difference between PSO and VPSO ---------------
     def prepare_uniforms(self, u: np.ndarray, vmax: np.ndarray) -> None:
@@ -171,12 +179,14 @@ class PSO(SwarmParameters):
     def params(self) -> dict[str, Any]:
         """The configuration as a plain dict (for stores and reports).
 
-        The stall rule appears only when set, so the stores written before it existed
-        keep their configuration hashes.
+        The stall rule and ``init_routes`` appear only when set, so the stores written
+        before they existed keep their configuration hashes.
         """
         params = asdict(self)
         if self.stall_iterations is None and self.stall_tol == 0.0:
             del params["stall_iterations"], params["stall_tol"]
+        if self.init_routes == 0.0:
+            del params["init_routes"]
         return params
 
     def solve(

@@ -13,6 +13,12 @@ is bit-identical to ``solve``.
 
 The random numbers are drawn as described in :mod:`planners._pso`: a run's numbers do
 not depend on the batch or on when its values are told.
+
+Hybrid initialisation (``init_routes``): after the uniform swarm is drawn, its first
+``m = round(init_routes * n)`` particles of each run are replaced by
+``problem.route_particles(m, rng)`` (:class:`RouteParticles`, drawn from the run's own
+generator), so the other ``n - m`` particles are those of the plain swarm with the same
+seed. A problem without the capability refuses the option (one line).
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -29,8 +35,22 @@ from ._kernels import apply_bounds, velocity_update
 from ._problem import Problem, check_problem, resolve_rng
 from ._result import OptimizeResult
 from ._stepping import STOPPED_BY_CALLBACK, Callback, IntermediateResult, wants_stop
+from .validation import InputError
 
-__all__ = ["SwarmRun"]
+__all__ = ["SwarmRun", "RouteParticles"]
+
+
+@runtime_checkable
+class RouteParticles(Protocol):
+    """A problem that can name its route classes as particles (a path problem): the
+    capability behind the swarms' ``init_routes``.
+
+    ``route_particles(n, rng)`` returns ``(n, dim)`` points inside the bounds on the
+    problem's best route classes, its randomness drawn from ``rng`` only.
+    """
+
+    def route_particles(self, n: int, rng: np.random.Generator) -> np.ndarray: ...
+
 
 # Uniforms drawn for the whole batch per block of iterations (4 MiB of doubles).
 _BLOCK_DOUBLES = 1 << 19
@@ -81,6 +101,9 @@ class SwarmRun:
         span = upper - lower
         self._lower, self._upper, self._vmax = lower, upper, solver.vmax * span
         self.X, self.V = _initial_swarm(gens, solver.particles, lower, span, self._vmax)
+        share = getattr(solver, "init_routes", 0.0)  # a user's PSO subclass may predate it
+        if share:
+            _place_on_routes(self.X, gens, problem, share, solver.name)
         self.initial = self.X.copy()
         R, n, d = self.X.shape
         self._m = m = 2 + solver._rule_uniforms
@@ -329,3 +352,18 @@ def _initial_swarm(gens, n: int, lower, span, vmax) -> tuple[np.ndarray, np.ndar
         X[r] = lower + g.random((n, d)) * span
         V[r] = (2.0 * g.random((n, d)) - 1.0) * vmax
     return X, V
+
+
+def _place_on_routes(X: np.ndarray, gens, problem: Any, share: float, name: str) -> None:
+    """Replace, in place, the first ``round(share * n)`` particles of each run ``X[r]`` by
+    the problem's route particles, drawn from the run's generator."""
+    if not isinstance(problem, RouteParticles):
+        raise InputError(
+            f"{name}: init_routes = {share:g}, but problem {problem.name!r} names no route "
+            "classes (no route_particles); use init_routes = 0"
+        )
+    m = round(share * X.shape[1])
+    if m == 0:
+        return
+    for r, g in enumerate(gens):  # one call per run: each run draws from its own generator
+        X[r, :m] = np.clip(problem.route_particles(m, g), problem.lower, problem.upper)

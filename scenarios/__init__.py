@@ -5,8 +5,9 @@
   splines, exact clearance, the exact shortest path;
 - the path problem's polish capability (IPOPT with certified clearance, settings
   :class:`IpoptSettings`), which ``planners.Polished`` composes with any solver;
-- the problem kinds ``function``, ``scenario`` and ``bbob`` (COCO's BBOB suite through
-  the optional ``ioh`` package) for study files, registered with ``planners`` on import.
+- the problem kinds ``function``, ``scenario``, ``generated`` (shipped hard scenes) and
+  ``bbob`` (COCO's BBOB suite through the optional ``ioh`` package) for
+  study files, registered with ``planners`` on import.
 """
 
 from planners import compose, register_polisher, register_problem_kind, register_solver
@@ -14,7 +15,7 @@ from planners import compose, register_polisher, register_problem_kind, register
 from ._bbob import BBOB, BBOB_FUNCTIONS, BBOBKind, BBOBProblem, bbob_problem
 from ._clearance import ClearanceResult, clearance, clearance_where, sampled_clearance
 from ._functions import BENCHMARKS, BenchmarkFunction, benchmark
-from ._generate import generate_scenario
+from ._generate import GENERATED, generate_hard_scenario, generate_scenario
 from ._kinds import FUNCTION, SCENARIO, FunctionKind, ScenarioKind
 from ._ompl import PLANNER_LABELS, polyline_metrics
 from ._optimum import ShortestPath, polyline_clearance, scenario_optimum, shortest_path
@@ -74,6 +75,8 @@ __all__ = [
     "curvature",
     "evaluate",
     "generate_scenario",
+    "generate_hard_scenario",
+    "GENERATED",
     "list_scenarios",
     "load_scenario",
     "map_clearance",
@@ -96,6 +99,7 @@ __all__ = [
 register_problem_kind(FUNCTION)
 register_problem_kind(SCENARIO)
 register_problem_kind(BBOB)
+register_problem_kind(GENERATED)
 register_polisher("ipopt", IpoptSettings)
 # The path-only solvers (graph, ompl-*) are published as entry points (pyproject.toml),
 # like a plugin's; only this composition with its own defaults is registered here.

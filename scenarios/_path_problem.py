@@ -73,6 +73,9 @@ __all__ = ["PathProblem", "SplinePathProblem", "FITNESSES", "FEASIBILITY_TOL", "
 FITNESSES = ("paper", "penalty", "feasible-first")
 #: ``feasible-first``: an infeasible path scores at least this many start-goal distances.
 INFEASIBLE = 1e3
+#: ``route_particles``: how many route classes the swarms' ``init_routes`` seeds, and the
+#: jitter of each component as a fraction of its bound range.
+ROUTE_CLASSES, ROUTE_JITTER = 4, 0.005
 
 
 @runtime_checkable
@@ -275,6 +278,27 @@ class SplinePathProblem:
         visibility graph, shortest first: ``(m, dim)`` with ``m <= k`` (0 when start and
         goal are separated); the ``graph`` solver's candidates."""
         routes = k_shortest_routes(self.scenario, k)
+        if not routes:
+            return np.zeros((0, self.dim))
+        return np.stack([fit_spline(self, r.points) for r in routes])
+
+    def route_particles(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """``n`` particles on the route classes (:class:`planners.RouteParticles`, the swarms'
+        ``init_routes``): particle ``i`` is the spline fitted to the ``i mod m``-th of the
+        graph's ``m <= ROUTE_CLASSES`` shortest routes of distinct classes, each component
+        moved by ``U(-1, 1) * ROUTE_JITTER`` of its bound range; uniform in the box where
+        start and goal are separated (no route)."""
+        base = self.route_starts_cached()
+        span = self.upper - self.lower
+        if base.shape[0] == 0:
+            return self.lower + rng.random((n, self.dim)) * span
+        jitter = (2.0 * rng.random((n, self.dim)) - 1.0) * (ROUTE_JITTER * span)
+        return np.clip(base[np.arange(n) % base.shape[0]] + jitter, self.lower, self.upper)
+
+    def route_starts_cached(self) -> np.ndarray:
+        """:meth:`route_starts` of the :data:`ROUTE_CLASSES` shortest classes, the routes
+        cached per problem (``problem_routes``)."""
+        routes = problem_routes(self, ROUTE_CLASSES)
         if not routes:
             return np.zeros((0, self.dim))
         return np.stack([fit_spline(self, r.points) for r in routes])

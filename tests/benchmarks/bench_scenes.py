@@ -1,0 +1,122 @@
+"""Benchmark: the planners on the shipped scenes and the 20 shipped hard generated ones.
+
+Scenes: ``paper``, ``single-disk``, ``corridor``, ``cluttered`` and ``hard-00`` .. ``hard-19``
+(:func:`scenarios.generate_hard_scenario`, seeds 0-19: two walls with gaps of 0.03-0.17
+between inflated disks, a second route within 0.05-2% of the best, 16-30 disks of mixed
+radii), ``--seeds`` seeds each. Planners: ``vpso+ipopt`` (registered defaults),
+``graph+ipopt``, VPSO (100 iterations) with ``init_routes = 0.25`` and plain, and BIT* at
+0.1 s and 1 s (polylines, measured exactly as they are).
+
+Figures per planner: the certified-feasible share (exact clearance >= d_safe and inside the
+map; for the polished planners the polish was also accepted), the median and worst gap to the
+exact optimum L* over the feasible paths, the CPU time per plan (``time.process_time``
+around one ``solve``; the NLP of each scene shape is built before any timing), and each as a
+ratio to BIT* 0.1 s measured in the same run. Then, on ``cluttered`` with 20 seeds (issue 21,
+item 6): how often VPSO (100 iterations) ends feasible, plain and with ``init_routes``, under
+the paper's fitness and ``feasible-first``.
+
+The machine is shared: read the medians, and the CPU time beside the wall time.
+
+Run: ``PYTHONPATH=. .venv/bin/python tests/benchmarks/bench_scenes.py [--seeds 5] [--scenes 24]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+from planners import make_solver
+from scenarios import SCENARIO, IpoptSettings, SplinePathProblem, load_scenario, path_nlp
+from scenarios._generate import GENERATED, hard_scenes
+
+SHIPPED = ("paper", "single-disk", "corridor", "cluttered")
+PLANNERS = {
+    "vpso+ipopt": ("vpso+ipopt", {}),
+    "graph+ipopt": ("graph+ipopt", {}),
+    "vpso-routes": ("vpso", {"iterations": 100, "init_routes": 0.25}),
+    "vpso": ("vpso", {"iterations": 100}),
+    "bitstar-0.1s": ("ompl-bitstar", {"time_limit": 0.1}),
+    "bitstar-1s": ("ompl-bitstar", {"time_limit": 1.0}),
+}
+POLISHED = ("vpso+ipopt", "graph+ipopt")
+
+
+def problems(n: int) -> list[SplinePathProblem]:
+    out = [SplinePathProblem(load_scenario(s)) for s in SHIPPED]
+    for name in hard_scenes():
+        out.append(GENERATED.build(GENERATED.parse({"generated": name}, "bench", None)))
+    return out[:n]
+
+
+def plan(problem: SplinePathProblem, label: str, solver, seed: int) -> dict:
+    t0, w0 = time.process_time(), time.perf_counter()
+    res = solver.solve(problem, rng=seed)
+    cpu, wall = time.process_time() - t0, time.perf_counter() - w0
+    m = SCENARIO.measure(problem, res)
+    ok = bool(m["feasible"]) and (label not in POLISHED or bool(res.extra["polish_accepted"]))
+    return {"certified": ok, "gap": m["optimality_gap"], "cpu": cpu, "wall": wall}
+
+
+def summary(rows: list[dict]) -> dict:
+    gaps = [100 * r["gap"] for r in rows if r["certified"]]
+    nan = float("nan")
+    return {
+        "certified": sum(r["certified"] for r in rows) / len(rows),
+        "median": statistics.median(gaps) if gaps else nan,
+        "worst": max(gaps) if gaps else nan,
+        "cpu": statistics.median(r["cpu"] for r in rows),
+        "cpu_mean": statistics.fmean(r["cpu"] for r in rows),
+        "wall": statistics.median(r["wall"] for r in rows),
+    }
+
+
+def show(label: str, s: dict, base: dict) -> str:
+    return (
+        f"{label:13s} certified {s['certified']:6.1%}  gap median {s['median']:.3f}% "
+        f"(x{s['median'] / base['median']:.2f})  worst {s['worst']:.3f}% "
+        f"(x{s['worst'] / base['worst']:.2f})  cpu/plan median {s['cpu']:.3f} s "
+        f"(x{s['cpu'] / base['cpu']:.2f}) mean {s['cpu_mean']:.3f} s  wall {s['wall']:.3f} s"
+    )
+
+
+def cluttered(runs: int) -> None:
+    """VPSO's feasible share on cluttered: plain and hybrid, paper and feasible-first."""
+    for fitness in ("paper", "feasible-first"):
+        p = SplinePathProblem(load_scenario("cluttered"), fitness=fitness)
+        for share in (0.0, 0.25):
+            res = make_solver("vpso", iterations=100, init_routes=share).solve_many(
+                p, list(range(runs))
+            )
+            k = sum(bool(p.metrics(r.x)["feasible"]) for r in res)
+            print(f"cluttered {fitness:14s} init_routes={share:4.2f}: feasible {k}/{runs}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--scenes", type=int, default=24)
+    ap.add_argument("--planners", nargs="+", default=list(PLANNERS))
+    args = ap.parse_args()
+    cluttered(20)
+    scenes = problems(args.scenes)
+    solvers = {k: make_solver(n, **kw) for k, (n, kw) in PLANNERS.items() if k in args.planners}
+    t_build = time.process_time()
+    for p in scenes:
+        path_nlp(p, IpoptSettings())  # the one-off builds, outside the timing
+    print(f"NLP builds: {time.process_time() - t_build:.2f} CPU-s for {len(scenes)} scenes")
+    rows: dict[str, list[dict]] = {k: [] for k in solvers}
+    for p in scenes:
+        for label, solver in solvers.items():
+            rows[label] += [plan(p, label, solver, seed) for seed in range(args.seeds)]
+        line = ", ".join(f"{k} {summary(v[-args.seeds :])['median']:.2f}%" for k, v in rows.items())
+        print(f"{p.name:12s} median gap: {line}", flush=True)
+    sums = {k: summary(v) for k, v in rows.items()}
+    base = sums.get("bitstar-0.1s", next(iter(sums.values())))
+    print(f"\n{len(scenes)} scenes x {args.seeds} seeds; ratios to bitstar-0.1s in this run")
+    for label, s in sums.items():
+        print(show(label, s, base))
+
+
+if __name__ == "__main__":
+    main()
