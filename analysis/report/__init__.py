@@ -43,6 +43,7 @@ from ._measures import (
 )
 from ._path_sections import FITNESS_TEXT, SOLVER_NOTES, BbobSection, PathsSection, TrackingSection
 from ._registry import MEASURES, Measure, measure, register_measure
+from ._scenes_section import ScenesSection, scenes_table
 from ._sections import (
     ClaimsSection,
     HeaderSection,
@@ -103,6 +104,8 @@ __all__ = [
     "PathsSection",
     "TrackingSection",
     "BbobSection",
+    "ScenesSection",
+    "scenes_table",
     "SOLVER_NOTES",
     "FITNESS_TEXT",
     "Measure",

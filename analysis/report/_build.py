@@ -8,6 +8,7 @@ into stores inside ``DIR`` (an interrupted report resumes), then only reads them
    with the tuned control added as cells of the same store;
 3. ``paper-paths``: the path planners on the shipped scenes, OMPL beside them;
 4. ``paper-tracking``: robots flying along the refined paths (a study stage);
+4b. ``paper-scenes``: "a path is found" per planner over the shipped and generated scenes;
 5. ``paper-bbob`` (appendix; needs ``ioh``; skipped by ``--quick``).
 
 Each study's store records when its claims were fixed (their digest, the time, the first
@@ -47,6 +48,7 @@ from ._function_sections import TUNED, FunctionsSection, StabilitySection
 from ._inputs import ReportInputs, StudyRun
 from ._measures import judge_claims, tuned_vmax
 from ._path_sections import BbobSection, PathsSection, TrackingSection
+from ._scenes_section import ScenesSection, quick_scenes
 from ._sections import (
     ClaimsSection,
     HeaderSection,
@@ -67,6 +69,7 @@ QUICK = {
     "paper-functions": (2, {"iterations": 60}),
     "paper-paths": (2, {"iterations": 30, "routes": 1, "k": 1, "time_limit": 0.1}),
     "paper-tracking": (1, {"iterations": 30, "routes": 1}),
+    "paper-scenes": (1, {"iterations": 30, "routes": 1, "k": 1, "time_limit": 0.1}),  # 2 scenes
 }
 
 #: The report's sections, in order: ``build_report`` renders these.
@@ -77,6 +80,7 @@ SECTIONS: tuple[Section, ...] = (
     FunctionsSection(study="paper-functions", tuning="paper-tuning", tuned=TUNED),
     PathsSection(study="paper-paths", tracking="paper-tracking"),
     TrackingSection(study="paper-tracking"),
+    ScenesSection(study="paper-scenes"),
     BbobSection(study="paper-bbob"),
     ReproducibilitySection(),
 )
@@ -177,8 +181,9 @@ def build_report(
     tuning, functions, vmax = _functions(out, quick, kw)
     paths = _run(load_study("paper-paths"), out, quick, **kw)
     tracking = _run(load_study("paper-tracking"), out, quick, **kw)
+    scenes = _run(quick_scenes(load_study("paper-scenes"), quick), out, quick, **kw)
     bbob = _bbob(out, quick, kw)
-    ran = tuple(r for r in (tuning, functions, paths, tracking, bbob) if r is not None)
+    ran = tuple(r for r in (tuning, functions, paths, tracking, scenes, bbob) if r is not None)
     inputs = ReportInputs(
         out=out,
         studies=ran,

@@ -1,0 +1,126 @@
+"""The multi-scene path claim (``paper-scenes``): is a collision-free path found, per planner,
+over the shipped scenes and the generated hard ones?
+
+Each planner's claim is the registered ``feasible-rate`` measure (a 95% Wilson interval of its
+feasible share against the threshold its study file fixes); this section shows, per planner,
+the feasible runs ``k / n``, that interval, and the median and worst gap to the exact optimum
+L* over its feasible runs, and writes the same per scene (``scenes_by_scene.csv``). What the
+text quotes (scenes, runs, iterations, the hybrid's share) it reads from the study file and
+the store. :func:`quick_scenes` is the study as ``--quick`` runs it: its first two scenes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import pandas as pd
+
+from ..evidence import to_csv, to_markdown
+from ..harness import StudyConfig
+from ._inputs import ReportInputs, StudyRun
+from ._measures import wilson
+from ._sections import Rendered
+
+__all__ = ["ScenesSection", "scenes_table", "quick_scenes", "QUICK_SCENES"]
+
+#: Scenes of the ``paper-scenes`` study that ``--quick`` keeps (the first ones in the file).
+QUICK_SCENES = 2
+
+
+def quick_scenes(cfg: StudyConfig, quick: bool) -> StudyConfig:
+    """The study as the report runs it: all scenes, or with ``quick`` the first
+    :data:`QUICK_SCENES` (its store is the quick one, apart from the full store)."""
+    return replace(cfg, problems=cfg.problems[:QUICK_SCENES]) if quick else cfg
+
+
+def _runs(runs: pd.DataFrame) -> pd.DataFrame:
+    """Every stored run (a failed run counts as infeasible) with ``feasible`` and ``gap_pct``
+    (the gap of a feasible path, in percent)."""
+    out = runs.copy()
+    out["feasible"] = out["feasible"].fillna(False).astype(bool) & out["status"].eq("ok")
+    out["gap_pct"] = 100 * out["optimality_gap"].astype(float).where(out["feasible"])
+    return out
+
+
+def scenes_table(runs: pd.DataFrame, solvers: list[str]) -> pd.DataFrame:
+    """Per planner (in ``solvers`` order): runs, feasible runs, the feasible share with its
+    95% Wilson interval, the median and worst gap to L* (feasible runs, percent), and the
+    scenes on which some run ended without a feasible path."""
+    ok = _runs(runs)
+    rows = []
+    for s in solvers:
+        sel = ok[ok["solver"].eq(s)]
+        k, n = int(sel["feasible"].sum()), len(sel)
+        lo, hi = wilson(k, n)
+        missed = sel.groupby("problem", sort=False)["feasible"].all()
+        rows.append(
+            {
+                "planner": s,
+                "feasible": f"{k}/{n}",
+                "feasible_rate": k / n if n else float("nan"),
+                "wilson_low": lo,
+                "wilson_high": hi,
+                "gap_median_pct": sel["gap_pct"].median(),
+                "gap_worst_pct": sel["gap_pct"].max(),
+                "scenes_missed": int((~missed).sum()),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _by_scene(runs: pd.DataFrame) -> pd.DataFrame:
+    g = _runs(runs).groupby(["problem", "solver"], sort=False)
+    return pd.DataFrame(
+        {
+            "runs": g.size(),
+            "feasible_rate": g["feasible"].mean(),
+            "gap_median_pct": g["gap_pct"].median(),
+            "gap_worst_pct": g["gap_pct"].max(),
+        }
+    ).reset_index()
+
+
+@dataclass(frozen=True)
+class ScenesSection:
+    """The table of :func:`scenes_table` for the study's planners, after a paragraph saying
+    what was run and the verdicts of the study's claims."""
+
+    study: str = "paper-scenes"
+    name: str = "scenes"
+
+    def render(self, inputs: ReportInputs) -> Rendered:
+        run = inputs.study(self.study)
+        if run is None:
+            return Rendered("")
+        labels = [s.label for s in run.config.solvers]
+        table = scenes_table(run.data.runs, labels)
+        to_csv(table, inputs.out / "scenes_summary.csv")
+        to_csv(_by_scene(run.data.runs), inputs.out / "scenes_by_scene.csv")
+        lines = ["## A path is found: many scenes", "", self._text(run, inputs), ""]
+        lines += [to_markdown(table), ""]
+        files = (inputs.out / "scenes_summary.csv", inputs.out / "scenes_by_scene.csv")
+        return Rendered("\n".join(lines), files)
+
+    def _text(self, run: StudyRun, inputs: ReportInputs) -> str:
+        kinds = pd.Series([p.kind for p in run.config.problems])
+        generated, shipped = int(kinds.eq("generated").sum()), int(kinds.ne("generated").sum())
+        hybrid = [
+            f"`{s.label}` has {dict(s.params)['init_routes']:g} of its initial particles on the "
+            "visibility graph's route classes (`init_routes`)"
+            for s in run.config.solvers
+            if dict(s.params).get("init_routes")
+        ]
+        judged = inputs.judged.get(self.study, ())
+        verdicts = "; ".join(f"`{j.spec.treatment}` {j.verdict}" for j in judged)
+        threshold = {j.spec.threshold for j in judged if j.spec.threshold is not None}
+        thr = ", ".join(f"{100 * t:.0f}%" for t in sorted(threshold)) or "-"
+        return (
+            f"{shipped} shipped and {generated} generated scenes (`generate_hard_scenario`: two "
+            "walls of disks with narrow gaps, a near-tied second route, tiny and large radii), "
+            f"{run.config.runs} runs per scene and planner; {'; '.join(hybrid) or 'no hybrid'}. "
+            "Feasible: exact clearance >= d_safe and inside the map (a failed run counts as "
+            "infeasible); gap: length / L* - 1 over the feasible runs, L* the exact optimum. "
+            f"The claim, fixed in the study file before the runs: the 95% Wilson interval of "
+            f"each planner's feasible share lies above {thr}. Verdicts: {verdicts or '-'} "
+            "(`scenes_summary.csv`; per scene: `scenes_by_scene.csv`)."
+        )
