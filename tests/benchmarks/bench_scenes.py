@@ -3,9 +3,9 @@
 Scenes: ``paper``, ``single-disk``, ``corridor``, ``cluttered`` and ``hard-00`` .. ``hard-19``
 (:func:`scenarios.generate_hard_scenario`, seeds 0-19: two walls with gaps of 0.03-0.17
 between inflated disks, a second route within 0.05-2% of the best, 16-30 disks of mixed
-radii), ``--seeds`` seeds each. Planners: ``vpso+ipopt`` (registered defaults),
-``graph+ipopt``, VPSO (100 iterations) with ``init_routes = 0.25`` and plain, and BIT* at
-0.1 s and 1 s (polylines, measured exactly as they are).
+radii), ``--seeds`` seeds each. Planners: ``vpso+ipopt`` (registered defaults), the same
+with ``init_routes = 0.25``, ``graph+ipopt``, VPSO (100 iterations) with ``init_routes =
+0.25`` and plain, and BIT* at 0.1 s and 1 s (polylines, measured exactly as they are).
 
 Figures per planner: the certified-feasible share (exact clearance >= d_safe and inside the
 map; for the polished planners the polish was also accepted), the median and worst gap to the
@@ -34,12 +34,13 @@ SHIPPED = ("paper", "single-disk", "corridor", "cluttered")
 PLANNERS = {
     "vpso+ipopt": ("vpso+ipopt", {}),
     "graph+ipopt": ("graph+ipopt", {}),
+    "vpso-routes+ipopt": ("vpso+ipopt", {"init_routes": 0.25}),
     "vpso-routes": ("vpso", {"iterations": 100, "init_routes": 0.25}),
     "vpso": ("vpso", {"iterations": 100}),
     "bitstar-0.1s": ("ompl-bitstar", {"time_limit": 0.1}),
     "bitstar-1s": ("ompl-bitstar", {"time_limit": 1.0}),
 }
-POLISHED = ("vpso+ipopt", "graph+ipopt")
+POLISHED = ("vpso+ipopt", "graph+ipopt", "vpso-routes+ipopt")
 
 
 def problems(n: int) -> list[SplinePathProblem]:
@@ -73,7 +74,7 @@ def summary(rows: list[dict]) -> dict:
 
 def show(label: str, s: dict, base: dict) -> str:
     return (
-        f"{label:13s} certified {s['certified']:6.1%}  gap median {s['median']:.3f}% "
+        f"{label:17s} certified {s['certified']:6.1%}  gap median {s['median']:.3f}% "
         f"(x{s['median'] / base['median']:.2f})  worst {s['worst']:.3f}% "
         f"(x{s['worst'] / base['worst']:.2f})  cpu/plan median {s['cpu']:.3f} s "
         f"(x{s['cpu'] / base['cpu']:.2f}) mean {s['cpu_mean']:.3f} s  wall {s['wall']:.3f} s"
@@ -96,9 +97,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--scenes", type=int, default=24)
-    ap.add_argument("--planners", nargs="+", default=list(PLANNERS))
+    ap.add_argument("--planners", nargs="+", default=list(PLANNERS), choices=list(PLANNERS))
+    ap.add_argument("--no-cluttered", action="store_true", help="skip the 20-seed cluttered part")
     args = ap.parse_args()
-    cluttered(20)
+    if not args.no_cluttered:
+        cluttered(20)
     scenes = problems(args.scenes)
     solvers = {k: make_solver(n, **kw) for k, (n, kw) in PLANNERS.items() if k in args.planners}
     t_build = time.process_time()
