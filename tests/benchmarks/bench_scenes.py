@@ -17,6 +17,15 @@ the paper's fitness and ``feasible-first``.
 
 The machine is shared: read the medians, and the CPU time beside the wall time.
 
+Measured (5 seeds, 24 scenes, load 2-4 on 2 cores; CPU per plan, median): ``vpso+ipopt``
+96.7% certified (hard-17, gaps 0.031-0.087: 1 of 5; IPOPT from the swarm's starts ends
+0.002-0.004 inside d_safe or at its iteration limit), gap median 0.119%, worst 1.145%
+(hard-17), 0.76-0.83 s; with ``init_routes = 0.25`` 97.5%, 0.119%, 1.145%, 0.27 s (mean
+0.40 s); ``graph+ipopt`` 100%, 0.137%, 1.145%, 0.55 s; VPSO alone 61.7% (hybrid 95.8%), gap
+5.7% (0.80%), 0.13 s; BIT* 0.1 s 84-93%, median 1.2-1.5%, worst 41-51%, 0.055 s CPU (0.12 s
+wall: under load BIT*'s wall-clock limit buys less CPU); BIT* 1 s 95.8%, 0.48%, 4.3%.
+Cluttered, 20 seeds: VPSO feasible 15/20 (feasible-first 13/20), hybrid 20/20 (20/20).
+
 Run: ``PYTHONPATH=. .venv/bin/python tests/benchmarks/bench_scenes.py [--seeds 5] [--scenes 24]``
 """
 
@@ -112,8 +121,12 @@ def main() -> None:
     for p in scenes:
         for label, solver in solvers.items():
             rows[label] += [plan(p, label, solver, seed) for seed in range(args.seeds)]
-        line = ", ".join(f"{k} {summary(v[-args.seeds :])['median']:.2f}%" for k, v in rows.items())
-        print(f"{p.name:12s} median gap: {line}", flush=True)
+        last = {k: summary(v[-args.seeds :]) for k, v in rows.items()}
+        line = ", ".join(
+            f"{k} {s['median']:.2f}% ({round(s['certified'] * args.seeds)}/{args.seeds})"
+            for k, s in last.items()
+        )
+        print(f"{p.name:12s} median gap (certified): {line}", flush=True)
     sums = {k: summary(v) for k, v in rows.items()}
     base = sums.get("bitstar-0.1s", next(iter(sums.values())))
     print(f"\n{len(scenes)} scenes x {args.seeds} seeds; ratios to bitstar-0.1s in this run")
