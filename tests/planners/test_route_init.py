@@ -69,3 +69,12 @@ def test_option_is_validated_registered_and_absent_from_default_params():
     assert "init_routes" not in VPSO().params()  # stores written before it keep their hashes
     assert VPSO(init_routes=0.25).params()["init_routes"] == 0.25
     assert make_solver("vpso+ipopt", init_routes=0.25).base.init_routes == 0.25
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fitness", ["paper", "feasible-first"])
+def test_hybrid_vpso_is_feasible_on_cluttered(fitness):
+    # issue 21's target: >= 19 of 20 runs at 100 iterations (plain VPSO: 15 and 13 of 20)
+    p = SplinePathProblem(load_scenario("cluttered"), fitness=fitness)
+    runs = VPSO(iterations=100, init_routes=0.25).solve_many(p, list(range(20)))
+    assert sum(bool(p.metrics(r.x)["feasible"]) for r in runs) >= 19
