@@ -12,20 +12,32 @@ What happens when things go wrong:
   worker for :data:`NO_WORKER_TIMEOUT_S` seconds: :class:`WorkerLost`, one line.
 - A Dask address that does not answer within :data:`CONNECT_TIMEOUT_S` seconds (nothing
   listening, or something that is not a scheduler): :class:`InputError`, one line.
+
+A ``module:Name`` solver found outside the installed packages (a study's ``solver_path``,
+``--solver-path``) is shipped to the Dask workers before the first task
+(``Client.upload_file``: the module's ``.py`` file, or its top-level package's ``.py``
+files as a zip); one that cannot be shipped or imported there is refused with one line
+saying how to install it on the workers. Installed modules are not shipped: the workers
+need the same installation as the driver.
 """
 
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import logging
 import os
 import signal
+import sysconfig
+import tempfile
 import threading
 import time
+import zipfile
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, CancelledError, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Protocol
 
 from planners.validation import InputError, shown
@@ -101,7 +113,7 @@ class Processes:
 @dataclass(frozen=True)
 class Dask:
     """The workers of a Dask ``distributed`` scheduler at ``scheduler`` (they need swarmpath
-    installed, and any ``package.module:Name`` solver importable)."""
+    installed; a ``package.module:Name`` solver from a solver path is shipped to them)."""
 
     scheduler: str
     slots: int = 1  # the cluster's size is not known up front: batches stay large
@@ -194,6 +206,7 @@ def _execute_dask(tasks: Sequence[Any], run: Callable, scheduler: str) -> Iterat
         client = _connect(scheduler)
         futures: list[Any] = []
         try:
+            _ship_local_solvers(client, tasks)
             futures = client.map(run, list(tasks), pure=False)
             yield from _dask_results(client, futures, scheduler)
         finally:
@@ -228,6 +241,51 @@ def _quiet_dask() -> Iterator[None]:
     finally:
         for lg, level in zip(loggers, levels, strict=True):
             lg.setLevel(level)
+
+
+def _local_solver_modules(tasks: Sequence[Any]) -> dict[str, Path]:
+    """Top-level module name -> its file or package directory, for the ``module:Name``
+    solvers of ``tasks`` that lie outside the installed packages and the standard library.
+
+    The harness's tasks carry their solver's spec (``task.solver.name``); a task of any
+    other shape names no solver module.
+    """
+    installed = {Path(sysconfig.get_path(k)).resolve() for k in ("purelib", "platlib", "stdlib")}
+    out: dict[str, Path] = {}
+    for task in tasks:
+        name = str(getattr(getattr(task, "solver", None), "name", ""))
+        if ":" not in name:
+            continue  # a registered solver: part of swarmpath
+        top = name.partition(":")[0].split(".")[0]
+        spec = importlib.util.find_spec(top) if top not in out else None
+        if spec is None or not spec.origin or not spec.has_location:
+            continue
+        origin = Path(spec.origin).resolve()
+        if any(origin.is_relative_to(d) for d in installed):
+            continue
+        out[top] = origin.parent if spec.submodule_search_locations else origin
+    return out
+
+
+def _ship_local_solvers(client: Any, tasks: Sequence[Any]) -> None:
+    """Upload each local solver module to the cluster (workers that join later get it
+    too), or one line saying how to install it there."""
+    for top, where in _local_solver_modules(tasks).items():
+        with tempfile.TemporaryDirectory(prefix="swarmpath-ship-") as tmp:
+            upload = where
+            if where.is_dir():  # a package: its .py files, zipped under its own name
+                upload = Path(tmp) / f"{top}.zip"
+                with zipfile.ZipFile(upload, "w") as zf:
+                    for f in sorted(where.rglob("*.py")):
+                        zf.write(f, Path(top) / f.relative_to(where))
+            try:
+                client.upload_file(str(upload), load=True)
+            except Exception as exc:  # the upload, or the import on a worker
+                raise InputError(
+                    f"solver module {top!r} ({where}): cannot ship it to the Dask workers "
+                    f"({_failure(exc)}); install it on every worker (pip install it, or "
+                    "put its directory on the workers' PYTHONPATH)"
+                ) from None
 
 
 def _connect(scheduler: str) -> Any:
