@@ -10,6 +10,7 @@ from typing import Any
 
 from ._options import MAX_WORKERS, integer, output_dir, positive_int
 from ._output import wrap
+from ._suite import add_suite
 
 __all__ = ["add_commands"]
 
@@ -240,6 +241,7 @@ def _add_report(sub: Any) -> None:
     _add_workers(p)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(run=_cmd_report, prog=p.prog)
+    add_suite(p)  # swarmpath report bbob --db ... --out DIR
 
 
 def _add_study(sub: Any) -> None:

@@ -1,6 +1,7 @@
 """Evidence: anything computed from stores.
 
-Statistics (``a12``, ``holm``, ``mann_whitney``, ``wilcoxon``, runtimes to targets), tables
+Statistics (``a12``, ``holm``, ``mann_whitney``, ``wilcoxon``, runtimes to targets), the
+COCO-style suite analysis (ERT with bootstrap intervals, ECDFs per BBOB group), tables
 (summary, comparison, ranking with Friedman and post-hoc tests), figures (convergence, ECDF, box
 plots, critical differences, maps and flights) and exports (IOHprofiler, tidy CSV). Every
 function here reads data frames the harness gives (``analysis.harness.read_runs``); none
@@ -8,6 +9,21 @@ runs a study. It imports the harness, never the report.
 """
 
 from ._cd_diagram import critical_difference_plot
+from ._coco import (
+    GROUPS,
+    TABLE_TARGETS,
+    TARGETS,
+    budget_grid,
+    ecdf_table,
+    errors_at,
+    ert_table,
+    fixed_budget_table,
+    hitting_times,
+    log_target_share,
+    suite_data,
+    suite_ecdf_plot,
+    suite_ranking,
+)
 from ._drawing import (
     LOG_SPAN,
     color_of,
@@ -112,4 +128,17 @@ __all__ = [
     "aggregated_ecdf",
     "runtime_ecdf",
     "ecdf_coverage",
+    "TARGETS",
+    "TABLE_TARGETS",
+    "GROUPS",
+    "suite_data",
+    "hitting_times",
+    "ert_table",
+    "ecdf_table",
+    "log_target_share",
+    "errors_at",
+    "fixed_budget_table",
+    "suite_ranking",
+    "suite_ecdf_plot",
+    "budget_grid",
 ]

@@ -41,7 +41,7 @@ from ._measures import (
     tuned_vmax,
     wilson,
 )
-from ._path_sections import FITNESS_TEXT, SOLVER_NOTES, BbobSection, PathsSection, TrackingSection
+from ._path_sections import FITNESS_TEXT, SOLVER_NOTES, PathsSection, TrackingSection
 from ._registry import MEASURES, Measure, measure, register_measure
 from ._sections import (
     ClaimsSection,
@@ -53,6 +53,7 @@ from ._sections import (
     render_sections,
 )
 from ._spec import DEFAULT_APART, FAMILY_ALIASES, ClaimSpec, parse_claims, study_claims
+from ._suite_section import BaselinesSection, SuiteSection, suite_report
 from ._text import Claim, claims_table, family_text
 
 __all__ = [
@@ -102,7 +103,9 @@ __all__ = [
     "number_word",
     "PathsSection",
     "TrackingSection",
-    "BbobSection",
+    "SuiteSection",
+    "BaselinesSection",
+    "suite_report",
     "SOLVER_NOTES",
     "FITNESS_TEXT",
     "Measure",

@@ -8,7 +8,10 @@ into stores inside ``DIR`` (an interrupted report resumes), then only reads them
    with the tuned control added as cells of the same store;
 3. ``paper-paths``: the path planners on the shipped scenes, OMPL beside them;
 4. ``paper-tracking``: robots flying along the refined paths (a study stage);
-5. ``paper-bbob`` (appendix; needs ``ioh``; skipped by ``--quick``).
+5. ``baselines-10d``: PSO and VPSO beside DE, CMA-ES, random search and Nelder-Mead on
+   the four functions (its section follows the function section);
+6. ``paper-bbob``: the COCO-style BBOB section (needs ``ioh``; skipped by ``--quick``,
+   and the section says so).
 
 Each study's store records when its claims were fixed (their digest, the time, the first
 run); a study whose claims changed after results existed is refused unless
@@ -46,7 +49,7 @@ from ..harness import (
 from ._function_sections import TUNED, FunctionsSection, StabilitySection
 from ._inputs import ReportInputs, StudyRun
 from ._measures import judge_claims, tuned_vmax
-from ._path_sections import BbobSection, PathsSection, TrackingSection
+from ._path_sections import PathsSection, TrackingSection
 from ._sections import (
     ClaimsSection,
     HeaderSection,
@@ -55,6 +58,7 @@ from ._sections import (
     claim_rows,
     render_sections,
 )
+from ._suite_section import BaselinesSection, SuiteSection
 from ._text import Claim
 
 __all__ = ["build_report", "QUICK", "Claim", "ReportOutcome", "SECTIONS", "TUNED"]
@@ -67,6 +71,7 @@ QUICK = {
     "paper-functions": (2, {"iterations": 60}),
     "paper-paths": (2, {"iterations": 30, "routes": 1, "k": 1, "time_limit": 0.1}),
     "paper-tracking": (1, {"iterations": 30, "routes": 1}),
+    "baselines-10d": (2, {"max_nfev": 500}),
 }
 
 #: The report's sections, in order: ``build_report`` renders these.
@@ -75,9 +80,10 @@ SECTIONS: tuple[Section, ...] = (
     ClaimsSection(),
     StabilitySection(study="paper-functions"),
     FunctionsSection(study="paper-functions", tuning="paper-tuning", tuned=TUNED),
+    BaselinesSection(study="baselines-10d"),
     PathsSection(study="paper-paths", tracking="paper-tracking"),
     TrackingSection(study="paper-tracking"),
-    BbobSection(study="paper-bbob"),
+    SuiteSection(study="paper-bbob"),
     ReproducibilitySection(),
 )
 
@@ -177,8 +183,10 @@ def build_report(
     tuning, functions, vmax = _functions(out, quick, kw)
     paths = _run(load_study("paper-paths"), out, quick, **kw)
     tracking = _run(load_study("paper-tracking"), out, quick, **kw)
+    baselines = _run(load_study("baselines-10d"), out, quick, **kw)
     bbob = _bbob(out, quick, kw)
-    ran = tuple(r for r in (tuning, functions, paths, tracking, bbob) if r is not None)
+    ran = (tuning, functions, paths, tracking, baselines, bbob)
+    ran = tuple(r for r in ran if r is not None)
     inputs = ReportInputs(
         out=out,
         studies=ran,

@@ -1,4 +1,4 @@
-"""The sections on path planning, tracking and the BBOB appendix.
+"""The sections on path planning and tracking (the BBOB section is in ``_suite_section``).
 
 Labels, runs, particles, iterations, splines, fitnesses, robots and the controller's gains
 are read from the study files and the stores; the sentences describing what a solver
@@ -14,12 +14,12 @@ from typing import Any
 
 import pandas as pd
 
-from ..evidence import ranking_table, to_csv, to_markdown
+from ..evidence import to_csv, to_markdown
 from ._figures import figure3
-from ._inputs import ReportInputs, StudyRun, number_word, span, words
+from ._inputs import ReportInputs, StudyRun, number_word, words
 from ._sections import Rendered
 
-__all__ = ["PathsSection", "TrackingSection", "BbobSection", "SOLVER_NOTES", "FITNESS_TEXT"]
+__all__ = ["PathsSection", "TrackingSection", "SOLVER_NOTES", "FITNESS_TEXT"]
 
 #: What a solver (by registered name) does, in the paths section; ``{labels}``: its labels.
 SOLVER_NOTES = {
@@ -226,42 +226,3 @@ def _tracking_table(flights: pd.DataFrame) -> pd.DataFrame:
             "path_feasible": g["path_feasible"].first(),
         }
     ).reset_index()
-
-
-@dataclass(frozen=True)
-class BbobSection:
-    """The appendix: mean ranks on the BBOB functions and pairwise tests (absent when the
-    report did not run the study)."""
-
-    study: str = "paper-bbob"
-    name: str = "bbob"
-
-    def render(self, inputs: ReportInputs) -> Rendered:
-        run = inputs.study(self.study)
-        if run is None:
-            return Rendered("")
-        runs = run.data.runs
-        ranking = ranking_table(runs.assign(error=runs["error"].astype(float)), "error")
-        test, note = ranking.attrs["test"], ranking.attrs["posthoc_note"]
-        pairwise = ranking.attrs["pairwise"].copy()
-        ranking.attrs, pairwise.attrs = {}, {}
-        ids = run.data.identities().values()
-        functions = len({i.get("bbob", i.get("function")) for i in ids})
-        dims = words([f"{d}-D" for d in sorted({i.get("dim") for i in ids})])
-        instances = span([i.get("instance") for i in ids])
-        lines = [
-            "## Appendix: BBOB",
-            "",
-            f"The comparison on COCO's {functions} BBOB functions at {dims} (instances "
-            f"{instances}, {runs.groupby(['problem', 'solver']).size().max()} runs each, "
-            f"{int(runs['nfev'].max()):,} evaluations): mean rank of the median final error "
-            f"over {test['n_problems']} problems; {test['note']}: p = {test['pvalue']:.3g}.",
-            "",
-            to_markdown(ranking),
-            "",
-            f"Pairwise: {note}:",
-            "",
-            to_markdown(pairwise),
-            "",
-        ]
-        return Rendered("\n".join(lines))
