@@ -5,11 +5,16 @@ continuum of log-uniform targets), each to 1e-12."""
 
 from __future__ import annotations
 
+import os
+import re
+import subprocess
+import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import polars as pl
 import pytest
 
 iohinspector = pytest.importorskip("iohinspector")
@@ -52,13 +57,15 @@ BUDGET = 400
 BUDGETS = [1, 2, 5, 10, 33, 100, 250, 399, 400]
 
 
-def load_ioh(folder: Path) -> tuple[pd.DataFrame, object]:
-    """iohinspector's data (polars) and overview (pandas) of an exported folder."""
+def load_ioh_folders(folders: list[Path]) -> tuple[object, pd.DataFrame]:
+    """iohinspector's data (polars) and overview (pandas) of exported or logged folders
+    (each holding one folder per algorithm)."""
     dm = iohinspector.DataManager()
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # a file iohinspector skips warns: fail instead
-        for sub in sorted(p for p in folder.iterdir() if p.is_dir()):
-            dm.add_folder(str(sub))
+        for folder in folders:
+            for sub in sorted(p for p in folder.iterdir() if p.is_dir()):
+                dm.add_folder(str(sub))
     return dm.load(monotonic=True, include_meta_data=True), dm.overview.to_pandas()
 
 
@@ -66,14 +73,21 @@ def first_hits(data, targets) -> pd.DataFrame:
     """iohinspector's fixed-target alignment: per run (data_id) and target the first
     evaluation with raw_y <= target (inf: never)."""
     cols = ["data_id", "algorithm_name", "function_id", "dimension"]
-    aligned = align_data(data, np.sort(targets), group_cols=cols, x_col="raw_y", y_col="evaluations")
+    aligned = align_data(
+        data, np.sort(targets), group_cols=cols, x_col="raw_y", y_col="evaluations"
+    )
     return aligned.select([*cols, "raw_y", "evaluations"]).to_pandas()
 
 
-def check_against_iohinspector(results, folder: Path, budget: int) -> int:
-    """Every comparison of the module docstring; returns the number of values compared."""
+def check_against_iohinspector(results, folder: Path, budget: int, suffix: str = "") -> int:
+    """Every comparison of the module docstring; returns the number of values compared.
+    iohinspector's algorithms are the stores' solver labels followed by ``suffix``."""
     runs, hist = suite_data(results)
-    data, over = load_ioh(folder)
+    data, over = load_ioh_folders([folder])
+    if suffix:
+        name = pl.col("algorithm_name").str.strip_suffix(suffix)
+        data = data.with_columns(name)
+        over = over.assign(algorithm_name=over["algorithm_name"].str.removesuffix(suffix))
     assert len(over) == len(runs) and over["data_id"].is_unique
     compared = 0
     # ERT at iohinspector's own 50 targets: every solver through the alignment and each
@@ -88,7 +102,9 @@ def check_against_iohinspector(results, folder: Path, budget: int) -> int:
     g = al.groupby(["algorithm_name", "function_id", "dimension", "raw_y"])
     ref = pd.DataFrame({"s": g["charged"].sum(), "k": g["ok"].sum()})
     ref = (ref["s"] / ref["k"]).where(ref["k"] > 0, np.inf).rename_axis(key).sort_index()
-    assert len(ref) == len(ours) == len(seq) * runs.groupby(["solver", "problem"]).ngroups / 2
+    assert (
+        len(ref) == len(ours) == len(seq) * runs.groupby(["solver", "function_id", "dim"]).ngroups
+    )
     np.testing.assert_allclose(ours["ert"], ref.reindex(ours.index), rtol=1e-12, atol=0)
     compared += len(ref)
     full = runs.groupby("solver")["nfev"].min().eq(budget)
@@ -143,3 +159,18 @@ def test_ert_and_ecdf_equal_iohinspectors(tmp_path):
     # Reached targets and failures both occur, so neither branch is vacuous.
     hits = hitting_times(*suite_data(results), TARGETS)
     assert 0.1 < np.isfinite(hits["evaluations"]).mean() < 0.9
+
+
+@pytest.mark.slow
+def test_the_done_when_store(tmp_path):
+    """``tests/benchmarks/bench_coco.py`` on f1-f24 x 3 instances at 10-D (one run each,
+    a small budget): both folders equal iohinspector's numbers, the report within 2 min."""
+    root = Path(__file__).resolve().parents[2]
+    cmd = [sys.executable, str(root / "tests/benchmarks/bench_coco.py"), "--runs", "1"]
+    cmd += ["--budget", "400", "--workers", "1", "--dir", str(tmp_path)]
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=1800)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.count("equal to 1e-12") == 2 and "unique data ids" in done.stdout
+    wall = float(re.search(r"suite report: ([\d.]+) s wall", done.stdout).group(1))
+    assert wall < 120
