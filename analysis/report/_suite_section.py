@@ -156,7 +156,8 @@ def _protocol(ev: SuiteEvidence) -> str:
     budget = int(r["budget"].max()) if r["budget"].notna().any() else int(r["nfev"].max())
     return (
         f"{words([f'`{s}`' for s in sorted(r['solver'].unique())])} on "
-        f"{r['function_id'].nunique()} functions at {dims}, instances {inst}, "
+        f"{r['function_id'].nunique()} functions at {dims}, "
+        f"instance{'s' if r['instance'].nunique() > 1 else ''} {inst}; "
         f"{per.min()}{'' if per.min() == per.max() else f'-{per.max()}'} runs per function "
         f"(instances pooled as runs), budget {budget:,} evaluations per run."
     )
