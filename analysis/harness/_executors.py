@@ -16,9 +16,9 @@ What happens when things go wrong:
 A ``module:Name`` solver found outside the installed packages (a study's ``solver_path``,
 ``--solver-path``) is shipped to the Dask workers before the first task
 (``Client.upload_file``: the module's ``.py`` file, or its top-level package's ``.py``
-files as a zip); one that cannot be shipped or imported there is refused with one line
-saying how to install it on the workers. Installed modules are not shipped: the workers
-need the same installation as the driver.
+files as a zip); an installed one is not shipped, the workers must find it. Either way a
+module the workers cannot import is refused before any task, with one line saying how to
+install it there.
 """
 
 from __future__ import annotations
@@ -243,34 +243,46 @@ def _quiet_dask() -> Iterator[None]:
             lg.setLevel(level)
 
 
-def _local_solver_modules(tasks: Sequence[Any]) -> dict[str, Path]:
-    """Top-level module name -> its file or package directory, for the ``module:Name``
-    solvers of ``tasks`` that lie outside the installed packages and the standard library.
+def _installed_dirs() -> set[Path]:
+    """Where installed packages and the standard library live (not shipped to workers)."""
+    return {Path(sysconfig.get_path(k)).resolve() for k in ("purelib", "platlib", "stdlib")}
+
+
+def _solver_modules(tasks: Sequence[Any]) -> tuple[dict[str, Path], list[str]]:
+    """The top-level modules of the ``module:Name`` solvers of ``tasks``: those outside
+    the installed packages (name -> file or package directory, to ship), and the
+    installed ones (the workers must have them).
 
     The harness's tasks carry their solver's spec (``task.solver.name``); a task of any
     other shape names no solver module.
     """
-    installed = {Path(sysconfig.get_path(k)).resolve() for k in ("purelib", "platlib", "stdlib")}
-    out: dict[str, Path] = {}
+    installed = _installed_dirs()
+    local: dict[str, Path] = {}
+    others: list[str] = []
     for task in tasks:
         name = str(getattr(getattr(task, "solver", None), "name", ""))
-        if ":" not in name:
-            continue  # a registered solver: part of swarmpath
         top = name.partition(":")[0].split(".")[0]
-        spec = importlib.util.find_spec(top) if top not in out else None
+        if ":" not in name or top in local or top in others:
+            continue  # a registered solver (part of swarmpath), or seen
+        spec = importlib.util.find_spec(top)
         if spec is None or not spec.origin or not spec.has_location:
             continue
         origin = Path(spec.origin).resolve()
         if any(origin.is_relative_to(d) for d in installed):
-            continue
-        out[top] = origin.parent if spec.submodule_search_locations else origin
-    return out
+            others.append(top)
+        else:
+            local[top] = origin.parent if spec.submodule_search_locations else origin
+    return local, others
 
 
 def _ship_local_solvers(client: Any, tasks: Sequence[Any]) -> None:
     """Upload each local solver module to the cluster (workers that join later get it
-    too), or one line saying how to install it there."""
-    for top, where in _local_solver_modules(tasks).items():
+    too) and check that the workers find the installed ones; else one line saying how to
+    install the module there."""
+    local, installed = _solver_modules(tasks)
+    how = "install it on every worker (pip install it, or put its directory on the workers' "
+    how += "PYTHONPATH)"
+    for top, where in local.items():
         with tempfile.TemporaryDirectory(prefix="swarmpath-ship-") as tmp:
             upload = where
             if where.is_dir():  # a package: its .py files, zipped under its own name
@@ -283,9 +295,21 @@ def _ship_local_solvers(client: Any, tasks: Sequence[Any]) -> None:
             except Exception as exc:  # the upload, or the import on a worker
                 raise InputError(
                     f"solver module {top!r} ({where}): cannot ship it to the Dask workers "
-                    f"({_failure(exc)}); install it on every worker (pip install it, or "
-                    "put its directory on the workers' PYTHONPATH)"
+                    f"({_failure(exc)}); {how}"
                 ) from None
+    for top in installed:
+        found = client.run(_importable, top)
+        lacking = sorted(w for w, ok in found.items() if not ok)
+        if lacking:
+            raise InputError(
+                f"solver module {top!r} is installed here but not on the Dask worker(s) "
+                f"{', '.join(lacking[:3])}{' ...' if len(lacking) > 3 else ''}; {how}"
+            )
+
+
+def _importable(name: str) -> bool:
+    """On a worker: whether the module ``name`` can be found."""
+    return importlib.util.find_spec(name) is not None
 
 
 def _connect(scheduler: str) -> Any:

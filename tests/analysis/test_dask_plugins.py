@@ -123,3 +123,14 @@ def test_a_module_that_fails_on_the_workers_is_refused(tmp_path, cluster):
     cfg = load_study(study)
     with pytest.raises(InputError, match=r"solver module 'badsolver'.*install it on every worker"):
         run_study(cfg, tmp_path / "dask.db", scheduler=cluster.scheduler_address, progress=False)
+
+
+def test_an_installed_module_the_workers_lack_is_refused(tmp_path, cluster, monkeypatch):
+    # Taken for installed here (so not shipped); the workers do not have its directory.
+    from analysis.harness import _executors
+
+    study = _study(tmp_path, "sitesolver", {"sitesolver.py": SOLVER})
+    monkeypatch.setattr(_executors, "_installed_dirs", lambda: {(tmp_path / "plugins").resolve()})
+    cfg = load_study(study)
+    with pytest.raises(InputError, match=r"'sitesolver' is installed here but not on the Dask"):
+        run_study(cfg, tmp_path / "dask.db", scheduler=cluster.scheduler_address, progress=False)
