@@ -222,7 +222,9 @@ def _add_report(sub: Any) -> None:
         "report",
         help="reproduce the paper's experiments and write a report (the main job)",
         description="Run the shipped paper studies (resuming what is stored in DIR) and write "
-        "DIR/README.md with figures, tables and a verdict on each of the paper's claims.",
+        "DIR/README.md with figures, tables and a verdict on each of the paper's claims. "
+        "'swarmpath report bbob --db STORE --out DIR' instead writes a COCO-style report of "
+        "the stores (no study is run).",
     )
     p.add_argument(
         "--out", type=output_dir, default=Path("reports/paper"), metavar="DIR", help="report folder"
