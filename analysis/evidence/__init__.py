@@ -14,6 +14,7 @@ from ._coco import (
     TABLE_TARGETS,
     TARGETS,
     budget_grid,
+    cell_rng,
     ecdf_table,
     errors_at,
     ert_table,
@@ -141,4 +142,5 @@ __all__ = [
     "suite_ranking",
     "suite_ecdf_plot",
     "budget_grid",
+    "cell_rng",
 ]

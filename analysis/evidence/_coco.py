@@ -17,7 +17,8 @@ the IOH export writes as ``raw_y``), so a number here equals the one a tool comp
   its own total evaluations (``nfev``), divided by the number of successful runs. The
   instances of a function are pooled as runs, as COCO does. Interval: a *percentile
   bootstrap over runs* (runs resampled with replacement within each function, dimension
-  and solver, ``n_boot`` resamples, one seeded generator; the 2.5 and 97.5 percentiles,
+  and solver, ``n_boot`` resamples, a generator seeded by the cell (:func:`cell_rng`);
+  the 2.5 and 97.5 percentiles,
   ``inf`` where the resamples have no success), not COCO's simulated restarts.
 - Runtime ECDF (:func:`ecdf_table`): the share of (problem, run, target) triples reached
   within a budget, over all functions and per BBOB group (:data:`GROUPS`).
@@ -33,6 +34,7 @@ the IOH export writes as ``raw_y``), so a number here equals the one a tool comp
 
 from __future__ import annotations
 
+import zlib
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -61,6 +63,7 @@ __all__ = [
     "suite_ranking",
     "suite_ecdf_plot",
     "budget_grid",
+    "cell_rng",
 ]
 
 #: COCO's 51 error targets, 10^2 down to 10^-8 in steps of 10^0.2 (easiest first).
@@ -155,7 +158,6 @@ def ert_table(
     """
     if not 0 < level < 1:
         raise InputError(f"ert_table: level must be in (0, 1), got {level!r}")
-    rng = np.random.default_rng(seed)
     q = ((1 - level) / 2, (1 + level) / 2)
     parts = []
     for key, g in hits.groupby(_CELL, sort=True):
@@ -165,7 +167,7 @@ def ert_table(
         ok = np.isfinite(evals)
         charged = np.where(ok, evals, nfev.to_numpy(float)[:, None])
         n = len(evals)
-        idx = rng.integers(0, n, size=(n_boot, n))
+        idx = cell_rng(seed, key).integers(0, n, size=(n_boot, n))
         with np.errstate(divide="ignore", invalid="ignore"):
             ert = np.where(ok.any(0), charged.sum(0) / ok.sum(0), np.inf)
             boot = charged[idx].sum(1) / ok[idx].sum(1)  # (n_boot, targets); x/0 = inf
@@ -176,7 +178,15 @@ def ert_table(
         parts.append(part.assign(**dict(zip(_CELL, key, strict=True))))
     cols = [*_CELL, "target", "runs", "successes", "ert", "ert_low", "ert_high"]
     out = pd.concat(parts, ignore_index=True)[cols]
-    return out.sort_values([*_CELL[:3], "solver", "target"], ascending=[1, 1, 1, 1, 0])
+    order = [True, True, True, True, False]  # hardest target last
+    return out.sort_values([*_CELL[:3], "solver", "target"], ascending=order)
+
+
+def cell_rng(seed: int, key: tuple[Any, ...]) -> np.random.Generator:
+    """The bootstrap generator of one (function_id, function_name, dim, solver) cell: from
+    ``seed`` and the cell alone, so an interval never depends on the other cells."""
+    fid, _, dim, solver = key
+    return np.random.default_rng([int(seed), int(fid), int(dim), zlib.crc32(str(solver).encode())])
 
 
 def budget_grid(top: float, per_decade: int = 10) -> np.ndarray:

@@ -11,6 +11,7 @@ import pytest
 from analysis.evidence import (
     GROUPS,
     TARGETS,
+    cell_rng,
     ecdf_table,
     errors_at,
     ert_table,
@@ -68,7 +69,7 @@ def test_bootstrap_equals_a_slow_loop():
     evals = np.where(rng.random((9, 3)) < 0.6, rng.integers(1, 100, (9, 3)), INF)
     hits = _hits(evals.tolist(), [1.0, 0.1, 0.01], nfev=120.0)
     got = ert_table(hits, n_boot=300, seed=11).set_index("target")
-    draw = np.random.default_rng(11).integers(0, 9, size=(300, 9))
+    draw = cell_rng(11, (1, "F1", 2, "s")).integers(0, 9, size=(300, 9))
     for j, t in enumerate([1.0, 0.1, 0.01]):
         col = evals[:, j]
         samples = []
@@ -79,6 +80,16 @@ def test_bootstrap_equals_a_slow_loop():
         samples = np.sort(samples)
         assert got.loc[t, "ert_low"] == np.quantile(samples, 0.025, method="lower")
         assert got.loc[t, "ert_high"] == np.quantile(samples, 0.975, method="higher")
+
+
+def test_an_interval_depends_on_its_cell_alone():
+    one = _hits([[10], [20], [INF], [40]], [1.0])
+    other = one.assign(solver="t", evaluations=[5, INF, INF, 7])
+    alone = ert_table(one, n_boot=200)
+    both = ert_table(pd.concat([other, one]), n_boot=200)
+    pd.testing.assert_frame_equal(
+        alone.reset_index(drop=True), both[both["solver"] == "s"].reset_index(drop=True)
+    )
 
 
 def test_ecdf_counts_triples_per_group():
