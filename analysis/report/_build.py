@@ -65,7 +65,7 @@ __all__ = ["build_report", "QUICK", "Claim", "ReportOutcome", "SECTIONS", "TUNED
 
 log = logging.getLogger(__name__)
 
-#: --quick: runs per cell and solver parameters for each study (the appendix is skipped).
+#: --quick: runs per cell and solver parameters for each study (paper-bbob is skipped).
 QUICK = {
     "paper-tuning": (2, {"iterations": 60}),
     "paper-functions": (2, {"iterations": 60}),
