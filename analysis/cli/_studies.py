@@ -10,6 +10,7 @@ from typing import Any
 
 from ._options import MAX_WORKERS, integer, output_dir, positive_int
 from ._output import wrap
+from ._suite import add_suite
 
 __all__ = ["add_commands"]
 
@@ -221,7 +222,9 @@ def _add_report(sub: Any) -> None:
         "report",
         help="reproduce the paper's experiments and write a report (the main job)",
         description="Run the shipped paper studies (resuming what is stored in DIR) and write "
-        "DIR/README.md with figures, tables and a verdict on each of the paper's claims.",
+        "DIR/README.md with figures, tables and a verdict on each of the paper's claims. "
+        "'swarmpath report bbob --db STORE --out DIR' instead writes a COCO-style report of "
+        "the stores (no study is run).",
     )
     p.add_argument(
         "--out", type=output_dir, default=Path("reports/paper"), metavar="DIR", help="report folder"
@@ -229,7 +232,7 @@ def _add_report(sub: Any) -> None:
     p.add_argument(
         "--quick",
         action="store_true",
-        help="few runs and iterations, no BBOB appendix (a smoke test: about 50 CPU-seconds)",
+        help="few runs and iterations, no BBOB section (a smoke test: about 50 CPU-seconds)",
     )
     p.add_argument(
         "--amend-claims",
@@ -240,6 +243,7 @@ def _add_report(sub: Any) -> None:
     _add_workers(p)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(run=_cmd_report, prog=p.prog)
+    add_suite(p)  # swarmpath report bbob --db ... --out DIR
 
 
 def _add_study(sub: Any) -> None:

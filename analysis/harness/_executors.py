@@ -12,20 +12,32 @@ What happens when things go wrong:
   worker for :data:`NO_WORKER_TIMEOUT_S` seconds: :class:`WorkerLost`, one line.
 - A Dask address that does not answer within :data:`CONNECT_TIMEOUT_S` seconds (nothing
   listening, or something that is not a scheduler): :class:`InputError`, one line.
+
+A ``module:Name`` solver found outside the installed packages (a study's ``solver_path``,
+``--solver-path``) is shipped to the Dask workers before the first task
+(``Client.upload_file``: the module's ``.py`` file, or its top-level package's ``.py``
+files as a zip); an installed one is not shipped, the workers must find it. Either way a
+module the workers cannot import is refused before any task, with one line saying how to
+install it there.
 """
 
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import logging
 import os
 import signal
+import sysconfig
+import tempfile
 import threading
 import time
+import zipfile
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, CancelledError, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Protocol
 
 from planners.validation import InputError, shown
@@ -101,7 +113,7 @@ class Processes:
 @dataclass(frozen=True)
 class Dask:
     """The workers of a Dask ``distributed`` scheduler at ``scheduler`` (they need swarmpath
-    installed, and any ``package.module:Name`` solver importable)."""
+    installed; a ``package.module:Name`` solver from a solver path is shipped to them)."""
 
     scheduler: str
     slots: int = 1  # the cluster's size is not known up front: batches stay large
@@ -194,6 +206,7 @@ def _execute_dask(tasks: Sequence[Any], run: Callable, scheduler: str) -> Iterat
         client = _connect(scheduler)
         futures: list[Any] = []
         try:
+            _ship_local_solvers(client, tasks)
             futures = client.map(run, list(tasks), pure=False)
             yield from _dask_results(client, futures, scheduler)
         finally:
@@ -228,6 +241,75 @@ def _quiet_dask() -> Iterator[None]:
     finally:
         for lg, level in zip(loggers, levels, strict=True):
             lg.setLevel(level)
+
+
+def _installed_dirs() -> set[Path]:
+    """Where installed packages and the standard library live (not shipped to workers)."""
+    return {Path(sysconfig.get_path(k)).resolve() for k in ("purelib", "platlib", "stdlib")}
+
+
+def _solver_modules(tasks: Sequence[Any]) -> tuple[dict[str, Path], list[str]]:
+    """The top-level modules of the ``module:Name`` solvers of ``tasks``: those outside
+    the installed packages (name -> file or package directory, to ship), and the
+    installed ones (the workers must have them).
+
+    The harness's tasks carry their solver's spec (``task.solver.name``); a task of any
+    other shape names no solver module.
+    """
+    installed = _installed_dirs()
+    local: dict[str, Path] = {}
+    others: list[str] = []
+    for task in tasks:
+        name = str(getattr(getattr(task, "solver", None), "name", ""))
+        top = name.partition(":")[0].split(".")[0]
+        if ":" not in name or top in local or top in others:
+            continue  # a registered solver (part of swarmpath), or seen
+        spec = importlib.util.find_spec(top)
+        if spec is None or not spec.origin or not spec.has_location:
+            continue
+        origin = Path(spec.origin).resolve()
+        if any(origin.is_relative_to(d) for d in installed):
+            others.append(top)
+        else:
+            local[top] = origin.parent if spec.submodule_search_locations else origin
+    return local, others
+
+
+def _ship_local_solvers(client: Any, tasks: Sequence[Any]) -> None:
+    """Upload each local solver module to the cluster (workers that join later get it
+    too) and check that the workers find the installed ones; else one line saying how to
+    install the module there."""
+    local, installed = _solver_modules(tasks)
+    how = "install it on every worker (pip install it, or put its directory on the workers' "
+    how += "PYTHONPATH)"
+    for top, where in local.items():
+        with tempfile.TemporaryDirectory(prefix="swarmpath-ship-") as tmp:
+            upload = where
+            if where.is_dir():  # a package: its .py files, zipped under its own name
+                upload = Path(tmp) / f"{top}.zip"
+                with zipfile.ZipFile(upload, "w") as zf:
+                    for f in sorted(where.rglob("*.py")):
+                        zf.write(f, Path(top) / f.relative_to(where))
+            try:
+                client.upload_file(str(upload), load=True)
+            except Exception as exc:  # the upload, or the import on a worker
+                raise InputError(
+                    f"solver module {top!r} ({where}): cannot ship it to the Dask workers "
+                    f"({_failure(exc)}); {how}"
+                ) from None
+    for top in installed:
+        found = client.run(_importable, top)
+        lacking = sorted(w for w, ok in found.items() if not ok)
+        if lacking:
+            raise InputError(
+                f"solver module {top!r} is installed here but not on the Dask worker(s) "
+                f"{', '.join(lacking[:3])}{' ...' if len(lacking) > 3 else ''}; {how}"
+            )
+
+
+def _importable(name: str) -> bool:
+    """On a worker: whether the module ``name`` can be found."""
+    return importlib.util.find_spec(name) is not None
 
 
 def _connect(scheduler: str) -> Any:

@@ -8,8 +8,11 @@ into stores inside ``DIR`` (an interrupted report resumes), then only reads them
    with the tuned control added as cells of the same store;
 3. ``paper-paths``: the path planners on the shipped scenes, OMPL beside them;
 4. ``paper-tracking``: robots flying along the refined paths (a study stage);
-4b. ``paper-scenes``: "a path is found" per planner over the shipped and generated scenes;
-5. ``paper-bbob`` (appendix; needs ``ioh``; skipped by ``--quick``).
+5. ``paper-scenes``: "a path is found" per planner over the shipped and generated scenes;
+6. ``baselines-10d``: PSO and VPSO beside DE, CMA-ES, random search and Nelder-Mead on
+   the four functions (its section follows the function section);
+7. ``paper-bbob``: the COCO-style BBOB section (needs ``ioh``; skipped by ``--quick``,
+   and the section says so).
 
 Each study's store records when its claims were fixed (their digest, the time, the first
 run); a study whose claims changed after results existed is refused unless
@@ -47,7 +50,7 @@ from ..harness import (
 from ._function_sections import TUNED, FunctionsSection, StabilitySection
 from ._inputs import ReportInputs, StudyRun
 from ._measures import judge_claims, tuned_vmax
-from ._path_sections import BbobSection, PathsSection, TrackingSection
+from ._path_sections import PathsSection, TrackingSection
 from ._scenes_section import ScenesSection, quick_scenes
 from ._sections import (
     ClaimsSection,
@@ -57,19 +60,21 @@ from ._sections import (
     claim_rows,
     render_sections,
 )
+from ._suite_section import BaselinesSection, SuiteSection
 from ._text import Claim
 
 __all__ = ["build_report", "QUICK", "Claim", "ReportOutcome", "SECTIONS", "TUNED"]
 
 log = logging.getLogger(__name__)
 
-#: --quick: runs per cell and solver parameters for each study (the appendix is skipped).
+#: --quick: runs per cell and solver parameters for each study (paper-bbob is skipped).
 QUICK = {
     "paper-tuning": (2, {"iterations": 60}),
     "paper-functions": (2, {"iterations": 60}),
     "paper-paths": (2, {"iterations": 30, "routes": 1, "k": 1, "time_limit": 0.1}),
     "paper-tracking": (1, {"iterations": 30, "routes": 1}),
     "paper-scenes": (1, {"iterations": 30, "routes": 1, "k": 1, "time_limit": 0.1}),  # 2 scenes
+    "baselines-10d": (2, {"max_nfev": 500}),
 }
 
 #: The report's sections, in order: ``build_report`` renders these.
@@ -78,10 +83,11 @@ SECTIONS: tuple[Section, ...] = (
     ClaimsSection(),
     StabilitySection(study="paper-functions"),
     FunctionsSection(study="paper-functions", tuning="paper-tuning", tuned=TUNED),
+    BaselinesSection(study="baselines-10d"),
     PathsSection(study="paper-paths", tracking="paper-tracking"),
     TrackingSection(study="paper-tracking"),
     ScenesSection(study="paper-scenes"),
-    BbobSection(study="paper-bbob"),
+    SuiteSection(study="paper-bbob"),
     ReproducibilitySection(),
 )
 
@@ -182,8 +188,10 @@ def build_report(
     paths = _run(load_study("paper-paths"), out, quick, **kw)
     tracking = _run(load_study("paper-tracking"), out, quick, **kw)
     scenes = _run(quick_scenes(load_study("paper-scenes"), quick), out, quick, **kw)
+    baselines = _run(load_study("baselines-10d"), out, quick, **kw)
     bbob = _bbob(out, quick, kw)
-    ran = tuple(r for r in (tuning, functions, paths, tracking, scenes, bbob) if r is not None)
+    ran = (tuning, functions, paths, tracking, scenes, baselines, bbob)
+    ran = tuple(r for r in ran if r is not None)
     inputs = ReportInputs(
         out=out,
         studies=ran,
