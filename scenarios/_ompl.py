@@ -25,6 +25,16 @@ far it gets depends on the machine's speed. With ``iterations`` (the planner sto
 polling its termination condition that many times, once per iteration for BIT*, RRT* and
 Informed RRT*) the same seed gives the same path. PRM* grows its roadmap in a second thread,
 so it is never deterministic, and ``iterations`` is refused for it.
+
+Clocks
+------
+OMPL's own time limit (``clock="wall"``, the default) is wall time: on a loaded machine a
+planner given 0.1 s gets less of the processor, and its paths are worse (the committed
+report's BIT* at 0.1 s: median gap 0.97 % idle, 2.9 % under load). ``clock="cpu"`` stops the
+planner when this process's CPU time (:func:`time.process_time`) has grown by
+``time_limit``: a termination condition polled once per planner iteration, so the budget
+is the processor time the planner had, whatever else runs (PRM*'s second thread counts
+too). Either way :class:`OMPLPath` records both the wall and the CPU seconds of the solve.
 """
 
 from __future__ import annotations
@@ -42,7 +52,7 @@ from ._optimum import polyline_clearance, scenario_optimum
 from ._routes import polyline_route
 from ._scenario import FEASIBILITY_TOL
 
-__all__ = ["OMPLPath", "PLANNERS", "PLANNER_LABELS", "ompl_plan", "polyline_metrics"]
+__all__ = ["CLOCKS", "OMPLPath", "PLANNERS", "PLANNER_LABELS", "ompl_plan", "polyline_metrics"]
 
 #: Planner names and the OMPL classes (in ``ompl.geometric``) behind them.
 PLANNERS = {
@@ -60,6 +70,8 @@ PLANNER_LABELS = {
 }
 #: Upper limit of a planner's time budget, seconds.
 MAX_TIME = 3600.0
+#: The clocks a time budget can be measured on (module docstring).
+CLOCKS = ("wall", "cpu")
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,6 +88,8 @@ class OMPLPath:
         Whether the path reaches the goal (OMPL's exact solution).
     time_s : float
         Wall-clock time of the solve (and of the simplification, if asked for).
+    cpu_time_s : float
+        This process's CPU time over the same span (:func:`time.process_time`).
     planner : str
         The planner's name (a key of :data:`PLANNERS`).
     seed : int
@@ -91,6 +105,7 @@ class OMPLPath:
     planner: str
     seed: int
     status: str
+    cpu_time_s: float = math.nan
 
 
 def _import_ompl() -> tuple[Any, Any, Any]:
@@ -213,24 +228,26 @@ def _end_states(si: Any, is_valid: Any, scenario: Any, points: tuple[np.ndarray,
 
 
 def _solve(
-    ss: Any, base: Any, limit: float, iterations: int | None, simplify: bool
-) -> tuple[Any, bool, float]:
-    """Run the planner (and the simplifier): its status, whether solved, and the time."""
-    t0 = time.perf_counter()
-    if iterations is None:
+    ss: Any, base: Any, limit: float, iterations: int | None, simplify: bool, clock: str
+) -> tuple[Any, bool, float, float]:
+    """Run the planner (and the simplifier): its status, whether solved, and the wall and
+    CPU seconds."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    if iterations is None and clock == "wall":
         status = ss.solve(limit)
     else:
-        deadline, polls = t0 + limit, [0]
+        now, start = (time.perf_counter, t0) if clock == "wall" else (time.process_time, c0)
+        deadline, polls, cap = start + limit, [0], math.inf if iterations is None else iterations
 
         def stop() -> bool:
             polls[0] += 1
-            return polls[0] > iterations or time.perf_counter() >= deadline
+            return polls[0] > cap or now() >= deadline
 
         status = ss.solve(base.PlannerTerminationCondition(stop))
     solved = bool(status)
     if solved and simplify:
         ss.simplifySolution()
-    return status, solved, time.perf_counter() - t0
+    return status, solved, time.perf_counter() - t0, time.process_time() - c0
 
 
 def ompl_plan(
@@ -241,6 +258,7 @@ def ompl_plan(
     simplify: bool = False,
     *,
     iterations: int | None = None,
+    clock: str = "wall",
 ) -> OMPLPath:
     """Plan a shortest path through a scenario with one of OMPL's optimal planners.
 
@@ -260,6 +278,9 @@ def ompl_plan(
         Also stop after this many polls of the termination condition (planner iterations):
         with a ``time_limit`` long enough never to trip, the run is deterministic. Not for
         ``"prmstar"``.
+    clock : {"wall", "cpu"}, default "wall"
+        What ``time_limit`` measures: OMPL's wall time, or this process's CPU time (see
+        the module docstring).
 
     Returns
     -------
@@ -272,6 +293,7 @@ def ompl_plan(
         it as invalid).
     """
     limit, seed, simplify, iterations = _options(planner, time_limit, seed, simplify, iterations)
+    clock = choice(clock, CLOCKS, "ompl_plan", "clock")
     base, geometric, util = _import_ompl()
     C, R, lower, upper, start, goal = _scene_arrays(scenario)
     tol = FEASIBILITY_TOL
@@ -287,7 +309,7 @@ def ompl_plan(
         ss.setStartAndGoalStates(ends[0], ends[1])
         ss.setOptimizationObjective(base.PathLengthOptimizationObjective(si))
         ss.setPlanner(getattr(geometric, PLANNERS[planner])(si))
-        status, solved, elapsed = _solve(ss, base, limit, iterations, simplify)
+        status, solved, elapsed, cpu = _solve(ss, base, limit, iterations, simplify, clock)
         exact = bool(solved and ss.haveExactSolutionPath())
         if solved:
             states = ss.getSolutionPath().getStates()
@@ -299,7 +321,7 @@ def ompl_plan(
     finally:
         util.setLogLevel(previous)
     points.setflags(write=False)
-    return OMPLPath(points, solved, exact, elapsed, planner, seed, message)
+    return OMPLPath(points, solved, exact, elapsed, planner, seed, message, cpu)
 
 
 def polyline_metrics(scenario: Any, points: np.ndarray) -> dict[str, Any]:

@@ -27,7 +27,7 @@ import numpy as np
 from planners import OptimizeResult, resolve_rng
 from planners.validation import InputError, boolean, choice, integer, real
 
-from ._ompl import MAX_TIME, PLANNERS, ompl_plan, polyline_metrics
+from ._ompl import CLOCKS, MAX_TIME, PLANNERS, ompl_plan, polyline_metrics
 from ._path_problem import PathProblem
 from ._route_graph import fit_spline
 
@@ -112,18 +112,23 @@ class OMPLPlanner:
     iterations : int, optional
         Also stop after this many planner iterations (with a long enough ``time_limit``
         the run is then reproducible from its seed; not for PRM*).
+    clock : {"wall", "cpu"}, default "wall"
+        What ``time_limit`` measures (``scenarios._ompl``); ``extra`` holds both the wall
+        (``ompl_time_s``) and the CPU seconds (``ompl_cpu_s``) of the plan.
     """
 
     planner: str = "bitstar"
     time_limit: float = 1.0
     simplify: bool = False
     iterations: int | None = None
+    clock: str = "wall"
 
     def __post_init__(self) -> None:
         n = f"ompl-{self.planner}"
         choice(self.planner, PLANNERS, n, "planner")
         real(self.time_limit, n, "time_limit", minimum=0.0, strict=True, maximum=MAX_TIME)
         boolean(self.simplify, n, "simplify")
+        choice(self.clock, CLOCKS, n, "clock")
         if self.iterations is not None:
             integer(self.iterations, n, "iterations", minimum=1, maximum=10**9)
 
@@ -143,7 +148,7 @@ class OMPLPlanner:
         t0 = time.perf_counter()
         path = ompl_plan(
             scenario, self.planner, self.time_limit, ompl_seed, self.simplify,
-            iterations=self.iterations,
+            iterations=self.iterations, clock=self.clock,
         )  # fmt: skip
         m = polyline_metrics(scenario, path.points)
         ok = path.solved and m["feasible"]
@@ -158,7 +163,8 @@ class OMPLPlanner:
             wall_time_s=time.perf_counter() - t0, solver=self.name, problem=str(problem.name),
             success=bool(ok), message=path.status,
             seed=seed, solution=path.points,
-            extra={"ompl_time_s": path.time_s, "ompl_exact": bool(path.exact)},
+            extra={"ompl_time_s": path.time_s, "ompl_cpu_s": path.cpu_time_s,
+                   "ompl_exact": bool(path.exact)},
         )  # fmt: skip
 
 
