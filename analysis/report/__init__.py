@@ -11,6 +11,7 @@ built-ins); a section is a class with ``name`` and ``render(inputs) -> Rendered`
 ``SECTIONS`` (``_build.py``).
 """
 
+from ._budget_section import BudgetsSection, budget_table, budget_values
 from ._build import QUICK, SECTIONS, ReportOutcome, build_report
 from ._claims import (
     VERDICTS,
@@ -121,4 +122,7 @@ __all__ = [
     "study_claims",
     "FAMILY_ALIASES",
     "DEFAULT_APART",
+    "BudgetsSection",
+    "budget_table",
+    "budget_values",
 ]

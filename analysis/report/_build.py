@@ -8,7 +8,8 @@ into stores inside ``DIR`` (an interrupted report resumes), then only reads them
    with the tuned control added as cells of the same store;
 3. ``paper-paths``: the path planners on the shipped scenes, OMPL beside them;
 4. ``paper-tracking``: robots flying along the refined paths (a study stage);
-5. ``paper-bbob`` (appendix; needs ``ioh``; skipped by ``--quick``).
+5. ``paper-bbob`` (appendix; needs ``ioh``; skipped by ``--quick``);
+6. ``paper-budgets``: the anytime claim's measure at several budgets (``_budget_section``).
 
 Each study's store records when its claims were fixed (their digest, the time, the first
 run); a study whose claims changed after results existed is refused unless
@@ -43,6 +44,7 @@ from ..harness import (
     read_claims,
     run_study,
 )
+from ._budget_section import BudgetsSection
 from ._function_sections import TUNED, FunctionsSection, StabilitySection
 from ._inputs import ReportInputs, StudyRun
 from ._measures import judge_claims, tuned_vmax
@@ -67,6 +69,7 @@ QUICK = {
     "paper-functions": (2, {"iterations": 60}),
     "paper-paths": (2, {"iterations": 30, "routes": 1, "k": 1, "time_limit": 0.1}),
     "paper-tracking": (1, {"iterations": 30, "routes": 1}),
+    "paper-budgets": (2, {"iterations": 60}),
 }
 
 #: The report's sections, in order: ``build_report`` renders these.
@@ -75,6 +78,7 @@ SECTIONS: tuple[Section, ...] = (
     ClaimsSection(),
     StabilitySection(study="paper-functions"),
     FunctionsSection(study="paper-functions", tuning="paper-tuning", tuned=TUNED),
+    BudgetsSection(study="paper-budgets"),
     PathsSection(study="paper-paths", tracking="paper-tracking"),
     TrackingSection(study="paper-tracking"),
     BbobSection(study="paper-bbob"),
@@ -178,7 +182,9 @@ def build_report(
     paths = _run(load_study("paper-paths"), out, quick, **kw)
     tracking = _run(load_study("paper-tracking"), out, quick, **kw)
     bbob = _bbob(out, quick, kw)
-    ran = tuple(r for r in (tuning, functions, paths, tracking, bbob) if r is not None)
+    budgets = _run(load_study("paper-budgets"), out, quick, **kw)
+    ran = (tuning, functions, paths, tracking, bbob, budgets)
+    ran = tuple(r for r in ran if r is not None)
     inputs = ReportInputs(
         out=out,
         studies=ran,
