@@ -35,25 +35,38 @@ fixed starts of ``tests/benchmarks/bench_polish_speed.py`` (4 graph routes and 5
 per scene): ``reach`` 0.2 certified the same starts as every pair (``reach=1e9``) at 1/2 of
 its CPU time on ``paper`` and 1/10 on ``cluttered``; on 51 starts of 8 generated scenes and
 ``corridor``, all 51 certified either way, at 1/3.
+
+More segments
+-------------
+Five splines leave a floor near 0.15 % above the exact optimum (a cubic cannot follow a
+tangent-arc-tangent stretch). :func:`refine_polish` polishes, then cuts every segment at its
+midpoint (:meth:`SplinePathProblem.split`: the same curve, so the next polish starts at the
+last optimum) and polishes the finer path, keeping it only when certified and shorter: a
+fixed ``segments`` count, or ``"adaptive"``: split again while some segment's clearance
+constraint is active (within ``2 margin + 1e-4 L``) over an arc of ``arc * L / S`` or more and
+the last split gained at least ``min_gain`` of the length. Every segment is cut, not only the
+active ones: consecutive segments share their knot tangent, so a lone segment cannot be cut
+exactly. Measured in ``tests/benchmarks/bench_segments.py``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from planners import Polish
-from planners.validation import InputError
+from planners.validation import InputError, integer, real
 
 from ._clearance import clearance, clearance_where
 from ._ipopt_guard import interruptible
 from ._nlp_shape import build_seconds, capacity_for
 from ._path_nlp import IpoptSettings, PathNLP, path_nlp
-from ._spline import map_clearance
+from ._spline import evaluate, map_clearance
 
-__all__ = ["polish_path"]
+__all__ = ["RefinedPolish", "polish_path", "refine_polish"]
 
 
 def polish_path(problem: Any, x0: np.ndarray, settings: IpoptSettings | None = None) -> Polish:
@@ -271,3 +284,126 @@ def _solve_once(nlp, x, box, slots: _Slots, margin, extra_margin, n, warm: bool)
     slots.lam_x = np.asarray(sol["lam_x"], dtype=float).ravel()
     # IPOPT relaxes bounds by ~1e-8: bring the point back into the box.
     return _Solve(np.clip(x_new, lbx, ubx), status, iters, nfev)
+
+
+# ----------------------------------------------------------------------------- more segments
+
+
+@dataclass(frozen=True)
+class RefinedPolish:
+    """What :func:`refine_polish` returns: the polish and the problem its point belongs to
+    (``problem.n_splines`` the segments it ended with); ``polish.extra`` adds ``segments``
+    (the counts polished, in order) and ``lengths`` (the length kept after each)."""
+
+    problem: Any
+    polish: Polish
+
+
+def _refine_options(problem: Any, segments: Any, max_segments: int, arc: float, gain: float):
+    """The checked options of :func:`refine_polish` (one line naming the bad one)."""
+    where, S = f"{problem.name}: refine_polish", problem.n_splines
+    if segments != "adaptive":
+        if isinstance(segments, str):
+            raise InputError(
+                f"{where}: segments must be 'adaptive' or an integer, got {segments!r}"
+            )
+        segments = integer(segments, where, "segments", minimum=S, maximum=_MAX_SEGMENTS)
+        if segments % S:
+            raise InputError(f"{where}: segments must be a multiple of {S}, got {segments}")
+    max_segments = integer(max_segments, where, "max_segments", minimum=S, maximum=_MAX_SEGMENTS)
+    arc = real(arc, where, "arc", minimum=0.0)
+    gain = real(gain, where, "min_gain", minimum=0.0)
+    return segments, max_segments, arc, gain
+
+
+_MAX_SEGMENTS = 50  # the scenarios' MAX_SPLINES
+
+
+def refine_polish(
+    problem: Any,
+    x0: np.ndarray,
+    settings: IpoptSettings | None = None,
+    *,
+    segments: int | str = "adaptive",
+    max_segments: int = 20,
+    arc: float = 0.02,
+    min_gain: float = 1e-4,
+) -> RefinedPolish:
+    """Polish ``x0``, then polish again on finer paths (module docstring, "More segments").
+
+    Parameters
+    ----------
+    problem : SplinePathProblem
+    x0 : ndarray, shape (dim,)
+    settings : IpoptSettings, optional
+    segments : int or "adaptive", default "adaptive"
+        A count (a multiple of the problem's splines: one split, then one polish), or
+        ``"adaptive"`` (double while a clearance constraint is active over a long arc, up
+        to ``max_segments``).
+    max_segments : int, default 20
+    arc : float, default 0.02
+        ``"adaptive"``: the active arc that calls for a split, in ``L / S``.
+    min_gain : float, default 1e-4
+        ``"adaptive"``: stop when the last split shortened the path by less than this share.
+
+    Returns
+    -------
+    RefinedPolish
+        Never worse than the first polish: a finer path is kept only when it is certified
+        and strictly shorter. ``nfev`` and ``nit`` are the sums over every polish.
+    """
+    settings = settings or IpoptSettings()
+    segments, cap, arc, gain = _refine_options(problem, segments, max_segments, arc, min_gain)
+    first = polish_path(problem, x0, settings)
+    best_problem, best = problem, first
+    if not first.success:
+        return RefinedPolish(problem, _with_levels(first, [problem.n_splines], [math.nan]))
+    length = float(problem.metrics(first.x)["length"])
+    counts, lengths, nfev, nit = [problem.n_splines], [length], first.nfev, first.nit
+    while True:
+        k = _next_split(best_problem, best.x, segments, cap, arc, settings)
+        if k is None:
+            break
+        finer, x = best_problem.split(best.x, k)
+        pol = polish_path(finer, x, settings)
+        counts.append(finer.n_splines)
+        nfev, nit = nfev + pol.nfev, nit + pol.nit
+        new = float(finer.metrics(pol.x)["length"]) if pol.success else math.inf
+        if not new < length:
+            lengths.append(length)
+            break
+        gained, length = 1.0 - new / length, new
+        lengths.append(length)
+        best_problem, best = finer, pol
+        if segments == "adaptive" and gained < gain:
+            break
+    best = replace(best, nfev=nfev, nit=nit)
+    return RefinedPolish(best_problem, _with_levels(best, counts, lengths))
+
+
+def _with_levels(pol: Polish, counts: list[int], lengths: list[float]) -> Polish:
+    return replace(pol, extra={**pol.extra, "segments": counts, "lengths": lengths})
+
+
+def _next_split(problem, x, segments, cap: int, arc: float, s: IpoptSettings) -> int | None:
+    """The factor of the next split, or None: to ``segments`` at once, or for ``"adaptive"``
+    doubling while :func:`active_arcs` finds a long active arc."""
+    S = problem.n_splines
+    if segments != "adaptive":
+        return None if S >= segments else segments // S
+    if 2 * S > cap:
+        return None
+    L = float(np.linalg.norm(problem.scenario.goal - problem.scenario.start))
+    return 2 if active_arcs(problem, x, 2 * s.margin + 1e-4 * L).max() >= arc * L / S else None
+
+
+def active_arcs(problem: Any, x: np.ndarray, tol: float, samples: int = 64) -> np.ndarray:
+    """``(S,)``: per segment, the length of its arc where the clearance is within ``tol`` of
+    ``d_safe`` (from ``samples`` points per segment: the chords between active ones)."""
+    scn = problem.scenario
+    K, T = problem.decode(np.asarray(x, dtype=float))
+    P = evaluate(K, T, np.linspace(0.0, 1.0, samples + 1))  # (S, m + 1, 2)
+    d = np.linalg.norm(P[..., None, :] - scn.centers, axis=-1) - scn.radii - scn.d_safe
+    active = d.min(axis=-1, initial=np.inf) <= tol  # (S, m + 1)
+    chords = np.linalg.norm(np.diff(P, axis=-2), axis=-1)
+    return (chords * (active[:, 1:] & active[:, :-1])).sum(axis=-1)

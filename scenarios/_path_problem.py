@@ -51,13 +51,13 @@ are the ``graph`` solver's answer.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from planners import Polish
-from planners.validation import InputError
+from planners.validation import InputError, integer
 
 from . import _clearance, _spline
 from ._optimum import scenario_optimum
@@ -65,7 +65,7 @@ from ._path_nlp import IpoptSettings
 from ._path_polish import polish_path
 from ._route_graph import fit_spline, k_shortest_routes, optimal_routes, problem_routes
 from ._routes import spline_route
-from ._scenario import FEASIBILITY_TOL, Scenario
+from ._scenario import FEASIBILITY_TOL, MAX_SPLINES, Scenario
 from ._spline import _outside_depth, map_clearance
 
 __all__ = ["PathProblem", "SplinePathProblem", "FITNESSES", "FEASIBILITY_TOL", "map_clearance"]
@@ -89,6 +89,29 @@ class PathProblem(Protocol):
 
     def straight_line(self) -> np.ndarray: ...
 
+    def split(self, x: np.ndarray, k: int = 2) -> tuple[SplinePathProblem, np.ndarray]:
+        """The same curve as a path of ``k`` times the splines: the problem with
+        ``segments = k S`` and the particle of ``x`` in it.
+
+        Exact: segment ``i`` is cut at ``t = j / k``; each piece's knots are the curve's
+        points there and its tangents the curve's derivatives divided by ``k`` (the piece
+        runs over ``1 / k`` of the parameter), so each piece is the cubic ``r_i`` on its
+        interval reparametrised to ``[0, 1]``. Every segment is cut alike because
+        consecutive segments share their knot tangent: a lone segment cut in two would
+        need a halved tangent its neighbour does not have. The particle may lie outside
+        the finer problem's box where the curve leaves the map or runs faster than the
+        tangent bound mid-segment; a certified path stays inside the map.
+        """
+        k = integer(k, self.name, "split", minimum=1, maximum=MAX_SPLINES // self.n_splines)
+        K, T = self.decode(np.asarray(x, dtype=float))
+        t = np.arange(k) / k
+        P = _spline.evaluate(K, T, t)  # (S, k, 2)
+        D = _spline.evaluate(K, T, t, der=1) / k
+        K2 = np.concatenate([P.reshape(-1, 2), K[-1:]])
+        T2 = np.concatenate([D.reshape(-1, 2), T[-1:] / k])
+        fine = replace(self, segments=k * self.n_splines)
+        return fine, fine.encode(K2, T2)
+
     def route_starts(self, k: int) -> np.ndarray: ...
 
     def sample(self, x: np.ndarray, points_per_segment: int = 100) -> np.ndarray: ...
@@ -107,11 +130,16 @@ class SplinePathProblem:
     fitness : {"paper", "penalty"}, default "paper"
     tangent_scale : float, default 2.0
         Tangent bounds are ``+-tangent_scale * L / n_splines`` per component.
+    segments : int, optional
+        Splines of the path (1 to ``MAX_SPLINES``); default the scenario's ``n_splines``.
+        Given, ``scenario`` becomes the scenario with ``n_splines = segments``, so every
+        consumer of the scene (the NLP, the route fits, plan files) sees one count.
     """
 
     scenario: Scenario
     fitness: str | None = "paper"
     tangent_scale: float = 2.0
+    segments: int | None = None
     lower: np.ndarray = field(init=False, repr=False)
     upper: np.ndarray = field(init=False, repr=False)
     optimal_length: float = field(init=False)
@@ -124,6 +152,13 @@ class SplinePathProblem:
         if not (math.isfinite(self.tangent_scale) and self.tangent_scale > 0):
             raise InputError(f"tangent_scale must be > 0, got {self.tangent_scale}")
         object.__setattr__(self, "fitness", fitness)
+        if self.segments is not None:
+            S = integer(
+                self.segments, self.scenario.name, "segments", minimum=1, maximum=MAX_SPLINES
+            )
+            object.__setattr__(self, "segments", S)
+            if S != self.scenario.n_splines:
+                object.__setattr__(self, "scenario", replace(self.scenario, n_splines=S))
         scn, S = self.scenario, self.scenario.n_splines
         span = self.tangent_scale * float(np.linalg.norm(scn.goal - scn.start)) / S
         lower = np.concatenate([np.tile(scn.lower, S - 1), np.full(2 * (S + 1), -span)])
@@ -269,6 +304,29 @@ class SplinePathProblem:
             for i, r in enumerate(routes, start=1)
         ]
         return starts, info
+
+    def split(self, x: np.ndarray, k: int = 2) -> tuple[SplinePathProblem, np.ndarray]:
+        """The same curve as a path of ``k`` times the splines: the problem with
+        ``segments = k S`` and the particle of ``x`` in it.
+
+        Exact: segment ``i`` is cut at ``t = j / k``; each piece's knots are the curve's
+        points there and its tangents the curve's derivatives divided by ``k`` (the piece
+        runs over ``1 / k`` of the parameter), so each piece is the cubic ``r_i`` on its
+        interval reparametrised to ``[0, 1]``. Every segment is cut alike because
+        consecutive segments share their knot tangent: a lone segment cut in two would
+        need a halved tangent its neighbour does not have. The particle may lie outside
+        the finer problem's box where the curve leaves the map or runs faster than the
+        tangent bound mid-segment; a certified path stays inside the map.
+        """
+        k = integer(k, self.name, "split", minimum=1, maximum=MAX_SPLINES // self.n_splines)
+        K, T = self.decode(np.asarray(x, dtype=float))
+        t = np.arange(k) / k
+        P = _spline.evaluate(K, T, t)  # (S, k, 2)
+        D = _spline.evaluate(K, T, t, der=1) / k
+        K2 = np.concatenate([P.reshape(-1, 2), K[-1:]])
+        T2 = np.concatenate([D.reshape(-1, 2), T[-1:] / k])
+        fine = replace(self, segments=k * self.n_splines)
+        return fine, fine.encode(K2, T2)
 
     def route_starts(self, k: int) -> np.ndarray:
         """Splines fitted to the ``k`` shortest routes of distinct classes of the tangent
