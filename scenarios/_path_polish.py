@@ -42,11 +42,12 @@ Five splines leave a floor near 0.15 % above the exact optimum (a cubic cannot f
 tangent-arc-tangent stretch). :func:`refine_polish` polishes, then cuts every segment at its
 midpoint (:meth:`SplinePathProblem.split`: the same curve, so the next polish starts at the
 last optimum) and polishes the finer path, keeping it only when certified and shorter: a
-fixed ``segments`` count, or ``"adaptive"``: split again while some segment's clearance
-constraint is active (within ``2 margin + 1e-4 L``) over an arc of ``arc * L / S`` or more and
-the last split gained at least ``min_gain`` of the length. Every segment is cut, not only the
-active ones: consecutive segments share their knot tangent, so a lone segment cannot be cut
-exactly. Measured in ``tests/benchmarks/bench_segments.py``.
+fixed ``segments`` count, or ``"adaptive"``: when some segment's clearance constraint is
+active (within ``2 margin + 1e-4 L``) over an arc of ``arc * L / S`` or more, the largest
+multiple of ``S`` up to ``max_segments`` (then, if that fails, twice ``S``). Every segment is
+cut, not only the active ones: consecutive segments share their knot tangent, so a lone
+segment cannot be cut exactly. One jump measured cheaper than doubling twice (5 -> 20: 2.8x
+the 5-segment polish, 5 -> 10 -> 20: 4.4x, the same paths; ``bench_segments.py``).
 """
 
 from __future__ import annotations
@@ -299,7 +300,7 @@ class RefinedPolish:
     polish: Polish
 
 
-def _refine_options(problem: Any, segments: Any, max_segments: int, arc: float, gain: float):
+def _refine_options(problem: Any, segments: Any, max_segments: int, arc: float):
     """The checked options of :func:`refine_polish` (one line naming the bad one)."""
     where, S = f"{problem.name}: refine_polish", problem.n_splines
     if segments != "adaptive":
@@ -311,9 +312,7 @@ def _refine_options(problem: Any, segments: Any, max_segments: int, arc: float, 
         if segments % S:
             raise InputError(f"{where}: segments must be a multiple of {S}, got {segments}")
     max_segments = integer(max_segments, where, "max_segments", minimum=S, maximum=_MAX_SEGMENTS)
-    arc = real(arc, where, "arc", minimum=0.0)
-    gain = real(gain, where, "min_gain", minimum=0.0)
-    return segments, max_segments, arc, gain
+    return segments, max_segments, real(arc, where, "arc", minimum=0.0)
 
 
 _MAX_SEGMENTS = 50  # the scenarios' MAX_SPLINES
@@ -327,9 +326,8 @@ def refine_polish(
     segments: int | str = "adaptive",
     max_segments: int = 20,
     arc: float = 0.02,
-    min_gain: float = 1e-4,
 ) -> RefinedPolish:
-    """Polish ``x0``, then polish again on finer paths (module docstring, "More segments").
+    """Polish ``x0``, then polish once more on a finer path (module docstring).
 
     Parameters
     ----------
@@ -337,14 +335,15 @@ def refine_polish(
     x0 : ndarray, shape (dim,)
     settings : IpoptSettings, optional
     segments : int or "adaptive", default "adaptive"
-        A count (a multiple of the problem's splines: one split, then one polish), or
-        ``"adaptive"`` (double while a clearance constraint is active over a long arc, up
-        to ``max_segments``).
+        A count (a multiple of the problem's splines ``S``: one split, one more polish), or
+        ``"adaptive"``: when some segment's clearance constraint is active over an arc of
+        ``arc * L / S`` or more (:func:`active_arcs`), split to the largest multiple of
+        ``S`` up to ``max_segments`` and polish; if that is not certified or not shorter,
+        try twice the splines instead.
     max_segments : int, default 20
     arc : float, default 0.02
-        ``"adaptive"``: the active arc that calls for a split, in ``L / S``.
-    min_gain : float, default 1e-4
-        ``"adaptive"``: stop when the last split shortened the path by less than this share.
+        ``"adaptive"``: the active arc that calls for a split, in ``L / S`` (``L`` the
+        start-goal distance).
 
     Returns
     -------
@@ -353,29 +352,23 @@ def refine_polish(
         and strictly shorter. ``nfev`` and ``nit`` are the sums over every polish.
     """
     settings = settings or IpoptSettings()
-    segments, cap, arc, gain = _refine_options(problem, segments, max_segments, arc, min_gain)
+    segments, cap, arc = _refine_options(problem, segments, max_segments, arc)
     first = polish_path(problem, x0, settings)
-    best_problem, best = problem, first
+    S = problem.n_splines
     if not first.success:
-        return RefinedPolish(problem, _with_levels(first, [problem.n_splines], [math.nan]))
+        return RefinedPolish(problem, _with_levels(first, [S], [math.nan]))
     length = float(problem.metrics(first.x)["length"])
-    counts, lengths, nfev, nit = [problem.n_splines], [length], first.nfev, first.nit
-    while True:
-        k = _next_split(best_problem, best.x, segments, cap, arc, settings)
-        if k is None:
-            break
-        finer, x = best_problem.split(best.x, k)
+    best_problem, best = problem, first
+    counts, lengths, nfev, nit = [S], [length], first.nfev, first.nit
+    for k in _factors(problem, first.x, segments, cap, arc, settings):
+        finer, x = problem.split(first.x, k)
         pol = polish_path(finer, x, settings)
         counts.append(finer.n_splines)
         nfev, nit = nfev + pol.nfev, nit + pol.nit
         new = float(finer.metrics(pol.x)["length"]) if pol.success else math.inf
-        if not new < length:
-            lengths.append(length)
-            break
-        gained, length = 1.0 - new / length, new
-        lengths.append(length)
-        best_problem, best = finer, pol
-        if segments == "adaptive" and gained < gain:
+        lengths.append(min(new, length))
+        if new < length:
+            best_problem, best = finer, pol
             break
     best = replace(best, nfev=nfev, nit=nit)
     return RefinedPolish(best_problem, _with_levels(best, counts, lengths))
@@ -385,16 +378,16 @@ def _with_levels(pol: Polish, counts: list[int], lengths: list[float]) -> Polish
     return replace(pol, extra={**pol.extra, "segments": counts, "lengths": lengths})
 
 
-def _next_split(problem, x, segments, cap: int, arc: float, s: IpoptSettings) -> int | None:
-    """The factor of the next split, or None: to ``segments`` at once, or for ``"adaptive"``
-    doubling while :func:`active_arcs` finds a long active arc."""
+def _factors(problem, x, segments, cap: int, arc: float, s: IpoptSettings) -> list[int]:
+    """The split factors to try in turn (the first certified and shorter one is kept):
+    ``segments / S``, or for ``"adaptive"`` (when a long arc is active) ``cap // S``, then 2."""
     S = problem.n_splines
     if segments != "adaptive":
-        return None if S >= segments else segments // S
-    if 2 * S > cap:
-        return None
+        return [] if segments == S else [segments // S]
     L = float(np.linalg.norm(problem.scenario.goal - problem.scenario.start))
-    return 2 if active_arcs(problem, x, 2 * s.margin + 1e-4 * L).max() >= arc * L / S else None
+    if cap < 2 * S or active_arcs(problem, x, 2 * s.margin + 1e-4 * L).max() < arc * L / S:
+        return []
+    return list(dict.fromkeys([cap // S, 2]))
 
 
 def active_arcs(problem: Any, x: np.ndarray, tol: float, samples: int = 64) -> np.ndarray:

@@ -139,6 +139,7 @@ def execute_task(task: Task) -> list[dict[str, Any]]:
     problem, solver = _problem(task.problem), _solver(task.solver)
     kind = problem_kind(task.problem.kind)
     where = f"solver {task.solver.label!r} on {task.problem_name!r}"
+    cpu0 = time.process_time()  # the worker's own CPU time: the runs' cpu_time_s
     try:
         if isinstance(solver, BatchSolver):
             counted = Counted(problem)
@@ -167,6 +168,7 @@ def execute_task(task: Task) -> list[dict[str, Any]]:
     except Exception as exc:  # recorded, not raised: one bad solver must not sink a study
         log.debug("task failed:\n%s", traceback.format_exc())
         return _failed(task, f"failed: {type(exc).__name__}: {exc}")
+    cpu = (time.process_time() - cpu0) / max(len(results), 1)  # a batch's share, as wall
     code = code_fingerprint(solver, kind)
     records = []
     for r, s, res, n_seen in zip(task.runs, task.seeds, results, seen, strict=True):
@@ -176,6 +178,7 @@ def execute_task(task: Task) -> list[dict[str, Any]]:
             records += _failed(task, f"failed: {exc}", runs={r})
             continue
         records.append(_record(task, r, s, res, problem, kind, code))
+        records[-1]["extra"] = (records[-1]["extra"] or {}) | {"cpu_time_s": cpu}
     return records
 
 

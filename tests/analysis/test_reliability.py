@@ -79,8 +79,18 @@ def _functions(tmp_path: Path, runs: int = 4, iterations: int = 20, name="s.toml
     return path
 
 
+def _untimed(extra):
+    """A run's extra without what the clock decides (``*time_s``: the CPU seconds)."""
+    return {k: v for k, v in (extra or {}).items() if not k.endswith("time_s")} or None
+
+
 def _comparable(df: pd.DataFrame) -> pd.DataFrame:
-    return df.drop(columns=["wall_time_s"]).sort_values(["problem", "solver", "run"])
+    untimed = df["extra"].map(_untimed)
+    return (
+        df.drop(columns=["wall_time_s"])
+        .assign(extra=untimed)
+        .sort_values(["problem", "solver", "run"])
+    )
 
 
 # ----------------------------------------------------------------------------- 1. Ctrl-C

@@ -58,9 +58,15 @@ def _study(tmp_path: Path, runs: int = 4, iterations: int = 40, name: str = "s.t
     return path
 
 
+def _untimed(extra):
+    """A run's extra without what the clock decides (``*time_s``: the CPU seconds)."""
+    return {k: v for k, v in (extra or {}).items() if not k.endswith("time_s")} or None
+
+
 def _comparable(df: pd.DataFrame) -> pd.DataFrame:
     return (
         df.drop(columns=["wall_time_s"])
+        .assign(extra=df["extra"].map(_untimed))
         .sort_values(["problem", "solver", "run"])
         .reset_index(drop=True)
     )

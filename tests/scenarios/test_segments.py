@@ -67,6 +67,7 @@ def test_the_adaptive_polish_is_never_longer_and_stays_certified(paper):
     assert np.all((y >= fine.lower) & (y <= fine.upper))
     # On paper the 10-spline path is shorter (0.07 % above L* against 0.16 %).
     assert ref.problem.n_splines == 10 and m["optimality_gap"] < 0.6 * m0["optimality_gap"]
+    assert ref.polish.extra["segments"] == [5, 10]
 
 
 def test_a_fixed_count_without_split_is_the_plain_polish(paper):
@@ -85,7 +86,7 @@ def test_a_fixed_count_without_split_is_the_plain_polish(paper):
         {"segments": 500},
         {"max_segments": 0},
         {"arc": -1.0},
-        {"min_gain": float("nan")},
+        {"arc": float("nan")},
     ],
 )
 def test_nonsense_is_one_line(paper, kwargs):
