@@ -23,6 +23,7 @@ from ._export import CSV_COLUMNS, IOH_VERSION, export_csv, export_ioh
 from ._output_paths import MAX_SLUG, inside, slug, unique_slugs
 from ._pathplots import (
     animate_tracking,
+    anytime_figure,
     map_figsize,
     plan_plot,
     plan_title,
@@ -104,6 +105,7 @@ __all__ = [
     "ecdf_step",
     "ecdf_axes",
     "solver_colors",
+    "anytime_figure",
     "color_of",
     "log_values",
     "gap_values",

@@ -21,7 +21,7 @@ from planners import InputError
 from ._drawing import color_of, outside_legend
 
 __all__ = ["scene_axes", "plan_plot", "plan_title", "tracking_plot", "animate_tracking"]
-__all__ += ["map_figsize"]
+__all__ += ["map_figsize", "anytime_figure"]
 
 #: Margin around the map bounds, as a share of the map's longer side.
 MARGIN = 0.02
@@ -266,3 +266,44 @@ def animate_tracking(
     except OSError as exc:
         raise InputError(f"cannot write {out}: {exc.strerror or exc}") from None
     return out
+
+
+def anytime_figure(points: Any, colors: Mapping[str, str] | None = None) -> Figure:
+    """Path planners' anytime curves: the median gap against the median CPU seconds and
+    against the median evaluations, one row per scene, one line per planner (its budgets
+    joined in order), interquartile bars; log axes.
+
+    ``points`` is a DataFrame with ``scene, planner, budget, cpu_s, gap_pct, gap_q1,
+    gap_q3, nfev`` (one row per planner and budget). A planner without evaluations
+    (``nfev`` 0: its budget is time) is left out of the evaluations panel; zero gaps are
+    drawn at the smallest positive gap shown (a log axis).
+    """
+    scenes = list(dict.fromkeys(points["scene"]))
+    if not scenes:
+        raise InputError("anytime_figure: no points to draw")
+    fig = Figure(figsize=(10.0, 3.6 * len(scenes)))
+    axes = fig.subplots(len(scenes), 2, squeeze=False)
+    positive = points["gap_pct"][points["gap_pct"] > 0]
+    floor = float(positive.min()) if len(positive) else 1e-3
+    for row, scene in zip(axes, scenes, strict=True):
+        sub = points[points["scene"] == scene]
+        for planner, p in sub.groupby("planner", sort=True):
+            p = p.sort_values("cpu_s")
+            gap = np.maximum(p["gap_pct"].to_numpy(float), floor)
+            err = np.abs(np.vstack([gap - np.maximum(p["gap_q1"], floor), p["gap_q3"] - gap]))
+            style = {"color": color_of(colors, planner), "marker": "o", "capsize": 2}
+            row[0].errorbar(p["cpu_s"], gap, yerr=err, label=planner, **style)
+            if (p["nfev"] > 0).all():
+                row[1].errorbar(p["nfev"], gap, yerr=err, label=planner, **style)
+        for ax, what in zip(
+            row, ("CPU seconds per plan (process clock)", "evaluations"), strict=True
+        ):
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel(what)
+            ax.set_ylabel("gap to L* (%), median")
+            ax.set_title(scene, fontsize=9)
+            ax.grid(True, which="both", alpha=0.2)
+        row[0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig

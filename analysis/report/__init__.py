@@ -11,7 +11,13 @@ built-ins); a section is a class with ``name`` and ``render(inputs) -> Rendered`
 ``SECTIONS`` (``_build.py``).
 """
 
-from ._budget_section import BudgetsSection, budget_table, budget_values
+from ._budget_section import (
+    AnytimeSection,
+    BudgetsSection,
+    anytime_points,
+    budget_table,
+    budget_values,
+)
 from ._build import QUICK, SECTIONS, ReportOutcome, build_report
 from ._claims import (
     VERDICTS,
@@ -123,6 +129,8 @@ __all__ = [
     "FAMILY_ALIASES",
     "DEFAULT_APART",
     "BudgetsSection",
+    "AnytimeSection",
+    "anytime_points",
     "budget_table",
     "budget_values",
 ]

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -34,17 +34,34 @@ from matplotlib.figure import Figure
 
 from planners import InputError
 
-from ..evidence import default_targets, solver_colors, to_csv, to_markdown
+from ..evidence import anytime_figure, default_targets, solver_colors, to_csv, to_markdown
+from ..harness import StudyConfig, load_study
 from ._claims import compare, ecdf_area
 from ._figures import save
 from ._inputs import ReportInputs, StudyRun, words
 from ._sections import Rendered
 
 __all__ = ["BudgetsSection", "budget_labels", "budget_values", "budget_table"]
+__all__ += ["AnytimeSection", "anytime_points", "anytime_study", "budgets_study"]
 
 _SHOWN = ("budget", "per_dim", "evaluations", "control", "a12", "interval", "better", "worse")
 _SHOWN += ("verdict",)
 _LABEL = re.compile(r"^(?P<solver>.+)-b(?P<budget>[0-9]+)$")
+
+
+def budgets_study(quick: bool = False) -> StudyConfig:
+    """``paper-budgets``; with ``quick`` on one instance per function (the QUICK entry then
+    cuts runs and iterations)."""
+    cfg = load_study("paper-budgets")
+    if not quick:
+        return cfg
+    seen, keep = set(), []
+    for p in cfg.problems:
+        function = p.identity().get("function")
+        if function not in seen:
+            seen.add(function)
+            keep.append(p)
+    return replace(cfg, problems=tuple(keep))
 
 
 def budget_labels(labels: Sequence[str]) -> dict[str, tuple[str, int]]:
@@ -156,7 +173,7 @@ class BudgetsSection:
             return Rendered("")
         dims = {int(i.get("dim", 0)) for i in run.data.identities().values()}
         dim = dims.pop() if len(dims) == 1 else None
-        table = budget_table(values, self.treatment, dim)
+        table = budget_table(values, self.treatment, dim, n_boot=200 if inputs.quick else 1000)
         csv = inputs.out / "budgets_claim.csv"
         to_csv(table, csv)
         figure = budget_figure(table, self.treatment, inputs.out)
@@ -210,3 +227,137 @@ class BudgetsSection:
                 "faster claim is not an anytime result. "
             )
         return text
+
+
+# ----------------------------------------------------------------------------- path planners
+
+#: ``FAMILY-itN`` (iterations) or ``FAMILY-cpuT`` (CPU seconds): one planner at one budget.
+_BUDGETED = re.compile(r"^(?P<planner>.+?)-(?:it|cpu)(?P<budget>[0-9.]+)$")
+
+
+def anytime_study(quick: bool = False) -> StudyConfig:
+    """``paper-anytime``; with ``quick`` on its first scene only (the QUICK entry then cuts
+    runs and budgets)."""
+    cfg = load_study("paper-anytime")
+    return replace(cfg, problems=cfg.problems[:1]) if quick else cfg
+
+
+def anytime_points(runs: pd.DataFrame) -> pd.DataFrame:
+    """One row per scene, planner and budget: ``scene, planner, label, budget, runs,
+    feasible, cpu_s, nfev, gap_pct, gap_q1, gap_q3``: medians over the runs of the CPU
+    seconds (``cpu_time_s``, the run's process time), the evaluations (``nfev``: for a
+    polished planner the base's and IPOPT's) and the gap of the feasible paths (quartiles)."""
+    ok = runs[runs["status"] == "ok"].copy()
+    ok["cpu_s"] = ok["extra"].map(lambda e: (e or {}).get("cpu_time_s", np.nan)).astype(float)
+    ok["feasible"] = ok["feasible"].fillna(False).astype(bool)
+    ok["gap"] = 100 * ok["optimality_gap"].astype(float).where(ok["feasible"])
+    rows = []
+    for (scene, label), g in ok.groupby(["problem", "solver"], sort=False):
+        m = _BUDGETED.match(str(label))
+        gap = g["gap"].dropna()
+        rows.append(
+            {
+                "scene": scene,
+                "planner": m["planner"] if m else str(label),
+                "label": str(label),
+                "budget": float(m["budget"]) if m else np.nan,
+                "runs": len(g),
+                "feasible": float(g["feasible"].mean()),
+                "cpu_s": float(g["cpu_s"].median()),
+                "nfev": float(g["nfev"].median()),
+                "gap_pct": float(gap.median()) if len(gap) else np.nan,
+                "gap_q1": float(gap.quantile(0.25)) if len(gap) else np.nan,
+                "gap_q3": float(gap.quantile(0.75)) if len(gap) else np.nan,
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+@dataclass(frozen=True)
+class AnytimeSection:
+    """Path planners on anytime curves (``paper-anytime``): gap against CPU time and
+    evaluations, BIT* budgeted in CPU seconds; and the load dependence of the path table's
+    wall-budgeted BIT* rows (``paths``)."""
+
+    study: str = "paper-anytime"
+    paths: str = "paper-paths"
+    pipeline: str = "vpso+ipopt"
+    sampler: str = "bitstar"
+    name: str = "anytime"
+
+    def render(self, inputs: ReportInputs) -> Rendered:
+        run = inputs.study(self.study)
+        if run is None:
+            return Rendered("")
+        points = anytime_points(run.data.runs)
+        if points.empty:
+            return Rendered("")
+        csv = inputs.out / "paths_anytime.csv"
+        to_csv(points, csv)
+        fig = anytime_figure(points, solver_colors(points["planner"]))
+        figure = save(fig, inputs.out / "paths_anytime.png")
+        shown = points[["scene", "label", "feasible", "cpu_s", "nfev", "gap_pct"]]
+        lines = ["### Anytime: gap against CPU time and evaluations", ""]
+        lines += [self._text(run, points), "", to_markdown(shown, "%.3g"), ""]
+        lines += [f"![gap against CPU time and evaluations]({figure})", ""]
+        lines += [f"Table: `{csv.name}`. {self._wall_note(inputs)}", ""]
+        return Rendered("\n".join(lines), (csv, inputs.out / figure))
+
+    def _text(self, run: StudyRun, points: pd.DataFrame) -> str:
+        text = (
+            f"Each planner at several budgets on {words(list(dict.fromkeys(points['scene'])))}, "
+            f"{run.config.runs} run{'s' if run.config.runs != 1 else ''} each: CPU seconds are "
+            "each run's own process time "
+            "(`cpu_time_s`, never wall time with other work), evaluations count the swarm's "
+            "fitness evaluations and IPOPT's evaluations of the NLP objective; BIT* has no "
+            "evaluations (its budget is time) and is budgeted in CPU seconds (OMPL stopped by "
+            "the process clock), so it is drawn on the CPU axis at the times the pipeline takes. "
+        )
+        for scene, p in points.groupby("scene", sort=False):
+            text += self._versus(scene, p)
+        return text
+
+    def _versus(self, scene: str, p: pd.DataFrame) -> str:
+        """Where BIT* needs more CPU than the pipeline's longest budget to match its gap."""
+        pipe = p[p["planner"] == self.pipeline].sort_values("budget")
+        bit = p[p["planner"] == self.sampler].sort_values("cpu_s")
+        if pipe.empty or bit.empty or not np.isfinite(pipe["gap_pct"].iloc[-1]):
+            return ""
+        top = pipe.iloc[-1]
+        same = bit[bit["cpu_s"] <= top["cpu_s"] * 1.5]
+        at = same.iloc[-1] if len(same) else bit.iloc[0]
+        if not np.isfinite(at["gap_pct"]):
+            return f"On {scene}, BIT* at {at['cpu_s']:.2g} CPU-s found no feasible path. "
+        better = bit[bit["gap_pct"] <= top["gap_pct"]]
+        wins = (
+            f"BIT* reaches that gap from {better['cpu_s'].iloc[0]:.2g} CPU-s"
+            if len(better)
+            else "BIT* does not reach that gap within its largest budget"
+        )
+        return (
+            f"On {scene}, {top['label']}: median gap {top['gap_pct']:.3g} % at "
+            f"{top['cpu_s']:.2g} CPU-s; BIT* at {at['cpu_s']:.2g} CPU-s: {at['gap_pct']:.3g} %; "
+            f"{wins}. "
+        )
+
+    def _wall_note(self, inputs: ReportInputs) -> str:
+        """The path table's BIT* rows are budgeted in wall seconds: say so, with their CPU."""
+        run = inputs.study(self.paths)
+        words_ = (
+            "The path table's BIT* rows are budgeted in wall seconds (OMPL's own time limit), "
+            "so they depend on the machine's load"
+        )
+        if run is None:
+            return words_ + "."
+        ok = run.data.runs[run.data.runs["status"] == "ok"]
+        bits = ok[ok["solver"].str.contains(self.sampler)]
+        cpu = bits["extra"].map(lambda e: (e or {}).get("ompl_cpu_s", np.nan)).astype(float)
+        wall = bits["extra"].map(lambda e: (e or {}).get("ompl_time_s", np.nan)).astype(float)
+        if not cpu.notna().any():
+            return words_ + " (their CPU seconds were not recorded in this store)."
+        parts = [
+            f"{label}: median {wall[g.index].median():.3g} s wall, {cpu[g.index].median():.3g} "
+            "s CPU"
+            for label, g in bits.groupby("solver", sort=True)
+        ]
+        return f"{words_}; their CPU seconds, recorded beside: {words(parts)}."

@@ -9,7 +9,8 @@ into stores inside ``DIR`` (an interrupted report resumes), then only reads them
 3. ``paper-paths``: the path planners on the shipped scenes, OMPL beside them;
 4. ``paper-tracking``: robots flying along the refined paths (a study stage);
 5. ``paper-bbob`` (appendix; needs ``ioh``; skipped by ``--quick``);
-6. ``paper-budgets``: the anytime claim's measure at several budgets (``_budget_section``).
+6. ``paper-budgets``: the anytime claim's measure at several budgets (``_budget_section``);
+7. ``paper-anytime``: path planners' gap against CPU time and evaluations, a task per run.
 
 Each study's store records when its claims were fixed (their digest, the time, the first
 run); a study whose claims changed after results existed is refused unless
@@ -44,7 +45,7 @@ from ..harness import (
     read_claims,
     run_study,
 )
-from ._budget_section import BudgetsSection
+from ._budget_section import AnytimeSection, BudgetsSection, anytime_study, budgets_study
 from ._function_sections import TUNED, FunctionsSection, StabilitySection
 from ._inputs import ReportInputs, StudyRun
 from ._measures import judge_claims, tuned_vmax
@@ -69,7 +70,8 @@ QUICK = {
     "paper-functions": (2, {"iterations": 60}),
     "paper-paths": (2, {"iterations": 30, "routes": 1, "k": 1, "time_limit": 0.1}),
     "paper-tracking": (1, {"iterations": 30, "routes": 1}),
-    "paper-budgets": (2, {"iterations": 60}),
+    "paper-budgets": (2, {"iterations": 30}),
+    "paper-anytime": (1, {"iterations": 10, "routes": 1, "time_limit": 0.03}),
 }
 
 #: The report's sections, in order: ``build_report`` renders these.
@@ -80,6 +82,7 @@ SECTIONS: tuple[Section, ...] = (
     FunctionsSection(study="paper-functions", tuning="paper-tuning", tuned=TUNED),
     BudgetsSection(study="paper-budgets"),
     PathsSection(study="paper-paths", tracking="paper-tracking"),
+    AnytimeSection(study="paper-anytime", paths="paper-paths"),
     TrackingSection(study="paper-tracking"),
     BbobSection(study="paper-bbob"),
     ReproducibilitySection(),
@@ -182,8 +185,9 @@ def build_report(
     paths = _run(load_study("paper-paths"), out, quick, **kw)
     tracking = _run(load_study("paper-tracking"), out, quick, **kw)
     bbob = _bbob(out, quick, kw)
-    budgets = _run(load_study("paper-budgets"), out, quick, **kw)
-    ran = (tuning, functions, paths, tracking, bbob, budgets)
+    budgets = _run(budgets_study(quick), out, quick, **kw)
+    anytime = _run(anytime_study(quick), out, quick, **kw, batch=1)  # each run's own CPU
+    ran = (tuning, functions, paths, tracking, bbob, budgets, anytime)
     ran = tuple(r for r in ran if r is not None)
     inputs = ReportInputs(
         out=out,

@@ -63,3 +63,38 @@ def test_the_label_parser_example_holds():
 
     failures, tried = doctest.testmod(mod)
     assert tried > 0 and failures == 0
+
+
+def test_anytime_points_use_each_runs_cpu_and_only_feasible_gaps():
+    from analysis.evidence import anytime_figure
+    from analysis.report import anytime_points
+
+    rows = []
+    for label, cpu, nfev in (("vpso+ipopt-it10", 0.2, 500), ("bitstar-cpu0.1", 0.1, 0)):
+        for r, (gap, ok) in enumerate(((0.01, True), (0.02, True), (0.5, False))):
+            extra = {"cpu_time_s": cpu * (1 + r)}
+            rows.append(("paper", label, r, "ok", gap, ok, nfev + r * (nfev > 0), extra))
+    runs = pd.DataFrame(
+        rows,
+        columns=[
+            "problem",
+            "solver",
+            "run",
+            "status",
+            "optimality_gap",
+            "feasible",
+            "nfev",
+            "extra",
+        ],
+    )
+    pts = anytime_points(runs).set_index("label")
+    assert pts.loc["vpso+ipopt-it10", "planner"] == "vpso+ipopt"
+    assert pts.loc["vpso+ipopt-it10", "budget"] == 10 and pts.loc["bitstar-cpu0.1", "budget"] == 0.1
+    assert pts.loc["vpso+ipopt-it10", "cpu_s"] == pytest.approx(0.4)  # median of 0.2, 0.4, 0.6
+    assert pts.loc["bitstar-cpu0.1", "gap_pct"] == pytest.approx(1.5)  # 1 and 2 %, not 50
+    assert pts.loc["bitstar-cpu0.1", "feasible"] == pytest.approx(2 / 3)
+    fig = anytime_figure(pts.reset_index())
+    cpu_ax, eval_ax = fig.axes[:2]
+    assert cpu_ax.get_xscale() == cpu_ax.get_yscale() == eval_ax.get_xscale() == "log"
+    assert len(cpu_ax.get_legend().get_texts()) == 2
+    assert eval_ax.get_legend_handles_labels()[1] == ["vpso+ipopt"]  # BIT* has no evaluations
