@@ -106,7 +106,8 @@ class OMPLPlanner:
     ----------
     planner : {"bitstar", "rrtstar", "informedrrtstar", "prmstar"}, default "bitstar"
     time_limit : float, default 1.0
-        The time budget of one plan, seconds.
+        The time budget of one plan, seconds on ``clock`` (wall by default: then the plan
+        depends on the machine's load).
     simplify : bool, default False
         Run OMPL's path simplifier on the solution.
     iterations : int, optional
