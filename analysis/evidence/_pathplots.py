@@ -288,7 +288,7 @@ def anytime_figure(points: Any, colors: Mapping[str, str] | None = None) -> Figu
     for row, scene in zip(axes, scenes, strict=True):
         sub = points[points["scene"] == scene]
         for planner, p in sub.groupby("planner", sort=True):
-            p = p.sort_values("cpu_s")
+            p = p.sort_values(["budget", "cpu_s"])  # a planner's budgets joined in order
             gap = np.maximum(p["gap_pct"].to_numpy(float), floor)
             err = np.abs(np.vstack([gap - np.maximum(p["gap_q1"], floor), p["gap_q3"] - gap]))
             style = {"color": color_of(colors, planner), "marker": "o", "capsize": 2}

@@ -134,7 +134,8 @@ def execute_task(task: Task) -> list[dict[str, Any]]:
     stored when the solver gives none or one that disagrees with it
     (:func:`planners.recorded_history`); a batch (``solve_many``) keeps its own.
     A run over the study's budget is stored cut at the budget (``nfev``, ``fun`` and the
-    history within it).
+    history within it). Each run's ``extra`` holds ``cpu_time_s``: the task's process time
+    (:func:`time.process_time`, this worker's own) per run, as ``wall_time_s`` is for a batch.
     """
     problem, solver = _problem(task.problem), _solver(task.solver)
     kind = problem_kind(task.problem.kind)
