@@ -47,7 +47,9 @@ active (within ``2 margin + 1e-4 L``) over an arc of ``arc * L / S`` or more, th
 multiple of ``S`` up to ``max_segments`` (then, if that fails, twice ``S``). Every segment is
 cut, not only the active ones: consecutive segments share their knot tangent, so a lone
 segment cannot be cut exactly. One jump measured cheaper than doubling twice (5 -> 20: 2.8x
-the 5-segment polish, 5 -> 10 -> 20: 4.4x, the same paths; ``bench_segments.py``).
+the 5-segment polish, 5 -> 10 -> 20: 4.4x, the same paths), and the finer polish samples 6
+points per segment, not 12 (:func:`_finer`): 2.4x, median gap 0.016 % on 16 scenes
+(``tests/benchmarks/bench_segments.py``).
 """
 
 from __future__ import annotations
@@ -362,7 +364,7 @@ def refine_polish(
     counts, lengths, nfev, nit = [S], [length], first.nfev, first.nit
     for k in _factors(problem, first.x, segments, cap, arc, settings):
         finer, x = problem.split(first.x, k)
-        pol = polish_path(finer, x, settings)
+        pol = polish_path(finer, x, _finer(settings, k))
         counts.append(finer.n_splines)
         nfev, nit = nfev + pol.nfev, nit + pol.nit
         new = float(finer.metrics(pol.x)["length"]) if pol.success else math.inf
@@ -372,6 +374,14 @@ def refine_polish(
             break
     best = replace(best, nfev=nfev, nit=nit)
     return RefinedPolish(best_problem, _with_levels(best, counts, lengths))
+
+
+def _finer(settings: IpoptSettings, k: int) -> IpoptSettings:
+    """The settings of a polish on ``k`` times the splines: the samples per segment cut to
+    keep about as many in all, but at least half of them (``M = 12``: 6 at 10 and 20 splines;
+    on 4 scenes 6 took 0.3-1x the time of 12 for the same gaps, 3 lost up to 0.02 %)."""
+    M = settings.samples_per_segment
+    return replace(settings, samples_per_segment=max(math.ceil(M / 2), math.ceil(M / k)))
 
 
 def _with_levels(pol: Polish, counts: list[int], lengths: list[float]) -> Polish:
