@@ -281,7 +281,7 @@ class AnytimeSection:
 
     study: str = "paper-anytime"
     paths: str = "paper-paths"
-    pipeline: str = "vpso+ipopt"
+    pipeline: str = ""  # the planner BIT* is set against (the report: vpso+ipopt)
     sampler: str = "bitstar"
     name: str = "anytime"
 
@@ -319,6 +319,8 @@ class AnytimeSection:
 
     def _versus(self, scene: str, p: pd.DataFrame) -> str:
         """Where BIT* needs more CPU than the pipeline's longest budget to match its gap."""
+        if not self.pipeline:
+            return ""
         pipe = p[p["planner"] == self.pipeline].sort_values("budget")
         bit = p[p["planner"] == self.sampler].sort_values("cpu_s")
         if pipe.empty or bit.empty or not np.isfinite(pipe["gap_pct"].iloc[-1]):

@@ -82,7 +82,7 @@ SECTIONS: tuple[Section, ...] = (
     FunctionsSection(study="paper-functions", tuning="paper-tuning", tuned=TUNED),
     BudgetsSection(study="paper-budgets"),
     PathsSection(study="paper-paths", tracking="paper-tracking"),
-    AnytimeSection(study="paper-anytime", paths="paper-paths"),
+    AnytimeSection(study="paper-anytime", paths="paper-paths", pipeline="vpso+ipopt"),
     TrackingSection(study="paper-tracking"),
     BbobSection(study="paper-bbob"),
     ReproducibilitySection(),
