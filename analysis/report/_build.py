@@ -13,6 +13,8 @@ into stores inside ``DIR`` (an interrupted report resumes), then only reads them
    the four functions (its section follows the function section);
 7. ``paper-bbob``: the COCO-style BBOB section (needs ``ioh``; skipped by ``--quick``,
    and the section says so).
+8. ``paper-budgets``: the anytime claim's measure at several budgets (``_budget_section``);
+9. ``paper-anytime``: path planners' gap against CPU time and evaluations, a task per run.
 
 Each study's store records when its claims were fixed (their digest, the time, the first
 run); a study whose claims changed after results existed is refused unless
@@ -47,6 +49,7 @@ from ..harness import (
     read_claims,
     run_study,
 )
+from ._budget_section import AnytimeSection, BudgetsSection, anytime_study, budgets_study
 from ._function_sections import TUNED, FunctionsSection, StabilitySection
 from ._inputs import ReportInputs, StudyRun
 from ._measures import judge_claims, tuned_vmax
@@ -75,6 +78,8 @@ QUICK = {
     "paper-tracking": (1, {"iterations": 30, "routes": 1}),
     "paper-scenes": (1, {"iterations": 30, "routes": 1, "k": 1, "time_limit": 0.1}),  # 2 scenes
     "baselines-10d": (2, {"max_nfev": 500}),
+    "paper-budgets": (2, {"iterations": 30}),
+    "paper-anytime": (1, {"iterations": 10, "routes": 1, "time_limit": 0.03}),
 }
 
 #: The report's sections, in order: ``build_report`` renders these.
@@ -84,7 +89,9 @@ SECTIONS: tuple[Section, ...] = (
     StabilitySection(study="paper-functions"),
     FunctionsSection(study="paper-functions", tuning="paper-tuning", tuned=TUNED),
     BaselinesSection(study="baselines-10d"),
+    BudgetsSection(study="paper-budgets"),
     PathsSection(study="paper-paths", tracking="paper-tracking"),
+    AnytimeSection(study="paper-anytime", paths="paper-paths", pipeline="vpso+ipopt"),
     TrackingSection(study="paper-tracking"),
     ScenesSection(study="paper-scenes"),
     SuiteSection(study="paper-bbob"),
@@ -191,6 +198,9 @@ def build_report(
     baselines = _run(load_study("baselines-10d"), out, quick, **kw)
     bbob = _bbob(out, quick, kw)
     ran = (tuning, functions, paths, tracking, scenes, baselines, bbob)
+    budgets = _run(budgets_study(quick), out, quick, **kw)
+    anytime = _run(anytime_study(quick), out, quick, **kw, batch=1)  # each run's own CPU
+    ran = (*ran, budgets, anytime)
     ran = tuple(r for r in ran if r is not None)
     inputs = ReportInputs(
         out=out,
