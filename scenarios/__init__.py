@@ -29,6 +29,7 @@ from ._scenario import (
     read_scenario_text,
     scenario_from_toml,
     scenario_to_toml,
+    with_margin,
 )
 from ._spline import (
     HERMITE,
@@ -91,6 +92,7 @@ __all__ = [
     "scenario_to_toml",
     "segment_coefficients",
     "shortest_path",
+    "with_margin",
 ]
 
 register_problem_kind(FUNCTION)

@@ -121,12 +121,32 @@ def _default_track_solver() -> str:
     return "vpso+ipopt" if "vpso+ipopt" in solver_names() else "vpso"
 
 
-def _plan_from_args(args: argparse.Namespace) -> Any:
+def _plan_from_args(args: argparse.Namespace, scenario: Any = None) -> Any:
     from ..harness import plan
 
     check_solver(args.solver)
     params = solver_params(args)
-    return plan(args.scenario, args.solver, seed=args.seed, fitness=args.fitness, **params)
+    scenario = args.scenario if scenario is None else scenario
+    return plan(scenario, args.solver, seed=args.seed, fitness=args.fitness, **params)
+
+
+def _margined(args: argparse.Namespace) -> Any:
+    """The scenario ``track`` plans on: d_safe plus ``--margin`` (default the formation
+    margin measured from flights), or the largest margin a feasible path leaves."""
+    from scenarios import load_scenario, with_margin
+
+    from ..harness import TRACK_MARGIN, track_margin
+
+    scn = load_scenario(args.scenario)
+    asked = TRACK_MARGIN if args.margin is None else args.margin
+    margin = track_margin(scn, asked)
+    if margin < asked:
+        print(
+            f"note: no feasible path of {scn.name} keeps d_safe + {asked:g}; planned with "
+            f"d_safe + {margin:.3g}, the largest margin that leaves one (the formation may "
+            "come closer than d_safe)"
+        )
+    return with_margin(scn, margin) if margin > 0 else scn
 
 
 def _number(value: Any) -> float | None:
@@ -209,7 +229,7 @@ def _path_to_fly(args: argparse.Namespace) -> tuple[Any, dict[str, Any], str]:
         return problem, {"x": loaded.x}, loaded.path_type
     if args.scenario is None:
         raise InputError("give a SCENARIO to plan, or --path PLAN.json")
-    out = _plan_from_args(args)
+    out = _plan_from_args(args, _margined(args))
     _print_plan(out, args.prog)
     if out.polyline is not None:
         return out.problem, {"waypoints": out.polyline}, out.path_type
@@ -248,6 +268,7 @@ def _cmd_track(args: argparse.Namespace) -> int:
         "robots kept apart" if met.robots_separated else "robots came too close",
     ]
     print("  " + ", ".join(verdict))
+    _print_safety(problem, met)
     if args.json is not None:
         _write_track_json(args.json, problem, points, result, path_type, given.get("speed"))
     if args.plot is not None:
@@ -261,6 +282,16 @@ def _cmd_track(args: argparse.Namespace) -> int:
         animate_tracking(problem.scenario, points, result, args.animate)
         print(f"wrote {args.animate}")
     return 0
+
+
+def _print_safety(problem: Any, met: Any) -> None:
+    scn = problem.scenario
+    print(
+        f"  {'SAFE' if met.safe else 'NOT safe'} at d_safe {scn.base_d_safe:g}: min body "
+        f"clearance {met.min_clearance:.3f} (needs {met.required_clearance:g}), map clearance "
+        f"{met.min_map_clearance:.3f}; largest body excursion from the centre path "
+        f"{met.max_excursion:.3f} (planned margin {scn.d_safe - scn.base_d_safe:.3g})"
+    )
 
 
 def _write_track_json(
@@ -352,6 +383,15 @@ def _add_track_command(sub: Any) -> None:
         default=None,
         metavar="PLAN.json",
         help="a plan from 'plan --json': a spline, or the polyline of an OMPL planner",
+    )
+    p.add_argument(
+        "--margin",
+        type=nonneg,
+        default=None,
+        metavar="M",
+        help="plan the centre path with d_safe + M, the room the formation needs beside it "
+        "(default: the formation margin measured from flights, 0.45; less on a scene where "
+        "no feasible path keeps it; not used with --path)",
     )
     g = p.add_argument_group(
         "robots and controller",

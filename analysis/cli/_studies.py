@@ -128,7 +128,7 @@ def _show_study(name: str) -> int:
     else:
         spawn = "the model's" if t.spawn_radius is None else f"{t.spawn_radius:g}"
         text = (
-            f"the paths of {t.solver}, {_plural(t.runs, 'run')} per problem, "
+            f"the paths of {', '.join(t.solvers)}, {_plural(t.runs, 'run')} per problem, "
             f"{_plural(t.spawn_seeds, 'spawn layout')} each; {_plural(t.robots, 'robot')}, "
             f"speed {t.speed:g}, robot radius {t.robot_radius:g}, spawn radius {spawn}"
         )

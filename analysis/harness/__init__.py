@@ -23,6 +23,7 @@ from ._executors import (
 from ._fingerprint import code_fingerprint, current_fingerprint, swarmpath_version
 from ._plan import (
     TRACK_DT,
+    TRACK_MARGIN,
     TRACK_METHOD,
     TRACK_ROBOTS,
     TRACK_SPEED,
@@ -33,6 +34,7 @@ from ._plan import (
     plan,
     plan_record,
     track,
+    track_margin,
 )
 from ._planfile import (
     MAX_PLAN_BYTES,
@@ -53,7 +55,7 @@ from ._reading import (
     read_tracking,
 )
 from ._results import Results, expand_stores, load_results, stale_mask, suite_metadata
-from ._stages import TRAJECTORY_SAMPLES, run_tracking_stage, spawn_seed
+from ._stages import TRAJECTORY_SAMPLES, flight_row, run_tracking_stage, spawn_seed
 from ._store import RUN_COLUMNS, SCHEMA, Store
 from ._store_errors import check_integrity, damaged, reading, store_errors
 from ._store_values import MAX_COUNT
@@ -97,6 +99,9 @@ __all__ = [
     "CONNECT_TIMEOUT_S",
     "NO_WORKER_TIMEOUT_S",
     "run_tracking_stage",
+    "flight_row",
+    "track_margin",
+    "TRACK_MARGIN",
     "spawn_seed",
     "TRAJECTORY_SAMPLES",
     "Store",

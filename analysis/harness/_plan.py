@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -16,12 +17,37 @@ from ._planfile import scenario_digest
 
 __all__ = ["PlanOutcome", "plan", "plan_record", "track", "TRACK_SPEED"]
 __all__ += ["check_track", "flight_failure", "map_diagonal"]
-__all__ += ["TRACK_ROBOTS", "TRACK_METHOD", "TRACK_DT"]
+__all__ += ["TRACK_ROBOTS", "TRACK_METHOD", "TRACK_DT", "TRACK_MARGIN", "track_margin"]
 
 #: Default reference speed along the centre path (map units per second).
 TRACK_SPEED = 1.0
 #: Defaults of :func:`track`: robots, integrator and time step.
 TRACK_ROBOTS, TRACK_METHOD, TRACK_DT = 6, "rk4", 0.02
+#: Default planning margin of ``swarmpath track`` (added to d_safe): the formation margin
+#: measured from flights, the largest body excursion from the centre path of six robots of
+#: radius 0.05 at speed 1 (0.442 over the paper-tracking study's flights), rounded up.
+TRACK_MARGIN = 0.45
+
+
+def track_margin(scenario: Any, margin: float = TRACK_MARGIN, *, tol: float = 0.005) -> float:
+    """The margin to plan ``scenario`` with for a flight: ``margin`` if a feasible path keeps
+    d_safe + margin, else the largest margin that leaves one (bisection on the exact
+    optimum, ``tol`` below the limit), 0 if not even d_safe leaves one. A scene too narrow
+    for the formation is still flown along a feasible path, closer than the margin asks."""
+    from scenarios import scenario_optimum, with_margin
+
+    def feasible(m: float) -> bool:
+        return bool(np.isfinite(scenario_optimum(with_margin(scenario, m)).length))
+
+    if margin <= 0 or feasible(margin):
+        return float(max(margin, 0.0))
+    if not feasible(0.0):
+        return 0.0
+    lo, hi = 0.0, float(margin)
+    while hi - lo > tol / 2:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if feasible(mid) else (lo, mid)
+    return max(0.0, math.floor(1000 * (lo - tol / 2)) / 1000)  # a round name: cluttered+m0.361
 
 
 @dataclass(frozen=True)
@@ -173,9 +199,15 @@ def track(
     method: str = TRACK_METHOD,
     dt: float = TRACK_DT,
     params: Any = None,
+    safety_fraction: float = 1.0,
 ) -> tuple[np.ndarray, Any]:
     """Simulate ``robots`` robots following a planned path of ``problem``: the spline
     ``x``, or the polyline ``waypoints`` ``(n, 2)`` (give exactly one).
+
+    The spawn layout is fitted inside the map, and the flight is ``metrics.safe`` when
+    every body keeps ``safety_fraction`` times the scenario's own d_safe (``base_d_safe``,
+    not a planning margin) from every obstacle, stays inside the map and the robots keep
+    apart.
 
     The reference moves along the path at constant ``speed`` by arc length: along a dense
     polyline of the spline (400 points per segment), or along the polyline itself (exact:
@@ -204,6 +236,8 @@ def track(
         centers=scn.centers,
         radii=scn.radii,
         error_bound=map_diagonal(scn),
+        bounds=(scn.lower, scn.upper),
+        required_clearance=float(safety_fraction) * float(scn.base_d_safe),
     )
     return points, result
 

@@ -1,10 +1,22 @@
 """Study stages after the runs: the tracking stage flies robots along stored paths.
 
-The stage reads the stored paths of one solver (``[tracking] solver = LABEL``), simulates
-the robot swarm along each with several spawn layouts, and stores one row per (path,
-spawn seed) in the store's ``tracking`` table, so reports only read. Spawn seed 0 is the
-run's own seed; seed ``k >= 1`` is derived from it. The row of spawn 0 of the first run
+The stage reads the stored paths of the solvers it names (``[tracking] solver = LABEL``
+and ``solvers = [...]``), simulates the robot swarm along the first ``runs`` paths of
+each from ``spawn_seeds`` spawn layouts, and stores one row per (path, spawn seed) in the
+store's ``tracking`` table, so reports only read. Spawn seed 0 is the run's own seed;
+seed ``k >= 1`` is derived from it. The row of spawn 0 of the first run of ``solver``
 also keeps the trajectories (subsampled) for figures.
+
+Every path is flown, feasible or not: a flight along a plan that breaks d_safe (or the
+map) fails whatever its bodies did (``passed`` is false), and a run with no path to fly
+(a failed run) is stored as a failed flight (``flown`` false), never left out.
+
+A row's judgement (see :func:`flight_row`): ``safe`` (every body kept
+``safety_fraction * d_safe`` from every obstacle, stayed inside the map, robots apart, the
+scenario's own d_safe, not the planning margin), ``passed`` (safe, the plan feasible, the
+centre's RMS error below d_safe / 4), and ``max_excursion``, the largest body excursion
+from the centre path, from which a planning margin is derived and checked by the report.
+Rows stored by an earlier version of the stage (without ``passed``) are flown again.
 """
 
 from __future__ import annotations
@@ -13,12 +25,13 @@ import math
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
 from ._plan import track
-from ._reading import read_runs
+from ._reading import read_runs, read_tracking
 from ._studyfile import StudyConfig
 
-__all__ = ["run_tracking_stage", "spawn_seed", "TRAJECTORY_SAMPLES"]
+__all__ = ["run_tracking_stage", "spawn_seed", "flight_row", "TRAJECTORY_SAMPLES"]
 
 #: Time samples kept of the figure trajectories.
 TRAJECTORY_SAMPLES = 400
@@ -43,64 +56,107 @@ def _trajectory(points: np.ndarray, result: Any) -> dict[str, Any]:
     }
 
 
-def _row(problem: Any, run: Any, result: Any, stage: Any) -> dict[str, Any]:
-    """The stored figures of one flight: the simulation's row, the path's, and whether the
-    formation kept the robots' safe distance (``base_d_safe``: the scenario's own, not the
-    planning margin) and fitted the margin the path was planned with."""
+def _plan_row(problem: Any, run: Any) -> dict[str, Any]:
+    """The figures of the plan a flight follows (the same whether it is flown or not)."""
     scn = problem.scenario
-    m = result.metrics
-    planned = float(scn.d_safe) - float(scn.base_d_safe)
-    # The formation as it flew once formed (the spawn layout is wider on purpose): the
-    # swarm radius at the end of the flight, plus the robots' bodies.
-    footprint = float(m.final_swarm_radius) + float(stage.robot_radius)
-    return result.to_row() | {
-        "path_feasible": bool(run.get("feasible")),
+    feasible = run.get("feasible")
+    feasible = feasible is not None and not pd.isna(feasible) and bool(feasible)
+    return {
+        "path_feasible": bool(feasible and run.get("status") == "ok"),
         "path_clearance": float(run.get("clearance", np.nan)),
         "d_safe": float(scn.base_d_safe),
-        "planned_margin": planned,
-        "formation_footprint": footprint,
-        "margin_covered": bool(footprint <= planned),
-        "kept_d_safe": bool(m.min_clearance >= scn.base_d_safe),
+        "planned_margin": float(scn.d_safe) - float(scn.base_d_safe),
     }
 
 
-def run_tracking_stage(config: StudyConfig, store: Any) -> int:
-    """Track the stored paths of ``config.tracking.solver`` not yet tracked; returns the
-    number of rows written."""
-    from planners.tracking import TrackingParams
-    from scenarios import PathProblem
+def flight_row(problem: Any, run: Any, result: Any, fraction: float = 1.0) -> dict[str, Any]:
+    """The stored figures of one flight: the simulation's row (its metrics, ``safe`` at
+    ``fraction * d_safe`` among them), the plan's figures, and ``passed``: the flight was
+    safe, along a feasible plan, with a centre RMS error below d_safe / 4. ``result``
+    None: the run left nothing to fly (``flown`` false, a failed flight)."""
+    plan = _plan_row(problem, run)
+    if result is None:
+        why = str(run.get("status", "no path"))
+        return plan | {"flown": False, "why": why, "safe": False, "passed": False}
+    m = result.metrics
+    tracked = bool(m.centre_rms_error < plan["d_safe"] / 4)
+    return (
+        result.to_row()
+        | plan
+        | {
+            "flown": True,
+            "safety_fraction": float(fraction),
+            "tracked": tracked,
+            "passed": bool(m.safe and plan["path_feasible"] and tracked),
+        }
+    )
 
-    stage = config.tracking
+
+def _flown_keys(store: Any) -> set[tuple[str, str, int, int]]:
+    """Keys of the stored rows this version of the stage wrote (rows with ``passed``)."""
+    done = store.tracked()
+    if not done:
+        return done
+    rows = read_tracking(store.path)
+    if "passed" not in rows:
+        return set()
+    ok = rows[rows["passed"].notna()]
+    run, spawn = ok["run"].astype(int), ok["spawn"].astype(int)
+    return set(zip(ok["problem"], ok["solver"], run, spawn, strict=True))
+
+
+def _params(stage: Any) -> Any:
+    from planners.tracking import TrackingParams
+
     settings = {"robot_radius": stage.robot_radius} if stage.robot_radius else {}
     if stage.spawn_radius is not None:
         settings["spawn_radius"] = stage.spawn_radius
-    params = TrackingParams(**settings) if settings else None
-    done = store.tracked()
+    return TrackingParams(**settings) if settings else None
+
+
+def _fly(problem: Any, run: Any, seed: int, stage: Any, params: Any) -> tuple[Any, Any]:
+    """The flight along a stored run's path (``(None, None)`` if the run has none)."""
+    if run.get("status") != "ok" or not isinstance(run.get("x"), list | np.ndarray):
+        return None, None
+    return track(
+        problem,
+        run["x"],
+        robots=stage.robots,
+        seed=seed,
+        speed=stage.speed,
+        params=params,
+        safety_fraction=stage.safety_fraction,
+    )
+
+
+def run_tracking_stage(config: StudyConfig, store: Any) -> int:
+    """Fly the stored paths of the stage's solvers not yet flown; returns the number of
+    rows written."""
+    from scenarios import PathProblem
+
+    stage = config.tracking
+    params = _params(stage)
+    done = _flown_keys(store)
     runs = read_runs(store.path)
     written = 0
     for spec in config.problems:
         problem = spec.build()
         if not isinstance(problem, PathProblem):
             continue  # not a path problem: nothing to fly
-        sel = runs[(runs["problem"] == spec.name) & (runs["solver"] == stage.solver)]
-        sel = sel[sel["status"] == "ok"].sort_values("run").head(stage.runs)
         rows = []
-        for first, (_, run) in enumerate(sel.iterrows()):
-            for k in range(stage.spawn_seeds):
-                key = (spec.name, stage.solver, int(run["run"]), k)
-                if key in done:
-                    continue
-                points, result = track(
-                    problem,
-                    run["x"],
-                    robots=stage.robots,
-                    seed=spawn_seed(int(run["seed"]), k),
-                    speed=stage.speed,
-                    params=params,
-                )
-                rows.append((*key, _row(problem, run, result, stage)))
-                if first == 0 and k == 0:
-                    rows[-1][-1]["trajectory"] = _trajectory(points, result)
+        for solver in stage.solvers:
+            sel = runs[(runs["problem"] == spec.name) & (runs["solver"] == solver)]
+            for first, (_, run) in enumerate(sel.sort_values("run").head(stage.runs).iterrows()):
+                for k in range(stage.spawn_seeds):
+                    key = (spec.name, solver, int(run["run"]), k)
+                    if key in done:
+                        continue
+                    seed = spawn_seed(int(run["seed"]), k)
+                    points, result = _fly(problem, run, seed, stage, params)
+                    row = flight_row(problem, run, result, stage.safety_fraction)
+                    if result is not None and solver == stage.solver and first == 0 and k == 0:
+                        row["trajectory"] = _trajectory(points, result)
+                    rows.append((*key, row))
         store.write_tracking(rows)
         written += len(rows)
     return written

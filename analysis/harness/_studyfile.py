@@ -25,8 +25,10 @@ A study is a TOML file::
     text = "VPSO converges faster than PSO."
     measure = "auc"
     [tracking]             # optional: a stage that flies robots along stored paths
-    solver = "vpso+ipopt"  # the label whose paths are tracked
+    solver = "vpso+ipopt"  # the label whose paths are tracked (its run 0 keeps figures)
+    solvers = ["vpso"]     # optional: more labels whose paths are tracked too
     runs = 1               # the first RUNS runs of every path problem
+    safety_fraction = 1.0  # a flight is safe when bodies keep this share of d_safe
     spawn_seeds = 10       # spawn layouts per path
     robots = 6
 
@@ -59,7 +61,9 @@ from planners import (
     problem_kinds,
     solver_parameters,
 )
-from planners.validation import InputError, check_keys, fail, integer, real, shown, string
+from planners.validation import InputError, check_keys, fail, integer, shown, string
+
+from ._trackingfile import TrackingStage, parse_tracking
 
 __all__ = [
     "StudyConfig",
@@ -75,7 +79,6 @@ __all__ = [
 
 _TOP = {"name", "description", "seed", "runs", "problems", "solvers", "max_nfev", "tracking"}
 _TOP |= {"claims", "solver_path"}
-_TRACKING = {"solver", "runs", "spawn_seeds", "robots", "speed", "robot_radius", "spawn_radius"}
 #: Most runs per cell a study may ask for (seeds are derived per run up front).
 MAX_RUNS = 100_000
 #: Longest study file read (bytes).
@@ -140,19 +143,6 @@ class SolverSpec:
         solver = self.build()
         params = params_of(solver, dict(self.params))
         return {k: _thaw(_freeze(v)) for k, v in params.items()}
-
-
-@dataclass(frozen=True)
-class TrackingStage:
-    """The optional tracking stage: robots fly along the stored paths of one solver."""
-
-    solver: str
-    runs: int = 1
-    spawn_seeds: int = 10
-    robots: int = 6
-    speed: float = 1.0
-    robot_radius: float = 0.0
-    spawn_radius: float | None = None
 
 
 @dataclass(frozen=True)
@@ -298,44 +288,6 @@ def _parse_solver(entry: Any, i: int, where: str, max_nfev: int | None) -> Solve
     return spec
 
 
-def _parse_tracking(data: Any, where: str, labels: list[str]) -> TrackingStage:
-    check_keys(data, _TRACKING, ("solver",), where, "tracking.")
-    solver = string(data["solver"], where, "tracking.solver")
-    if solver not in labels:
-        fail(
-            where,
-            "tracking.solver",
-            f"is not a solver label of the study ({', '.join(labels)})",
-            solver,
-        )
-    return TrackingStage(
-        solver=solver,
-        runs=integer(data.get("runs", 1), where, "tracking.runs", minimum=1, maximum=1000),
-        spawn_seeds=integer(
-            data.get("spawn_seeds", 10), where, "tracking.spawn_seeds", minimum=1, maximum=1000
-        ),
-        robots=integer(data.get("robots", 6), where, "tracking.robots", minimum=1, maximum=200),
-        speed=real(
-            data.get("speed", 1.0), where, "tracking.speed", minimum=0.0, strict=True, maximum=100.0
-        ),  # fmt: skip
-        robot_radius=real(
-            data.get("robot_radius", 0.0),
-            where,
-            "tracking.robot_radius",
-            minimum=0.0,
-            maximum=100.0,
-        ),  # fmt: skip
-        spawn_radius=_spawn_radius(data, where),
-    )
-
-
-def _spawn_radius(data: dict[str, Any], where: str) -> float | None:
-    if "spawn_radius" not in data:
-        return None
-    key = "tracking.spawn_radius"
-    return real(data["spawn_radius"], where, key, minimum=0.0, strict=True, maximum=100.0)
-
-
 def _solver_path(dirs: Any, where: str, base: Path) -> None:
     """Directories (relative to the study file) where ``package.module:Name`` solvers are
     found: the file names code to import, like a Python script (see the README)."""
@@ -375,7 +327,7 @@ def parse_study(data: dict[str, Any], where: str, base: Path) -> StudyConfig:
         fail(where, "description", "must be a string", description)
     tracking = None
     if "tracking" in data:
-        tracking = _parse_tracking(data["tracking"], where, labels)
+        tracking = parse_tracking(data["tracking"], where, labels)
         if not any(_flyable(p.build()) for p in problems):
             fail(where, "tracking", "needs a path problem ([[problems]] scenario = ...)", "")
     claims = ""

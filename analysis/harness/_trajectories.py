@@ -19,13 +19,16 @@ robot_radius   ()           the robots' body radius (0: points)
 min_separation ()           the gap between bodies below which robots count as too close
 centers        (O, 2)       obstacle centres
 radii          (O,)         obstacle radii
-d_safe         ()           the scenario's safety distance
+d_safe         ()           the scenario's own safety distance (without a planning margin)
 goal           (2,)         the goal of the reference
 ============== ============ ===============================================================
 
 From them: a robot's clearance at a sample is ``|p - c| - r - robot_radius`` for each
 obstacle; the JSON's ``min_clearance`` is its minimum over samples, robots and obstacles
-(``keeps_d_safe``: at least ``d_safe``); ``min_pair_distance`` the minimum distance
+(``keeps_d_safe``: at least ``d_safe``; ``safe`` adds the map edges, ``min_map_clearance``:
+``min(p - lower, upper - p) - robot_radius``, and the robots' separation);
+``max_excursion`` the largest distance of a robot from ``path`` plus ``robot_radius``;
+``min_pair_distance`` the minimum distance
 between two robots' centres; ``max_swarm_radius`` (``final_swarm_radius``) the largest
 distance of a robot from the swarm centre ``positions.mean(axis=1)`` over the run (at
 the last sample).
@@ -76,9 +79,10 @@ def track_record(
     row["scenario"] = scn.name
     row["path_type"] = path_type
     row["speed"] = float(speed)
-    row["d_safe"] = float(scn.d_safe)
+    row["d_safe"] = float(scn.base_d_safe)  # the scene's own; the plan's margin apart
+    row["planned_margin"] = float(scn.d_safe) - float(scn.base_d_safe)
     m = result.metrics
-    row["keeps_d_safe"] = bool(m.min_clearance >= scn.d_safe and not m.diverged)
+    row["keeps_d_safe"] = bool(m.min_clearance >= scn.base_d_safe and not m.diverged)
     P = np.asarray(points, dtype=float)
     keep = np.unique(np.r_[np.arange(0, len(P), max(1, len(P) // JSON_PATH_POINTS)), len(P) - 1])
     row["path"] = P[keep].tolist()  # the goal always kept
@@ -105,7 +109,7 @@ def write_trajectories(
         "min_separation": np.array(float(result.params.min_separation)),
         "centers": np.asarray(scn.centers, dtype=float).reshape(-1, 2),
         "radii": np.asarray(scn.radii, dtype=float).reshape(-1),
-        "d_safe": np.array(float(scn.d_safe)),
+        "d_safe": np.array(float(scn.base_d_safe)),
         "goal": np.asarray(scn.goal, dtype=float),
     }
     out = Path(path)

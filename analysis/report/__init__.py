@@ -37,11 +37,10 @@ from ._measures import (
     function_claim,
     judge_claims,
     stability_range,
-    tracking_claim,
     tuned_vmax,
     wilson,
 )
-from ._path_sections import FITNESS_TEXT, SOLVER_NOTES, BbobSection, PathsSection, TrackingSection
+from ._path_sections import FITNESS_TEXT, SOLVER_NOTES, BbobSection, PathsSection
 from ._registry import MEASURES, Measure, measure, register_measure
 from ._sections import (
     ClaimsSection,
@@ -54,6 +53,8 @@ from ._sections import (
 )
 from ._spec import DEFAULT_APART, FAMILY_ALIASES, ClaimSpec, parse_claims, study_claims
 from ._text import Claim, claims_table, family_text
+from ._tracking_measures import tracking_claim
+from ._tracking_section import TrackingSection
 
 __all__ = [
     "Comparison",

@@ -46,7 +46,7 @@ from ..harness import (
 from ._function_sections import TUNED, FunctionsSection, StabilitySection
 from ._inputs import ReportInputs, StudyRun
 from ._measures import judge_claims, tuned_vmax
-from ._path_sections import BbobSection, PathsSection, TrackingSection
+from ._path_sections import BbobSection, PathsSection
 from ._sections import (
     ClaimsSection,
     HeaderSection,
@@ -56,6 +56,7 @@ from ._sections import (
     render_sections,
 )
 from ._text import Claim
+from ._tracking_section import TrackingSection
 
 __all__ = ["build_report", "QUICK", "Claim", "ReportOutcome", "SECTIONS", "TUNED"]
 

@@ -41,7 +41,6 @@ __all__ = [
     "wilson",
     "RateClaim",
     "feasible_rate_claim",
-    "tracking_claim",
 ]
 
 _TUNED = re.compile(r"^pso-v(?P<vmax>[0-9.]+)-(?P<mode>\w+)$")
@@ -279,33 +278,6 @@ def _named(spec: ClaimSpec) -> list[str]:
     return list(dict(spec.family).get("problems", ()))
 
 
-def tracking_claim(
-    spec: ClaimSpec, flights: pd.DataFrame, problems: list[str] | None = None
-) -> RateClaim:
-    """Every flight along the family's paths: no robot body touches an obstacle, the
-    robots keep apart, and the centre's RMS error stays below ``d_safe / 4``. Supported
-    if all do, contradicted if none does, otherwise not supported (with the worst case).
-    ``problems``: the family (by default the problems its ``problems`` key names)."""
-    sel = flights[flights["problem"].isin(_named(spec) if problems is None else problems)]
-    if sel.empty:
-        return RateClaim(spec, "not supported", "no flight stored", "the tracking stage is empty")
-    good = (
-        sel["collision_free"].astype(bool)
-        & sel["robots_separated"].astype(bool)
-        & (sel["centre_rms_error"] < sel["d_safe"] / 4)
-    )
-    k, n = int(good.sum()), len(sel)
-    verdict = "supported" if k == n else "contradicted" if k == 0 else "not supported"
-    worst = sel.loc[sel["min_clearance"].idxmin()]
-    effect = (
-        f"{k} of {n} flights ({sel['problem'].nunique()} scenarios x "
-        f"{sel['spawn'].nunique()} spawn layouts) pass; worst robot clearance "
-        f"{worst['min_clearance']:.3f} ({worst['problem']}), largest centre RMS error "
-        f"{sel['centre_rms_error'].max():.3f}"
-    )
-    return RateClaim(spec, verdict, effect, "every flight must pass (worst case reported)")
-
-
 @dataclass(frozen=True)
 class PairedMeasure:
     """A value per run (``values(spec, runs, history)``: ``problem, solver, run, value``),
@@ -346,9 +318,4 @@ register_measure(PairedMeasure("final", "final error f - f*", False, _final))
 register_measure(RateMeasure(
     "feasible-rate", "share of runs whose best path keeps d_safe (exact clearance)",
     lambda spec, data: feasible_rate_claim(spec, data.runs, _family(spec, data.identities())),
-))  # fmt: skip
-register_measure(RateMeasure(
-    "tracking",
-    "every flight collision-free (robot bodies), robots apart, centre RMS < d_safe/4",
-    lambda spec, data: tracking_claim(spec, data.flights, _family(spec, data.identities())),
 ))  # fmt: skip

@@ -1,4 +1,4 @@
-"""The sections on path planning, tracking and the BBOB appendix.
+"""The sections on path planning and the BBOB appendix (tracking: ``_tracking_section``).
 
 Labels, runs, particles, iterations, splines, fitnesses, robots and the controller's gains
 are read from the study files and the stores; the sentences describing what a solver
@@ -16,10 +16,10 @@ import pandas as pd
 
 from ..evidence import ranking_table, to_csv, to_markdown
 from ._figures import figure3
-from ._inputs import ReportInputs, StudyRun, number_word, span, words
+from ._inputs import ReportInputs, StudyRun, span, words
 from ._sections import Rendered
 
-__all__ = ["PathsSection", "TrackingSection", "BbobSection", "SOLVER_NOTES", "FITNESS_TEXT"]
+__all__ = ["PathsSection", "BbobSection", "SOLVER_NOTES", "FITNESS_TEXT"]
 
 #: What a solver (by registered name) does, in the paths section; ``{labels}``: its labels.
 SOLVER_NOTES = {
@@ -30,8 +30,6 @@ SOLVER_NOTES = {
 }
 #: How the prose names a path fitness.
 FITNESS_TEXT = {"paper": "the paper's fitness f1 * f2"}
-#: How the prose names a tracking stage's interaction and integration method.
-_NAMES = {"gazi-passino": "Gazi-Passino", "rk4": "RK4"}
 
 
 def _labels(run: StudyRun, name: str) -> list[str]:
@@ -153,79 +151,6 @@ def _routes(ok: pd.DataFrame, scene: str, solvers: list[str]) -> pd.DataFrame:
         .reset_index()
         .sort_values(["solver", "gap_median_pct"])
     )
-
-
-def _first(flights: pd.DataFrame, key: str) -> str:
-    v = flights[key].iloc[0]
-    return _NAMES.get(v, v) if isinstance(v, str) else f"{v:g}"
-
-
-@dataclass(frozen=True)
-class TrackingSection:
-    """The flights along the refined paths: the robots, controller and spawn layouts as
-    the tracking stage and its flights recorded them; shares per path (CSV)."""
-
-    study: str = "paper-tracking"
-    name: str = "tracking"
-
-    def render(self, inputs: ReportInputs) -> Rendered:
-        run = inputs.study(self.study)
-        if run is None:
-            return Rendered("")
-        flights = run.data.flights
-        if flights.empty:
-            return Rendered("\n".join(["## Tracking", "", "No flight stored.", ""]))
-        table = _tracking_table(flights)
-        to_csv(table, inputs.out / "tracking.csv")
-        lines = ["## Tracking", "", self._text(run, flights), "", to_markdown(table), ""]
-        return Rendered("\n".join(lines), (inputs.out / "tracking.csv",))
-
-    @staticmethod
-    def _text(run: StudyRun, flights: pd.DataFrame) -> str:
-        stage = run.config.tracking
-        robots = number_word(int(flights["robots"].iloc[0]), capital=True)
-        text = (
-            f"{robots} robots of radius {_first(flights, 'robot_radius')} under PD control "
-            f"(k_p = {_first(flights, 'k_p')}, k_d = {_first(flights, 'k_d')}) with "
-            f"{_first(flights, 'interaction')} attraction/repulsion, {_first(flights, 'method')}"
-            f" at dt = {_first(flights, 'dt')}, following the refined centre path at speed "
-            f"{stage.speed:g}, from {stage.spawn_seeds} spawn layouts per path (`tracking.csv`; "
-            "shares over the flights). Clearance is from the robots' bodies to the obstacles' "
-            "surfaces; `kept_d_safe`: the bodies also kept the scenario's d_safe."
-        )
-        margins = {
-            p: (i["margin"], p[len(i["scenario"]) :])
-            for p, i in run.data.identities().items()
-            if i.get("margin")
-        }
-        for m, suffix in dict.fromkeys(margins.values()):
-            text += (
-                f" Paths named `{suffix}` were planned with d_safe + {m:g}, the formation's "
-                "footprint (steady swarm radius plus robot radius);"
-            )
-        return text + (
-            " `formation_footprint`: the swarm radius at the end of the flight plus the robot "
-            "radius, and `margin_covered`: that footprint fitted the planned margin."
-        )
-
-
-def _tracking_table(flights: pd.DataFrame) -> pd.DataFrame:
-    g = flights.groupby("problem", sort=False)
-    return pd.DataFrame(
-        {
-            "flights": g.size(),
-            "collision_free": g["collision_free"].mean(),
-            "robots_separated": g["robots_separated"].mean(),
-            "kept_d_safe": g["kept_d_safe"].mean(),
-            "min_robot_clearance": g["min_clearance"].min(),
-            "d_safe": g["d_safe"].first(),
-            "centre_rms_max": g["centre_rms_error"].max(),
-            "formation_footprint": g["formation_footprint"].max(),
-            "planned_margin": g["planned_margin"].first(),
-            "margin_covered": g["margin_covered"].mean(),
-            "path_feasible": g["path_feasible"].first(),
-        }
-    ).reset_index()
 
 
 @dataclass(frozen=True)

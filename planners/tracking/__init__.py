@@ -22,7 +22,10 @@ reference does (:func:`formation_margin`).
 
 Robots may have disc bodies of radius :attr:`TrackingParams.robot_radius`: the dynamics
 are those of the centres, and the safety metrics (:class:`TrackingMetrics`) measure
-clearances and gaps from the body surfaces.
+clearances and gaps from the body surfaces. A flight is ``safe`` when every body keeps a
+required clearance (the scenario's ``d_safe``, or a declared fraction of it) from every
+obstacle, stays inside the map, and the robots keep apart; ``max_excursion`` measures from
+the flight the room the bodies took beside the centre path (:mod:`._safety`).
 
 The reference is any object with ``duration``, ``position(t)`` and ``velocity(t)``
 (:class:`Reference`); :class:`PathReference` moves along a dense polyline (e.g. a
@@ -53,11 +56,13 @@ from ._model import (
     pd_control,
 )
 from ._reference import MAX_SPEED, PathReference, Reference
+from ._safety import EXCURSION_STEP, path_distance
 from ._simulate import (
     MAX_ROBOTS,
     MAX_STEPS,
     MAX_TRAJECTORY_BYTES,
     METHODS,
+    fit_spawn,
     simulate,
     spawn_disc,
 )
@@ -69,6 +74,7 @@ __all__ = [
     "MAX_STEPS",
     "MAX_TRAJECTORY_BYTES",
     "METHODS",
+    "EXCURSION_STEP",
     "PAIR_BLOCK_BYTES",
     "PathReference",
     "Reference",
@@ -77,8 +83,10 @@ __all__ = [
     "TrackingResult",
     "accelerations",
     "equilibrium_spacing",
+    "fit_spawn",
     "formation_margin",
     "interaction_forces",
+    "path_distance",
     "pd_control",
     "check_step",
     "simulate",

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..validation import InputError, real
 from ._model import TrackingParams, block_rows
+from ._safety import map_clearance, path_excursion
 
 __all__ = ["TrackingMetrics", "TrackingResult", "obstacles", "tracking_metrics"]
 
@@ -60,6 +61,26 @@ class TrackingMetrics:
         ``centre_max_error`` or ``max_swarm_radius`` exceeded ``error_bound``: the flight
         left the region it was flown in, so no safety figure of it means anything (a
         diverged flight is never ``collision_free`` nor ``robots_separated``).
+    min_map_clearance : float
+        Minimum over robots and samples of the body's distance to the nearest map edge
+        (``inf`` without a map); negative means a body left the map.
+    max_excursion : float
+        The largest body excursion from the centre path: the distance of a robot's centre
+        from the path plus ``robot_radius``, over robots and samples (the formation's
+        extent, the spawn layout and the lag in turns alike; ``nan`` without a path). A
+        centre path with clearance ``c`` keeps every body at least ``c - max_excursion``
+        from the obstacles (the triangle inequality).
+    excursion_time : float
+        The time of that largest excursion.
+    centre_path_error : float
+        The largest distance of the swarm centre from the centre path (its lag in turns).
+    required_clearance : float
+        The clearance every body had to keep from every obstacle (e.g. ``d_safe`` or a
+        declared fraction of it; 0: none).
+    safe : bool
+        Every body kept ``required_clearance`` from every obstacle (``min_clearance >=
+        required_clearance``) and stayed inside the map, the robots kept apart
+        (``robots_separated``), and the flight did not diverge.
     """
 
     centre_rms_error: float
@@ -75,6 +96,12 @@ class TrackingMetrics:
     robots_separated: bool
     error_bound: float = math.inf
     diverged: bool = False
+    min_map_clearance: float = math.inf
+    max_excursion: float = math.nan
+    excursion_time: float = math.nan
+    centre_path_error: float = math.nan
+    required_clearance: float = 0.0
+    safe: bool = False
 
 
 def tracking_metrics(
@@ -89,6 +116,9 @@ def tracking_metrics(
     min_separation: float = 0.05,
     robot_radius: float = 0.0,
     error_bound: float = math.inf,
+    bounds: tuple[np.ndarray, np.ndarray] | None = None,
+    path: np.ndarray | None = None,
+    required_clearance: float = 0.0,
 ) -> TrackingMetrics:
     """Compute :class:`TrackingMetrics` from a trajectory.
 
@@ -112,23 +142,19 @@ def tracking_metrics(
         Thresholds and body radius, see :class:`TrackingParams`.
     error_bound : float, default inf
         Centre error or swarm radius beyond which the flight counts as diverged.
+    bounds : (array_like, array_like), optional
+        The map's lower and upper corners, for ``min_map_clearance``.
+    path : array_like, shape (K, 2), optional
+        The centre path (a polyline), for ``max_excursion``.
+    required_clearance : float, default 0
+        The clearance a body must keep from the obstacles for the flight to be ``safe``.
 
     Raises
     ------
     InputError
         On inconsistent shapes, negative radii or a bad ``robot_radius``.
     """
-    P = np.asarray(positions, dtype=float)
-    if P.ndim != 3 or P.shape[2] != 2 or P.shape[0] < 1 or P.shape[1] < 1:
-        raise InputError(f"tracking_metrics: positions must have shape (N, M, 2), got {P.shape}")
-    N = P.shape[0]
-    R = np.asarray(reference_positions, dtype=float)
-    times = np.asarray(times, dtype=float)
-    if R.shape != (N, 2) or times.shape != (N,):
-        raise InputError(
-            f"tracking_metrics: reference_positions must be ({N}, 2) and times ({N},), "
-            f"got {R.shape} and {times.shape}"
-        )
+    P, R, times = _trajectory(positions, reference_positions, times)
     body = real(robot_radius, "tracking_metrics", "robot_radius", minimum=0.0)
     bound = float(error_bound)
     if not bound > 0:
@@ -145,6 +171,10 @@ def tracking_metrics(
     min_clear = _min_clearance(P, C, r) - body
     radius = _max_radius(P, centre)
     diverged = not (err_max <= bound and radius <= bound)
+    need = real(required_clearance, "tracking_metrics", "required_clearance")
+    edge = math.inf if bounds is None else map_clearance(P, *bounds) - body
+    excursion = (math.nan,) * 3 if path is None else path_excursion(P, path, times, body)
+    separated = bool(min_pair - 2.0 * body > min_separation) and not diverged
     return TrackingMetrics(
         centre_rms_error=rms,
         centre_max_error=err_max,
@@ -156,10 +186,32 @@ def tracking_metrics(
         final_swarm_radius=float(np.hypot(*(P[-1] - centre[-1]).T).max()),
         min_clearance=min_clear,
         collision_free=bool(min_clear > 0) and not diverged,
-        robots_separated=bool(min_pair - 2.0 * body > min_separation) and not diverged,
+        robots_separated=separated,
         error_bound=bound,
         diverged=diverged,
+        min_map_clearance=edge,
+        max_excursion=excursion[0],
+        excursion_time=excursion[1],
+        centre_path_error=excursion[2],
+        required_clearance=need,
+        safe=bool(min_clear >= need and edge >= 0) and separated,
     )
+
+
+def _trajectory(positions: Any, reference: Any, times: Any) -> tuple[np.ndarray, ...]:
+    """Checked positions ``(N, M, 2)``, reference ``(N, 2)`` and times ``(N,)``."""
+    P = np.asarray(positions, dtype=float)
+    if P.ndim != 3 or P.shape[2] != 2 or P.shape[0] < 1 or P.shape[1] < 1:
+        raise InputError(f"tracking_metrics: positions must have shape (N, M, 2), got {P.shape}")
+    N = P.shape[0]
+    R = np.asarray(reference, dtype=float)
+    times = np.asarray(times, dtype=float)
+    if R.shape != (N, 2) or times.shape != (N,):
+        raise InputError(
+            f"tracking_metrics: reference_positions must be ({N}, 2) and times ({N},), "
+            f"got {R.shape} and {times.shape}"
+        )
+    return P, R, times
 
 
 def _min_pair_distance(P: np.ndarray) -> float:

@@ -11,7 +11,7 @@ from ..validation import InputError
 from ._integrate import block_size, euler_steps, make_rhs, rk4_steps
 from ._metrics import TrackingMetrics, TrackingResult, obstacles, tracking_metrics
 from ._model import TrackingParams
-from ._reference import Reference, sample_reference
+from ._reference import PathReference, Reference, sample_reference
 from ._stability import check_step
 
 __all__ = [
@@ -19,6 +19,7 @@ __all__ = [
     "MAX_STEPS",
     "MAX_TRAJECTORY_BYTES",
     "METHODS",
+    "fit_spawn",
     "simulate",
     "spawn_disc",
 ]
@@ -65,8 +66,29 @@ def spawn_disc(robots: int, radius: float, rng: np.random.Generator) -> np.ndarr
     )
 
 
+def fit_spawn(
+    start: np.ndarray, offsets: np.ndarray, lower: Any, upper: Any, body: float
+) -> np.ndarray:
+    """The spawn ``start + s * offsets`` with the largest ``s <= 1`` that keeps every body
+    (radius ``body``) inside the map ``[lower, upper]``: the layout shrinks towards the
+    start instead of leaving the map. Unchanged if the start itself has no room for a body."""
+    room_lo = start - np.asarray(lower, dtype=float) - body  # (2,)
+    room_hi = np.asarray(upper, dtype=float) - body - start
+    if np.any(room_lo <= 0) or np.any(room_hi <= 0):
+        return start + offsets
+    with np.errstate(divide="ignore"):
+        need = np.where(offsets < 0, room_lo / -offsets, room_hi / np.abs(offsets))
+    return start + min(1.0, float(need.min()) * (1 - 1e-9)) * offsets  # a hair inside
+
+
 def _initial_state(
-    start: np.ndarray, robots: int | None, rng: Any, x0: Any, v0: Any, spawn_radius: float
+    start: np.ndarray,
+    robots: int | None,
+    rng: Any,
+    x0: Any,
+    v0: Any,
+    p: TrackingParams,
+    bounds: Any,
 ) -> tuple[np.ndarray, np.ndarray, int | None]:
     """Initial positions and velocities ``(M, 2)``, and the integer seed if ``rng`` is one."""
     seed = int(rng) if isinstance(rng, int | np.integer) else None
@@ -75,7 +97,11 @@ def _initial_state(
         if M < 1:
             raise InputError(f"simulate: robots must be >= 1, got {robots}")
         _check_robots(M)
-        X = start + spawn_disc(M, spawn_radius, np.random.default_rng(rng))
+        offsets = spawn_disc(M, p.spawn_radius, np.random.default_rng(rng))
+        if bounds is None:
+            X = start + offsets
+        else:
+            X = fit_spawn(start, offsets, *bounds, p.robot_radius)
     else:
         X = np.array(x0, dtype=float)
         if X.ndim != 2 or X.shape[1] != 2 or len(X) < 1:
@@ -214,6 +240,7 @@ def _evaluate(
     r: np.ndarray,
     p: TrackingParams,
     bound: float,
+    **safety: Any,
 ) -> TrackingMetrics:
     """The metrics of a trajectory, with the thresholds and body radius of ``p``."""
     return tracking_metrics(
@@ -227,7 +254,17 @@ def _evaluate(
         min_separation=p.min_separation,
         robot_radius=p.robot_radius,
         error_bound=bound,
+        **safety,
     )
+
+
+def _bounds(bounds: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    if bounds is None:
+        return None
+    lo, hi = (np.asarray(b, dtype=float).reshape(-1) for b in bounds)
+    if lo.shape != (2,) or hi.shape != (2,) or not np.all(hi > lo):  # NaN fails too
+        raise InputError(f"simulate: bounds must be corners (lower, upper), got {bounds!r}")
+    return lo, hi
 
 
 def simulate(
@@ -244,6 +281,8 @@ def simulate(
     centers: np.ndarray | None = None,
     radii: np.ndarray | float | None = None,
     error_bound: float | None = None,
+    bounds: tuple[Any, Any] | None = None,
+    required_clearance: float = 0.0,
 ) -> TrackingResult:
     """Simulate ``M`` robots tracking ``reference`` under PD control and interaction.
 
@@ -279,6 +318,14 @@ def simulate(
         Centre error or swarm radius beyond which the flight is ``metrics.diverged`` (and
         not ``collision_free``). Default: twice the diagonal of the box holding the
         reference, the start and the obstacles, at least 2.
+    bounds : (array_like, array_like), optional
+        The map's lower and upper corners: the spawn layout is fitted inside it
+        (:func:`fit_spawn`) and ``metrics.min_map_clearance`` measured.
+    required_clearance : float, default 0
+        The clearance every body must keep from the obstacles for ``metrics.safe``.
+
+    The centre path of ``metrics.max_excursion`` is the polyline of a
+    :class:`PathReference`, or else the reference's positions at the samples.
 
     Returns
     -------
@@ -298,7 +345,8 @@ def simulate(
     bound = _error_bound(error_bound)
     C, r = obstacles(centers, radii)
     start, _ = sample_reference(reference, np.zeros(1))
-    X0, V0, seed = _initial_state(start[0], robots, rng, x0, v0, p.spawn_radius)
+    box = _bounds(bounds)
+    X0, V0, seed = _initial_state(start[0], robots, rng, x0, v0, p, box)
     check_step(dt, p, len(X0), method)
     n = _n_steps(t_end, dt)
     _check_size(n, len(X0), t_end, dt)
@@ -307,7 +355,9 @@ def simulate(
     times = dt * np.arange(n + 1)
     goal = np.asarray(reference.position(duration), dtype=float).reshape(2)
     bound = _default_bound(ref, X0, C, r) if bound is None else bound
-    metrics = _evaluate(positions, ref, goal, times, C, r, p, bound)
+    path = reference.points if isinstance(reference, PathReference) else ref
+    safety = {"bounds": box, "path": path, "required_clearance": required_clearance}
+    metrics = _evaluate(positions, ref, goal, times, C, r, p, bound, **safety)
     return TrackingResult(
         times=times,
         positions=positions,

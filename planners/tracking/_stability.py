@@ -36,6 +36,7 @@ With custom magnitudes (``g_a``, ``g_r`` callables) only the centre mode is know
 from __future__ import annotations
 
 import cmath
+import functools
 import math
 
 from ..validation import InputError
@@ -66,6 +67,7 @@ def _rk4_gain(z: complex) -> float:
     return abs(1 + z * (1 + z * (0.5 + z * (1 / 6 + z / 24))))
 
 
+@functools.lru_cache(maxsize=256)  # a pure scan, asked again before every flight
 def _rk4_limit(lam: complex) -> float:
     """Largest ``h`` with ``|R(h' lam)| <= 1`` for every ``h'`` in ``(0, h]``."""
     size = abs(lam)

@@ -252,8 +252,11 @@ def test_studies_name_shows_one_study(capsys):
 def test_studies_name_shows_budget_tracking_and_grammar(capsys, tmp_path):
     assert main(["studies", "paper-tracking"]) == 0
     out = " ".join(capsys.readouterr().out.split())
-    assert "tracking: the paths of vpso+ipopt, 1 run per problem, 10 spawn layouts each" in out
-    assert "6 robots, speed 1, robot radius 0.05, spawn radius 0.5" in out
+    assert (
+        "tracking: the paths of vpso+ipopt, graph+ipopt, vpso, 3 runs per problem, "
+        "10 spawn layouts each" in out
+    )
+    assert "6 robots, speed 1, robot radius 0.05, spawn radius 0.35" in out
     assert main(["studies", "baselines-10d"]) == 0
     out = capsys.readouterr().out
     assert "budget: 10000 evaluations per run for every solver" in out and "claims: 0" in out

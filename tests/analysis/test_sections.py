@@ -28,7 +28,6 @@ from analysis.report import (
     StabilitySection,
     StudyData,
     StudyRun,
-    TrackingSection,
     judge,
     judge_claims,
     parse_claims,
@@ -80,44 +79,6 @@ def test_prose_follows_the_study_file(tmp_path):
     assert "`pso-vmatch` (Vmax 0.1)" in design
     assert "(`reflect`, the default, `absorb`, `clip`)" in design
     assert "48 problems (four functions at 10-D and 30-D; instance 0 the textbook" in design
-
-
-def _flights(robots: int, k_p: float) -> pd.DataFrame:
-    rows = []
-    for problem in ("paper", "paper+m0.32"):
-        for spawn in range(2):
-            rows.append({
-                "problem": problem, "solver": "vpso+ipopt", "run": 0, "spawn": spawn,
-                "robots": robots, "robot_radius": 0.05, "k_p": k_p, "k_d": 6.0, "dt": 0.02,
-                "interaction": "gazi-passino", "method": "rk4", "collision_free": True,
-                "robots_separated": True, "kept_d_safe": False, "min_clearance": 0.5,
-                "d_safe": 0.8, "centre_rms_error": 0.04, "formation_footprint": 0.3,
-                "planned_margin": 0.32 * ("+m" in problem), "margin_covered": True,
-                "path_feasible": True,
-            })  # fmt: skip
-    return pd.DataFrame(rows)
-
-
-def test_tracking_section_renders_from_synthetic_flights(tmp_path):
-    cfg = load_study("paper-tracking")
-    cells = pd.DataFrame(
-        [
-            {"problem": "paper", "solver": "vpso+ipopt",
-             "config": {"problem": {"kind": "scenario", "scenario": "paper"}}},
-            {"problem": "paper+m0.32", "solver": "vpso+ipopt",
-             "config": {"problem": {"kind": "scenario", "scenario": "paper", "margin": 0.32}}},
-        ]
-    )  # fmt: skip
-    run = StudyRun(cfg, tmp_path / "t.db", data=StudyData(cells=cells, flights=_flights(4, 3.0)))
-    r = TrackingSection().render(ReportInputs(tmp_path, (run,)))
-    assert isinstance(r, Rendered) and r.files == (tmp_path / "tracking.csv",)
-    assert r.markdown.startswith("## Tracking")
-    assert "Four robots of radius 0.05 under PD control (k_p = 3, k_d = 6)" in r.markdown
-    assert "Gazi-Passino" in r.markdown and "RK4 at dt = 0.02" in r.markdown
-    assert f"from {cfg.tracking.spawn_seeds} spawn layouts" in r.markdown
-    assert "Paths named `+m0.32` were planned with d_safe + 0.32" in r.markdown
-    table = pd.read_csv(tmp_path / "tracking.csv")
-    assert list(table["problem"]) == ["paper", "paper+m0.32"] and list(table["flights"]) == [2, 2]
 
 
 def test_render_sections_in_order_with_their_files(tmp_path):

@@ -643,6 +643,7 @@ def test_runs_in_small_blocks_match_runs_in_one_block(monkeypatch):
         centers=kw["centers"],
         radii=kw["radii"],
         error_bound=whole.metrics.error_bound,
+        path=ref.points,
     )
     assert same == whole.metrics  # minima and maxima do not depend on the blocks
 
