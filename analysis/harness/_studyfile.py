@@ -204,11 +204,19 @@ class StudyConfig:
         return replace(self, solvers=(*self.solvers, spec))
 
     def with_overrides(
-        self, *, runs: int | None = None, iterations: int | None = None, **params: Any
+        self,
+        *,
+        runs: int | None = None,
+        iterations: int | None = None,
+        tracking: dict[str, Any] | None = None,
+        **params: Any,
     ) -> StudyConfig:
-        """A copy with other runs, iterations or solver parameters (for quick reports and
-        smoke tests); a parameter is set on the solvers that take it, the others keep theirs."""
+        """A copy with other runs, iterations, solver parameters or tracking settings
+        (``tracking``: fields of :class:`TrackingStage`, for quick reports and smoke tests);
+        a parameter is set on the solvers that take it, the others keep theirs."""
         new = self if runs is None else replace(self, runs=runs)
+        if tracking and new.tracking is not None:
+            new = replace(new, tracking=replace(new.tracking, **tracking))
         if iterations is not None:
             params = {"iterations": iterations, **params}
         if not params:

@@ -19,6 +19,7 @@ robot_radius   ()           the robots' body radius (0: points)
 min_separation ()           the gap between bodies below which robots count as too close
 centers        (O, 2)       obstacle centres
 radii          (O,)         obstacle radii
+lower, upper   (2,)         the map's corners
 d_safe         ()           the scenario's own safety distance (without a planning margin)
 goal           (2,)         the goal of the reference
 ============== ============ ===============================================================
@@ -109,6 +110,8 @@ def write_trajectories(
         "min_separation": np.array(float(result.params.min_separation)),
         "centers": np.asarray(scn.centers, dtype=float).reshape(-1, 2),
         "radii": np.asarray(scn.radii, dtype=float).reshape(-1),
+        "lower": np.asarray(scn.lower, dtype=float),
+        "upper": np.asarray(scn.upper, dtype=float),
         "d_safe": np.array(float(scn.base_d_safe)),
         "goal": np.asarray(scn.goal, dtype=float),
     }

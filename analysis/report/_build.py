@@ -67,7 +67,7 @@ QUICK = {
     "paper-tuning": (2, {"iterations": 60}),
     "paper-functions": (2, {"iterations": 60}),
     "paper-paths": (2, {"iterations": 30, "routes": 1, "k": 1, "time_limit": 0.1}),
-    "paper-tracking": (1, {"iterations": 30, "routes": 1}),
+    "paper-tracking": (1, {"iterations": 30, "routes": 1, "tracking": {"spawn_seeds": 2}}),
 }
 
 #: The report's sections, in order: ``build_report`` renders these.
