@@ -34,6 +34,7 @@ from ._plan import (
     plan,
     plan_record,
     track,
+    track_layouts,
     track_margin,
 )
 from ._planfile import (
@@ -101,6 +102,7 @@ __all__ = [
     "run_tracking_stage",
     "flight_row",
     "track_margin",
+    "track_layouts",
     "TRACK_MARGIN",
     "spawn_seed",
     "TRAJECTORY_SAMPLES",

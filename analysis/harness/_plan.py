@@ -15,7 +15,7 @@ from planners.validation import json_scalar
 
 from ._planfile import scenario_digest
 
-__all__ = ["PlanOutcome", "plan", "plan_record", "track", "TRACK_SPEED"]
+__all__ = ["PlanOutcome", "plan", "plan_record", "track", "track_layouts", "TRACK_SPEED"]
 __all__ += ["check_track", "flight_failure", "map_diagonal"]
 __all__ += ["TRACK_ROBOTS", "TRACK_METHOD", "TRACK_DT", "TRACK_MARGIN", "track_margin"]
 
@@ -216,7 +216,43 @@ def track(
     (``result.metrics.diverged``, see :func:`flight_failure`). Returns (the centre path's
     points, result).
     """
-    from planners.tracking import PathReference, simulate
+    from planners.tracking import simulate
+
+    points, ref, kw = _flight(problem, x, waypoints, speed, safety_fraction)
+    result = simulate(ref, robots=robots, rng=seed, dt=dt, method=method, params=params, **kw)
+    return points, result
+
+
+def track_layouts(
+    problem: Any,
+    x: np.ndarray | None = None,
+    *,
+    seeds: Any,
+    waypoints: np.ndarray | None = None,
+    robots: int = TRACK_ROBOTS,
+    speed: float = TRACK_SPEED,
+    method: str = TRACK_METHOD,
+    dt: float = TRACK_DT,
+    params: Any = None,
+    safety_fraction: float = 1.0,
+) -> tuple[np.ndarray, tuple[Any, ...]]:
+    """:func:`track` from the spawn layout of each of ``seeds``, flown together
+    (:func:`planners.tracking.simulate_layouts`: each result as :func:`track` gives it, to
+    rounding). Returns (the centre path's points, the results in the order of ``seeds``)."""
+    from planners.tracking import simulate_layouts
+
+    points, ref, kw = _flight(problem, x, waypoints, speed, safety_fraction)
+    results = simulate_layouts(
+        ref, list(seeds), robots=robots, dt=dt, method=method, params=params, **kw
+    )
+    return points, results
+
+
+def _flight(
+    problem: Any, x: Any, waypoints: Any, speed: float, safety_fraction: float
+) -> tuple[np.ndarray, Any, dict[str, Any]]:
+    """The centre path's points, its reference and the scene's keywords of a flight."""
+    from planners.tracking import PathReference
 
     if (x is None) == (waypoints is None):
         raise InputError("track: give exactly one of x (a spline) and waypoints (a polyline)")
@@ -226,20 +262,14 @@ def track(
         points = np.asarray(waypoints, dtype=float)
     ref = PathReference.from_points(points, speed=speed)
     scn = problem.scenario
-    result = simulate(
-        ref,
-        robots=robots,
-        rng=seed,
-        dt=dt,
-        method=method,
-        params=params,
-        centers=scn.centers,
-        radii=scn.radii,
-        error_bound=map_diagonal(scn),
-        bounds=(scn.lower, scn.upper),
-        required_clearance=float(safety_fraction) * float(scn.base_d_safe),
-    )
-    return points, result
+    kw = {
+        "centers": scn.centers,
+        "radii": scn.radii,
+        "error_bound": map_diagonal(scn),
+        "bounds": (scn.lower, scn.upper),
+        "required_clearance": float(safety_fraction) * float(scn.base_d_safe),
+    }
+    return points, ref, kw
 
 
 def map_diagonal(scenario: Any) -> float:

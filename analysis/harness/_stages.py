@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ._plan import track
+from ._plan import track_layouts
 from ._reading import read_runs, read_tracking
 from ._studyfile import StudyConfig
 
@@ -114,19 +114,34 @@ def _params(stage: Any) -> Any:
     return TrackingParams(**settings) if settings else None
 
 
-def _fly(problem: Any, run: Any, seed: int, stage: Any, params: Any) -> tuple[Any, Any]:
-    """The flight along a stored run's path (``(None, None)`` if the run has none)."""
+def _fly(problem: Any, run: Any, seeds: list[int], stage: Any, params: Any) -> tuple:
+    """The flights along a stored run's path from the spawn layouts of ``seeds``, flown
+    together (``(None, [None, ...])`` if the run has no path)."""
     if run.get("status") != "ok" or not isinstance(run.get("x"), list | np.ndarray):
-        return None, None
-    return track(
+        return None, [None] * len(seeds)
+    return track_layouts(
         problem,
         run["x"],
+        seeds=seeds,
         robots=stage.robots,
-        seed=seed,
         speed=stage.speed,
         params=params,
         safety_fraction=stage.safety_fraction,
     )
+
+
+def _path_rows(problem: Any, key: tuple, run: Any, stage: Any, params: Any, todo: list) -> list:
+    """The rows of the flights along one stored path from the spawn layouts ``todo``; the
+    row of layout 0 of the first run of ``stage.solver`` keeps the trajectories."""
+    seeds = [spawn_seed(int(run["seed"]), k) for k in todo]
+    points, results = _fly(problem, run, seeds, stage, params)
+    rows = []
+    for k, result in zip(todo, results, strict=True):
+        row = flight_row(problem, run, result, stage.safety_fraction)
+        if result is not None and k == 0 and key[1] == stage.solver and key[2] == 0:
+            row["trajectory"] = _trajectory(points, result)
+        rows.append((*key, k, row))
+    return rows
 
 
 def run_tracking_stage(config: StudyConfig, store: Any) -> int:
@@ -146,17 +161,11 @@ def run_tracking_stage(config: StudyConfig, store: Any) -> int:
         rows = []
         for solver in stage.solvers:
             sel = runs[(runs["problem"] == spec.name) & (runs["solver"] == solver)]
-            for first, (_, run) in enumerate(sel.sort_values("run").head(stage.runs).iterrows()):
-                for k in range(stage.spawn_seeds):
-                    key = (spec.name, solver, int(run["run"]), k)
-                    if key in done:
-                        continue
-                    seed = spawn_seed(int(run["seed"]), k)
-                    points, result = _fly(problem, run, seed, stage, params)
-                    row = flight_row(problem, run, result, stage.safety_fraction)
-                    if result is not None and solver == stage.solver and first == 0 and k == 0:
-                        row["trajectory"] = _trajectory(points, result)
-                    rows.append((*key, row))
+            for _, run in sel.sort_values("run").head(stage.runs).iterrows():
+                key = (spec.name, solver, int(run["run"]))
+                todo = [k for k in range(stage.spawn_seeds) if (*key, k) not in done]
+                if todo:
+                    rows += _path_rows(problem, key, run, stage, params, todo)
         store.write_tracking(rows)
         written += len(rows)
     return written

@@ -69,6 +69,19 @@ def _margin_table(flights: pd.DataFrame, margin: float) -> pd.DataFrame:
     ).reset_index()
 
 
+def _where(flights: pd.DataFrame) -> str:
+    """Where the largest excursions happened: after the reference stopped, or before."""
+    f = flights[_flag(flights, "flown")]
+    if not {"excursion_time", "t_end", "settle_time"} <= set(f):
+        return ""
+    late = int((f["excursion_time"] >= f["t_end"] - f["settle_time"]).sum())
+    return (
+        f" The largest excursion of {late} of {len(f)} flights came after the reference "
+        "stopped at the goal (the swarm overshoots it), of the others while it moved (turns, "
+        "spawn layout)."
+    )
+
+
 @dataclass(frozen=True)
 class TrackingSection:
     """The flights along every tracked planner's paths (``tracking.csv``) and the formation
@@ -100,8 +113,9 @@ class TrackingSection:
         stage = run.config.tracking
         flown = flights[_flag(flights, "flown")]
         robots = number_word(int(flown["robots"].iloc[0]), capital=True)
-        runs = flights.groupby(["problem", "solver"])["run"].nunique().max()
+        runs = int(flights.groupby(["problem", "solver"])["run"].nunique().max())
         layouts = int(flights["spawn"].nunique())
+        each = f"{runs} run{'s' if runs != 1 else ''} per problem"
         fraction = stage.safety_fraction
         need = "d_safe" if fraction == 1 else f"{fraction:g} x d_safe"
         return (
@@ -109,9 +123,10 @@ class TrackingSection:
             f"(k_p = {_first(flown, 'k_p')}, k_d = {_first(flown, 'k_d')}) with "
             f"{_first(flown, 'interaction')} attraction/repulsion, {_first(flown, 'method')} at "
             f"dt = {_first(flown, 'dt')}, follow the centre path at speed {stage.speed:g}. "
-            f"Every one of the {runs} runs per problem of each planner "
-            f"({words([f'`{s}`' for s in stage.solvers])}) is flown from {layouts} spawn "
-            f"layouts: {runs * layouts} flights per problem and planner, {len(flights)} in all "
+            f"The paths of {each} of each planner "
+            f"({words([f'`{s}`' for s in stage.solvers])}) are all flown, each from {layouts} "
+            f"spawn layouts: {runs * layouts} flights per problem and planner, {len(flights)} "
+            "in all "
             f"(`tracking.csv`; shares over the flights). A flight is safe when every body keeps "
             f"{need} (the scenario's own, not the planning margin) from every obstacle's "
             "surface, stays inside the map and the robots keep apart; it passes when it is "
@@ -124,7 +139,7 @@ class TrackingSection:
 
     @staticmethod
     def _margin_text(run: StudyRun, flights: pd.DataFrame, margin: float, t: pd.DataFrame) -> str:
-        declared = sorted({m for m in flights["planned_margin"].dropna() if m > 0})
+        declared = sorted({round(m, 9) for m in flights["planned_margin"].dropna() if m > 0})
         own = flights[flights["planned_margin"].fillna(0) == 0]
         covered = (t["covered"] * t["flights"]).sum()
         text = (
@@ -133,10 +148,10 @@ class TrackingSection:
             f"{margin:.3f} keeps every body d_safe clear when its flight's excursion is no "
             "larger. Predicted clearance of a flight: its plan's exact clearance minus "
             f"{margin:.3f} (`tracking_margin.csv`); {int(covered)} of {int(t['flights'].sum())}"
-            " flights flew at least their prediction."
+            f" flights flew at least their prediction.{_where(flights)}"
         )
         for m in declared:
-            planned = flights[flights["planned_margin"] == m]
+            planned = flights[flights["planned_margin"].round(9) == m]
             feasible = int(_flag(planned, "path_feasible").sum())
             text += (
                 f" The study planned with d_safe + {m:g} (declared before the runs; "

@@ -46,6 +46,7 @@ This package imports nothing from ``scenarios`` or ``analysis``.
 """
 
 from ._formation import formation_margin
+from ._layouts import simulate_layouts
 from ._metrics import TrackingMetrics, TrackingResult, tracking_metrics
 from ._model import (
     PAIR_BLOCK_BYTES,
@@ -90,6 +91,7 @@ __all__ = [
     "pd_control",
     "check_step",
     "simulate",
+    "simulate_layouts",
     "spawn_disc",
     "stable_dt",
     "tracking_metrics",

@@ -15,7 +15,7 @@ import numpy as np
 
 from ._model import TrackingParams, block_rows, weights
 
-__all__ = ["Rhs", "block_size", "euler_steps", "make_rhs", "rk4_steps"]
+__all__ = ["Rhs", "block_size", "euler_steps", "make_layouts_rhs", "make_rhs", "rk4_steps"]
 
 #: ``rhs(S, F)``: time derivative of the state ``S (4, M)`` under the forcing ``F (4, 1)``.
 Rhs = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -64,6 +64,33 @@ def _pull_kernel(p: TrackingParams) -> Callable[[np.ndarray, np.ndarray], np.nda
             return np.einsum("ij,kij->ki", w, d)
 
     return pull
+
+
+def make_layouts_rhs(p: TrackingParams, layouts: int) -> Rhs:
+    """:func:`make_rhs` for ``layouts`` independent swarms of ``M`` robots side by side,
+    state ``(4, layouts * M)`` (swarm ``l`` in columns ``l M`` to ``(l + 1) M``): each robot
+    interacts with its own swarm only, so each swarm moves as it would alone (to rounding)
+    and a step costs about as many numpy calls as one swarm's. Default interaction only."""
+    if not p.default_interaction:
+        raise ValueError("make_layouts_rhs: the default interaction only")
+    A = _linear_part(p)
+    a_m, br_m, nc = p.a / p.mass, p.b_r / p.mass, -1.0 / p.c
+
+    def rhs(S: np.ndarray, F: np.ndarray) -> np.ndarray:
+        X = S[:2].reshape(2, layouts, -1)
+        d = X[:, :, :, None] - X[:, :, None, :]  # (2, L, M, M), d[:, l, i, j] = x_i - x_j
+        dx, dy = d
+        r2 = dx * dx
+        r2 += dy * dy
+        w = np.exp(r2 * nc)
+        w *= -br_m
+        w += a_m
+        D = A @ S
+        D += F
+        D[2:] -= np.einsum("lij,klij->kli", w, d).reshape(2, -1)
+        return D
+
+    return rhs
 
 
 def make_rhs(p: TrackingParams, chunk: int | None = None) -> Rhs:

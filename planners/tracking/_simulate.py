@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..validation import InputError
-from ._integrate import block_size, euler_steps, make_rhs, rk4_steps
+from ._integrate import block_size, euler_steps, make_layouts_rhs, make_rhs, rk4_steps
 from ._metrics import TrackingMetrics, TrackingResult, obstacles, tracking_metrics
 from ._model import TrackingParams
 from ._reference import PathReference, Reference, sample_reference
@@ -184,9 +184,17 @@ def _forcing(
 
 
 def _integrate(
-    p: TrackingParams, X0: np.ndarray, V0: np.ndarray, F: np.ndarray, dt: float, n: int, method: str
+    p: TrackingParams,
+    X0: np.ndarray,
+    V0: np.ndarray,
+    F: np.ndarray,
+    dt: float,
+    n: int,
+    method: str,
+    layouts: int = 1,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Positions and velocities ``(n + 1, M, 2)`` of ``n`` steps from ``(X0, V0)``.
+    """Positions and velocities ``(n + 1, M, 2)`` of ``n`` steps from ``(X0, V0)``
+    (``layouts`` independent swarms side by side: :func:`make_layouts_rhs`).
 
     The coordinate-major states pass through a buffer of :data:`_BUFFER_BYTES`, a window
     of steps at a time, into the robot-major trajectory.
@@ -194,7 +202,7 @@ def _integrate(
     M = len(X0)
     positions, velocities = np.empty((n + 1, M, 2)), np.empty((n + 1, M, 2))
     positions[0], velocities[0] = X0, V0
-    rhs = make_rhs(p, block_size(M))
+    rhs = make_rhs(p, block_size(M)) if layouts == 1 else make_layouts_rhs(p, layouts)
     window = max(1, min(n, _BUFFER_BYTES // (32 * M)))
     buffer = np.empty((window, 4, M))
     S = np.concatenate([X0.T, V0.T])

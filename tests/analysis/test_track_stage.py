@@ -89,10 +89,12 @@ def test_the_section_states_runs_layouts_and_the_margin_it_predicts(tmp_path):
     run = StudyRun(cfg, tmp_path / "t.db", data=StudyData(cells=cells, flights=flights))
     r = TrackingSection().render(ReportInputs(tmp_path, (run,)))
     text = " ".join(r.markdown.split())
-    assert "Every one of the 2 runs per problem of each planner" in text
-    assert "from 2 spawn layouts: 4 flights per problem and planner, 8 in all" in text
+    assert "The paths of 2 runs per problem of each planner" in text
+    assert "each from 2 spawn layouts: 4 flights per problem and planner, 8 in all" in text
     assert "runs per cell" not in text
-    assert "the largest body excursion, 0.440" in text and "d_safe + 0.45" in text
+    assert "the largest body excursion, 0.440" in text
+    planned = "The study planned with d_safe + 0.45 (declared before the runs; it covers"
+    assert text.count(planned) == 1
     margin = pd.read_csv(tmp_path / "tracking_margin.csv")
     assert list(margin["predicted_min_clearance"]) == pytest.approx([0.4 - 0.44, 0.85 - 0.44])
     assert list(margin["flown_min_clearance"]) == pytest.approx([0.1, 0.5])

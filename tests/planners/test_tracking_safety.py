@@ -15,6 +15,7 @@ from planners.tracking import (
     fit_spawn,
     path_distance,
     simulate,
+    simulate_layouts,
     spawn_disc,
     tracking_metrics,
 )
@@ -123,3 +124,20 @@ def test_simulated_excursion_of_a_still_formation_is_its_radius():
     d = np.hypot(*(run.positions - [5.0, 5.0]).transpose(2, 0, 1))
     assert run.metrics.max_excursion == pytest.approx(d.max() + 0.05, abs=1e-8)
     assert math.isfinite(run.metrics.excursion_time)
+
+
+@pytest.mark.parametrize("method", ["rk4", "euler"])
+def test_layouts_flown_together_match_each_flown_alone(method):
+    ref = PathReference.from_points([[0.5, 0.5], [4.0, 1.0], [5.0, 4.0]], speed=1.0)
+    kw = {"t_end": 3.0, "method": method, "params": TrackingParams(robot_radius=0.05),
+          "centers": [[3.0, 2.0]], "radii": 0.4, "bounds": ([0, 0], [10, 10]),
+          "required_clearance": 0.1}  # fmt: skip
+    seeds = [0, 7, 123]
+    together = simulate_layouts(ref, seeds, **kw)
+    for seed, run in zip(seeds, together, strict=True):
+        alone = simulate(ref, rng=seed, **kw)
+        assert run.seed == seed
+        np.testing.assert_allclose(run.positions, alone.positions, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(run.velocities, alone.velocities, rtol=0, atol=1e-12)
+        for name, value in vars(alone.metrics).items():
+            assert getattr(run.metrics, name) == pytest.approx(value, abs=1e-12), name
