@@ -60,7 +60,8 @@ def _rows(problem: str, margin: float, passed: list[bool], clearance: float = 0.
          "planned_margin": margin, "path_clearance": 0.4 + margin, "max_excursion": 0.44,
          "min_map_clearance": 0.1, "centre_path_error": 0.12, "centre_rms_error": 0.04,
          "robots": 6, "robot_radius": 0.05, "k_p": 9.0, "k_d": 6.0, "dt": 0.02,
-         "interaction": "gazi-passino", "method": "rk4"}
+         "interaction": "gazi-passino", "method": "rk4", "t_end": 18.0, "settle_time": 5.0,
+         "excursion_time": 12.0 + k}  # the reference stops at 13: from k = 1 on, later
         for k, ok in enumerate(passed)
     ]  # fmt: skip
 
@@ -95,6 +96,7 @@ def test_the_section_states_runs_layouts_and_the_margin_it_predicts(tmp_path):
     assert "the largest body excursion, 0.440" in text
     planned = "The study planned with d_safe + 0.45 (declared before the runs; it covers"
     assert text.count(planned) == 1
+    assert "The largest excursion of 6 of 8 flights came after the reference stopped" in text
     margin = pd.read_csv(tmp_path / "tracking_margin.csv")
     assert list(margin["predicted_min_clearance"]) == pytest.approx([0.4 - 0.44, 0.85 - 0.44])
     assert list(margin["flown_min_clearance"]) == pytest.approx([0.1, 0.5])
