@@ -46,7 +46,7 @@ def test_quick_report_then_resume(tmp_path, capsys, monkeypatch):
         assert (out / csv).exists()
     claims = text.split("## Claims")[1].split("\n## ")[0]
     rows = [ln for ln in claims.splitlines() if ln.startswith("| ") and "---" not in ln][1:]
-    assert len(rows) == 4
+    assert len(rows) == 5  # functions 2, paths 1, tracking 2
     for row in rows:
         assert re.search(rf"\*\*({VERDICT})\*\*", row), row
     assert "numpy" in text and "master seed 2026" in text and "docs/model.md" in text
