@@ -153,10 +153,14 @@ class TrackingSection:
         for m in declared:
             planned = flights[flights["planned_margin"].round(9) == m]
             feasible = int(_flag(planned, "path_feasible").sum())
+            excursion = planned["max_excursion"]
+            within = (excursion <= margin).sum(), (excursion <= m).sum()
             text += (
                 f" The study planned with d_safe + {m:g} (declared before the runs; "
                 f"{'it covers' if m >= margin else 'short of'} the measured margin): "
                 f"{feasible} of {len(planned)} of those flights follow a feasible plan (a "
-                "scene too narrow for the formation has none)."
+                "scene too narrow for the formation has none); the excursion of "
+                f"{int(within[0])} of them stayed within the measured {margin:.3f}, of "
+                f"{int(within[1])} within {m:g}."
             )
         return text

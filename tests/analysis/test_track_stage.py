@@ -96,6 +96,7 @@ def test_the_section_states_runs_layouts_and_the_margin_it_predicts(tmp_path):
     assert "the largest body excursion, 0.440" in text
     planned = "The study planned with d_safe + 0.45 (declared before the runs; it covers"
     assert text.count(planned) == 1
+    assert "the excursion of 4 of them stayed within the measured 0.440, of 4 within 0.45" in text
     assert "The largest excursion of 6 of 8 flights came after the reference stopped" in text
     margin = pd.read_csv(tmp_path / "tracking_margin.csv")
     assert list(margin["predicted_min_clearance"]) == pytest.approx([0.4 - 0.44, 0.85 - 0.44])
