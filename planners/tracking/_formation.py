@@ -34,7 +34,11 @@ def formation_margin(
     clearance ``d_safe + formation_margin(params, M)`` from the obstacles keeps every
     robot body ``d_safe`` clear of them, up to the centre's tracking error
     (``centre_max_error``) and the start transient (``max_swarm_radius`` can exceed the
-    steady radius while the formation forms).
+    steady radius while the formation forms). It is optimistic for a flight: it leaves out
+    the centre's lag in turns and its overshoot where the reference stops at the goal. The
+    margin measured from flights is ``TrackingMetrics.max_excursion``, the largest body
+    excursion from the centre path: six robots of radius 0.05 at speed 1 reach 0.44,
+    against 0.32 from this function.
 
     The steady radius comes from a simulation at rest: ``robots`` robots start from the
     layout :func:`simulate` uses (:func:`spawn_disc` with ``params.spawn_radius`` and
