@@ -115,6 +115,12 @@ def _tracking_params(args: argparse.Namespace) -> Any:
     return cls(**{name: value for name, (_, value) in chosen.items()})
 
 
+def _track_margin() -> float:
+    from ..harness import TRACK_MARGIN
+
+    return TRACK_MARGIN
+
+
 def _default_track_solver() -> str:
     from planners import solver_names
 
@@ -390,8 +396,8 @@ def _add_track_command(sub: Any) -> None:
         default=None,
         metavar="M",
         help="plan the centre path with d_safe + M, the room the formation needs beside it "
-        "(default: the formation margin measured from flights, 0.45; less on a scene where "
-        "no feasible path keeps it; not used with --path)",
+        f"(default: the formation margin measured from flights, {_track_margin():g}; less on "
+        "a scene where no feasible path keeps it; not used with --path)",
     )
     g = p.add_argument_group(
         "robots and controller",
