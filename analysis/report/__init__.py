@@ -44,11 +44,10 @@ from ._measures import (
     function_claim,
     judge_claims,
     stability_range,
-    tracking_claim,
     tuned_vmax,
     wilson,
 )
-from ._path_sections import FITNESS_TEXT, SOLVER_NOTES, PathsSection, TrackingSection
+from ._path_sections import FITNESS_TEXT, SOLVER_NOTES, PathsSection
 from ._registry import MEASURES, Measure, measure, register_measure
 from ._scenes_section import ScenesSection, scenes_table
 from ._sections import (
@@ -63,6 +62,8 @@ from ._sections import (
 from ._spec import DEFAULT_APART, FAMILY_ALIASES, ClaimSpec, parse_claims, study_claims
 from ._suite_section import BaselinesSection, SuiteSection, suite_report
 from ._text import Claim, claims_table, family_text
+from ._tracking_measures import tracking_claim
+from ._tracking_section import TrackingSection
 
 __all__ = [
     "Comparison",

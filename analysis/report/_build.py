@@ -53,7 +53,7 @@ from ._budget_section import AnytimeSection, BudgetsSection, anytime_study, budg
 from ._function_sections import TUNED, FunctionsSection, StabilitySection
 from ._inputs import ReportInputs, StudyRun
 from ._measures import judge_claims, tuned_vmax
-from ._path_sections import PathsSection, TrackingSection
+from ._path_sections import PathsSection
 from ._scenes_section import ScenesSection, quick_scenes
 from ._sections import (
     ClaimsSection,
@@ -65,6 +65,7 @@ from ._sections import (
 )
 from ._suite_section import BaselinesSection, SuiteSection
 from ._text import Claim
+from ._tracking_section import TrackingSection
 
 __all__ = ["build_report", "QUICK", "Claim", "ReportOutcome", "SECTIONS", "TUNED"]
 
@@ -75,7 +76,7 @@ QUICK = {
     "paper-tuning": (2, {"iterations": 60}),
     "paper-functions": (2, {"iterations": 60}),
     "paper-paths": (2, {"iterations": 30, "routes": 1, "k": 1, "time_limit": 0.1}),
-    "paper-tracking": (1, {"iterations": 30, "routes": 1}),
+    "paper-tracking": (1, {"iterations": 30, "routes": 1, "tracking": {"spawn_seeds": 2}}),
     "paper-scenes": (1, {"iterations": 30, "routes": 1, "k": 1, "time_limit": 0.1}),  # 2 scenes
     "baselines-10d": (2, {"max_nfev": 500}),
     "paper-budgets": (2, {"iterations": 30}),
