@@ -27,7 +27,7 @@ from ..harness import (
 )
 from ._spec import ClaimSpec, study_claims
 
-__all__ = ["StudyData", "StudyRun", "ReportInputs", "words", "span", "number_word"]
+__all__ = ["StudyData", "StudyRun", "ReportInputs", "words", "span", "number_word", "plural"]
 
 
 class StudyData:
@@ -148,6 +148,11 @@ def number_word(n: int, capital: bool = False) -> str:
     """``four`` for 4 (up to ten; digits above)."""
     w = _WORDS[n] if 0 <= n < len(_WORDS) else str(n)
     return w.capitalize() if capital else w
+
+
+def plural(n: int, noun: str) -> str:
+    """``1 run``, ``2 runs``: a count with its noun (an ``s`` added when ``n != 1``)."""
+    return f"{n} {noun}{'' if n == 1 else 's'}"
 
 
 def words(items: list[str], last: str = "and") -> str:

@@ -17,7 +17,7 @@ import pandas as pd
 
 from ..evidence import to_csv, to_markdown
 from ._figures import figure3
-from ._inputs import ReportInputs, StudyRun, words
+from ._inputs import ReportInputs, StudyRun, plural, words
 from ._sections import Rendered
 
 __all__ = ["PathsSection", "SOLVER_NOTES", "FITNESS_TEXT"]
@@ -118,7 +118,7 @@ class PathsSection:
             if labels:
                 notes.append(note.format(labels=words([f"`{lab}`" for lab in labels])))
         return (
-            f"{run.config.runs} runs per scenario and planner. "
+            f"{plural(run.config.runs, 'run')} per scenario and planner. "
             f"{words([s.upper() for s in swarm])}: {_setting(run, swarm, 'particles')} particles, "
             f"{_setting(run, swarm, 'iterations')} iterations, {problem.n_splines} splines, "
             f"{fit}. {'; '.join(notes)}. Feasible: exact clearance >= d_safe and inside the "

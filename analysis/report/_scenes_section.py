@@ -17,7 +17,7 @@ import pandas as pd
 
 from ..evidence import to_csv, to_markdown
 from ..harness import StudyConfig
-from ._inputs import ReportInputs, StudyRun
+from ._inputs import ReportInputs, StudyRun, plural
 from ._measures import wilson
 from ._sections import Rendered
 
@@ -117,7 +117,8 @@ class ScenesSection:
         return (
             f"{shipped} shipped and {generated} generated scenes (`generate_hard_scenario`: two "
             "walls of disks with narrow gaps, a near-tied second route, tiny and large radii), "
-            f"{run.config.runs} runs per scene and planner; {'; '.join(hybrid) or 'no hybrid'}. "
+            f"{plural(run.config.runs, 'run')} per scene and planner; "
+            f"{'; '.join(hybrid) or 'no hybrid'}. "
             "Feasible: exact clearance >= d_safe and inside the map (a failed run counts as "
             "infeasible); gap: length / L* - 1 over the feasible runs, L* the exact optimum. "
             f"The claim, fixed in the study file before the runs: the 95% Wilson interval of "

@@ -17,7 +17,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
-from ._inputs import ReportInputs, StudyRun, number_word
+from ._inputs import ReportInputs, StudyRun, number_word, plural
 from ._measures import FunctionClaim
 from ._registry import measure
 from ._text import Claim, claims_table
@@ -159,6 +159,20 @@ class ClaimsSection:
         return Rendered("\n".join(["## Claims", "", intro, "", *table, "", *record, ""]))
 
 
+def _cpu_seconds() -> float | None:
+    """User + system seconds of this process and of its finished child processes (the
+    workers of a process pool; a Dask cluster's are not counted); None where the platform
+    has no ``resource`` module."""
+    try:
+        import resource
+    except ImportError:  # Windows
+        return None
+    own, children = (
+        resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)
+    )
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
 def _versions(packages: Sequence[str]) -> str:
     out = {"python": platform.python_version()}
     for pkg in packages:
@@ -184,10 +198,13 @@ class ReproducibilitySection:
         lines += [f"- versions: {_versions(self.packages)}", f"- machine: {platform.platform()}"]
         for r in inputs.studies:
             lines.append(
-                f"- study `{r.config.name}`: master seed {r.config.seed}, {r.config.runs} runs "
-                f"per cell, store `{r.db.name}` (not committed), {r.ran} runs computed and "
+                f"- study `{r.config.name}`: master seed {r.config.seed}, "
+                f"{plural(r.config.runs, 'run')} per cell, store `{r.db.name}` (not committed), "
+                f"{r.ran} runs computed and "
                 f"{r.skipped} already stored in {r.wall:.1f} s"
             )
         wall = time.perf_counter() - inputs.started
-        lines += [f"- total wall time: {wall:.1f} s", ""]
+        cpu = _cpu_seconds()
+        cpu_text = "" if cpu is None else f", CPU time {cpu:.0f} s (this process and its workers)"
+        lines += [f"- total wall time: {wall:.1f} s{cpu_text}", ""]
         return Rendered("\n".join(lines))
