@@ -7,6 +7,7 @@ function here reads data frames the harness gives (``analysis.harness.read_runs`
 runs a study. It imports the harness, never the report.
 """
 
+from ._bootstrap import hierarchical_means, paired_superiority, tost
 from ._cd_diagram import critical_difference_plot
 from ._drawing import (
     LOG_SPAN,
@@ -56,6 +57,9 @@ from ._stats import (
 from ._tables import comparison_table, resolve_targets, summary_table, to_csv, to_latex, to_markdown
 
 __all__ = [
+    "hierarchical_means",
+    "paired_superiority",
+    "tost",
     "MannWhitney",
     "Wilcoxon",
     "a12",

@@ -12,20 +12,19 @@ built-ins); a section is a class with ``name`` and ``render(inputs) -> Rendered`
 """
 
 from ._build import QUICK, SECTIONS, ReportOutcome, build_report
-from ._claims import (
-    VERDICTS,
-    Comparison,
-    Judgement,
+from ._calibration import MATCHED, Calibration, EquivalenceMeasure, calibrate, grid_labels
+from ._claims import CONTRADICTED_ON, VERDICTS, Comparison, Judgement, compare, ecdf_area, judge
+from ._effects import (
+    Effects,
     better_a12,
     bootstrap_pooled_a12,
-    compare,
-    ecdf_area,
-    judge,
+    effects,
+    function_table,
     paired_table,
     pooled_a12_samples,
 )
 from ._figures import convergence_figure, ecdf_figure, figure3, save
-from ._function_sections import BOUNDS_TEXT, PARAM_NAMES, TUNED, FunctionsSection, StabilitySection
+from ._function_sections import BOUNDS_TEXT, PARAM_NAMES, FunctionsSection, StabilitySection
 from ._inputs import ReportInputs, StudyData, StudyRun, number_word, span, words
 from ._measures import (
     FunctionClaim,
@@ -66,6 +65,10 @@ __all__ = [
     "bootstrap_pooled_a12",
     "pooled_a12_samples",
     "VERDICTS",
+    "CONTRADICTED_ON",
+    "Effects",
+    "effects",
+    "function_table",
     "PairedMeasure",
     "RateMeasure",
     "judge_claims",
@@ -93,7 +96,11 @@ __all__ = [
     "FunctionsSection",
     "PARAM_NAMES",
     "BOUNDS_TEXT",
-    "TUNED",
+    "MATCHED",
+    "Calibration",
+    "EquivalenceMeasure",
+    "calibrate",
+    "grid_labels",
     "StudyData",
     "StudyRun",
     "ReportInputs",

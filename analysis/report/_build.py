@@ -3,9 +3,10 @@
 Experiment and analysis are separate. The report runs the studies through the harness
 into stores inside ``DIR`` (an interrupted report resumes), then only reads them:
 
-1. ``paper-tuning``: PSO's Vmax on separate instances; the rule picks the tuned control;
+1. ``paper-tuning``: the calibration, PSO over a Vmax grid beside VPSO on separate
+   instances; its equivalence claim picks the matched control (``_calibration.py``);
 2. ``paper-functions``: PSO, VPSO and the step-size controls under three boundary modes,
-   with the tuned control added as cells of the same store;
+   with the matched control added as cells of the same store;
 3. ``paper-paths``: the path planners on the shipped scenes, OMPL beside them;
 4. ``paper-tracking``: robots flying along the refined paths (a study stage);
 5. ``paper-bbob`` (appendix; needs ``ioh``; skipped by ``--quick``).
@@ -43,9 +44,10 @@ from ..harness import (
     read_claims,
     run_study,
 )
-from ._function_sections import TUNED, FunctionsSection, StabilitySection
+from ._calibration import MATCHED, Calibration
+from ._function_sections import FunctionsSection, StabilitySection
 from ._inputs import ReportInputs, StudyRun
-from ._measures import judge_claims, tuned_vmax
+from ._measures import judge_claims
 from ._path_sections import BbobSection, PathsSection, TrackingSection
 from ._sections import (
     ClaimsSection,
@@ -57,7 +59,7 @@ from ._sections import (
 )
 from ._text import Claim
 
-__all__ = ["build_report", "QUICK", "Claim", "ReportOutcome", "SECTIONS", "TUNED"]
+__all__ = ["build_report", "QUICK", "Claim", "ReportOutcome", "SECTIONS", "MATCHED"]
 
 log = logging.getLogger(__name__)
 
@@ -74,7 +76,7 @@ SECTIONS: tuple[Section, ...] = (
     HeaderSection(),
     ClaimsSection(),
     StabilitySection(study="paper-functions"),
-    FunctionsSection(study="paper-functions", tuning="paper-tuning", tuned=TUNED),
+    FunctionsSection(study="paper-functions", tuning="paper-tuning", matched=MATCHED),
     PathsSection(study="paper-paths", tracking="paper-tracking"),
     TrackingSection(study="paper-tracking"),
     BbobSection(study="paper-bbob"),
@@ -131,14 +133,18 @@ def _refuse_amended(run: StudyRun) -> None:
     )
 
 
-def _functions(out: Path, quick: bool, kw: dict[str, Any]) -> tuple[StudyRun, StudyRun, dict]:
-    """The tuning study, the tuned control's choice, then the functions study with it."""
+def _functions(out: Path, quick: bool, kw: dict[str, Any]):
+    """The calibration study and its judged claims, then the functions study with the
+    matched control (one cell per mode at the calibrated Vmax)."""
     tuning = _run(load_study("paper-tuning"), out, quick, **kw)
-    vmax = tuned_vmax(tuning.data.runs, tuning.data.cells)
+    judged = judge_claims(tuning.claims, tuning.data)
+    cal = next((j for j in judged if isinstance(j, Calibration)), None)
+    if cal is None:
+        raise InputError('report: paper-tuning has no calibration claim (measure = "equivalence")')
     cfg = load_study("paper-functions")
-    for mode, value in sorted(vmax.items()):
-        cfg = cfg.with_solver("pso", f"{TUNED}-{mode}", boundary=mode, vmax=value)
-    return tuning, _run(cfg, out, quick, **kw), vmax
+    for mode, value in sorted(cal.vmax.items()):
+        cfg = cfg.with_solver("pso", f"{MATCHED}-{mode}", boundary=mode, vmax=value)
+    return tuning, _run(cfg, out, quick, **kw), cal, judged
 
 
 def _bbob(out: Path, quick: bool, kw: dict[str, Any]) -> StudyRun | None:
@@ -174,7 +180,7 @@ def build_report(
         raise InputError(f"--out {out}: cannot create ({exc.strerror})") from None
     kw = {"executor": executor or executor_for(), "progress": progress}
     kw["amend_claims"] = amend_claims
-    tuning, functions, vmax = _functions(out, quick, kw)
+    tuning, functions, cal, tuning_judged = _functions(out, quick, kw)
     paths = _run(load_study("paper-paths"), out, quick, **kw)
     tracking = _run(load_study("paper-tracking"), out, quick, **kw)
     bbob = _bbob(out, quick, kw)
@@ -185,8 +191,11 @@ def build_report(
         quick=quick,
         command=command or shlex.join(["swarmpath", *sys.argv[1:]]),
         started=t0,
-        vmax=vmax,
-        judged={r.config.name: judge_claims(r.claims, r.data) for r in ran},
+        vmax=cal.vmax,
+        judged={
+            r.config.name: tuning_judged if r is tuning else judge_claims(r.claims, r.data, cal)
+            for r in ran
+        },  # fmt: skip
         amend_claims=amend_claims,
     )
     text, files = render_sections(sections, inputs)

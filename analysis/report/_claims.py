@@ -9,148 +9,71 @@ one primary measure fixed before the runs (in the study file):
   :func:`ecdf_area`).
 
 The effect is the Vargha-Delaney A12 *that the treatment is better* (0.5: no effect),
-averaged over the family's problems, with a 95% bootstrap interval (runs resampled in
-pairs: runs of the two solvers with the same index share their seed and so their initial
-swarm). Per problem the test is the paired Wilcoxon signed-rank test, with Holm's
-correction over the family's problems: exactly the tests the verdict counts
-(:func:`compare`):
+averaged over the family's problems, beside the paired probability of superiority (the
+share of paired runs the treatment wins, ties half: the effect the paired test sees).
+Its 95% interval is a hierarchical bootstrap over problems (clusters, by default
+functions, then problems within a cluster, then paired runs: runs of the two solvers with
+the same index share their seed and so their initial swarm); the interval over runs only
+(problems fixed) is reported beside. Per problem the test is the paired Wilcoxon
+signed-rank test (:func:`compare`):
 
-- ``supported``: the interval lies above 0.5, no problem shows a significant disadvantage
-  for the treatment, and at least ``min_share`` of them (default 0) a significant advantage;
+- ``supported``: the interval over problems lies above 0.5, no problem shows the treatment
+  worse at raw ``p < alpha``, and at least ``min_share`` of them (default 0) a significant
+  advantage after Holm's correction over the family's problems;
 - ``contradicted``: the same the other way round;
-- ``mixed``: significant differences both ways;
-- ``not supported``: otherwise (the interval holds 0.5, or too few problems).
+- ``mixed``: Holm-significant differences both ways;
+- ``contradicted on F``: a function F of the family is significantly worse (its A12
+  interval, dimensions as strata, at level ``1 - alpha / k`` for the family's ``k``
+  functions, lies below 0.5), whatever the pooled effect;
+- ``not supported``: otherwise (the interval holds 0.5, a raw loss, or too few problems).
 
-A claim is then judged against its controls and across boundary modes
-(:func:`judge`): where it is supported against the plain control, it must also be against
-the step-size controls (a PSO whose Vmax matches VPSO's mean reset magnitude, a PSO with
-Vmax tuned on other instances), or it is ``explained by step size``; supported under some
-boundary modes only, it is ``not robust``; under all and against every control,
-``supported``.
+Wins are counted after Holm, losses for the "worse nowhere" check are not: the check
+protects the claim's reader from a harm the pooled effect hides, so the error to bound is
+missing a real loss, not reporting a false one; Holm would make the check easier to pass
+the more problems the family has. A false raw loss can only withhold ``supported``.
+
+A claim is then judged against its controls and across boundary modes (:func:`judge`):
+where it is supported against the plain control, the *matched* control decides (a PSO
+whose Vmax a calibration stage found equivalent to the treatment, by TOST on A12 within
+a pre-specified margin, on separate instances). The claim is ``explained by step size``
+where it is not supported against the matched control *and* that control is equivalent;
+``step size not excluded`` where it is not supported against a control that is not shown
+equivalent (the calibration found no equivalent Vmax, or no control is calibrated: a loss
+to a smaller-Vmax PSO alone says that a smaller step helps, not that the treatment is
+such a PSO). Supported under some boundary modes only, it is ``not robust``; under all
+and against the matched control, ``supported``.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from planners.validation import InputError
 
-from ..evidence import a12, holm, wilcoxon
+from ..evidence import holm
+from ._effects import cluster_labels, effects, function_table, interval, paired_table
 
 __all__ = [
-    "Comparison",
-    "Judgement",
-    "paired_table",
-    "compare",
-    "judge",
-    "ecdf_area",
-    "better_a12",
-    "bootstrap_pooled_a12",
-    "pooled_a12_samples",
-    "VERDICTS",
-]
+    "Comparison", "Judgement", "compare", "judge", "ecdf_area", "VERDICTS", "CONTRADICTED_ON",
+]  # fmt: skip
 
 VERDICTS = ("supported", "contradicted", "mixed", "not supported")
-
-
-def better_a12(t: np.ndarray, c: np.ndarray, higher_is_better: bool) -> float:
-    """Probability that a treatment value beats a control value, ties counting half
-    (:func:`analysis.evidence.a12` in the claim's direction)."""
-    sign = 1.0 if higher_is_better else -1.0
-    return a12(sign * np.asarray(t, float), sign * np.asarray(c, float))
-
-
-def _paired(
-    values: pd.DataFrame, treatment: str, control: str
-) -> Iterator[tuple[Any, np.ndarray, np.ndarray]]:
-    """Per problem (in order): the values of ``treatment`` and ``control`` on the runs both
-    finished, paired by run index."""
-    wide = values.pivot_table(index=["problem", "run"], columns="solver", values="value")
-    missing = {treatment, control} - set(wide.columns)
-    if missing:
-        raise InputError(f"claims: no runs of solver(s) {sorted(missing)}")
-    for problem, g in wide.groupby(level="problem", sort=False):
-        g = g[[treatment, control]].dropna()
-        yield problem, g[treatment].to_numpy(float), g[control].to_numpy(float)
-
-
-def paired_table(
-    values: pd.DataFrame, treatment: str, control: str, *, higher_is_better: bool
-) -> pd.DataFrame:
-    """Per problem: paired runs of ``treatment`` and ``control``, medians, A12 (treatment
-    better), Wilcoxon p.
-
-    ``values`` has columns ``problem``, ``solver``, ``run``, ``value``; runs pair by index.
-    """
-    rows = []
-    for problem, t, c in _paired(values, treatment, control):
-        row = {"problem": problem, "n": len(t), "median_t": np.nan, "median_c": np.nan}
-        row |= {"a12": np.nan, "p": np.nan}
-        if len(t):
-            row |= {"median_t": np.median(t), "median_c": np.median(c)}
-            row |= {"a12": better_a12(t, c, higher_is_better), "p": wilcoxon(t, c).pvalue}
-        rows.append(row)
-    return pd.DataFrame(rows)
-
-
-def pooled_a12_samples(
-    values: pd.DataFrame,
-    treatment: str,
-    control: str,
-    *,
-    higher_is_better: bool,
-    n_boot: int = 1000,
-    rng: int | np.random.Generator | None = 0,
-) -> tuple[float, np.ndarray]:
-    """The mean over problems of the treatment-better A12 and ``n_boot`` bootstrap
-    replicates of it (runs resampled in pairs within each problem); ``(nan, [])`` without
-    paired runs."""
-    gen = np.random.default_rng(rng)
-    sign = 1.0 if higher_is_better else -1.0
-    boots, point = [], []
-    for _, t, c in _paired(values, treatment, control):
-        t, c, n = sign * t, sign * c, len(t)
-        if n == 0:
-            continue
-        point.append(a12(t, c))
-        idx = gen.integers(0, n, (n_boot, n))
-        boots.append(a12(t[idx], c[idx]))  # (B,): paired resamples
-    if not point:
-        return math.nan, np.zeros(0)
-    return float(np.mean(point)), np.mean(boots, axis=0)
-
-
-def bootstrap_pooled_a12(
-    values: pd.DataFrame,
-    treatment: str,
-    control: str,
-    *,
-    higher_is_better: bool,
-    n_boot: int = 1000,
-    rng: int | np.random.Generator | None = 0,
-    level: float = 0.95,
-) -> tuple[float, float, float]:
-    """The mean over problems of the treatment-better A12, and a percentile bootstrap
-    interval (see :func:`pooled_a12_samples`)."""
-    point, samples = pooled_a12_samples(
-        values, treatment, control, higher_is_better=higher_is_better, n_boot=n_boot, rng=rng
-    )
-    if not samples.size:
-        return math.nan, math.nan, math.nan
-    tail = (1 - level) / 2 * 100
-    lo, hi = np.percentile(samples, [tail, 100 - tail])
-    return point, float(lo), float(hi)
+#: The prefix of a verdict naming the functions where the claim is contradicted.
+CONTRADICTED_ON = "contradicted on"
 
 
 @dataclass(frozen=True)
 class Comparison:
-    """One treatment-control comparison on one family of problems."""
+    """One treatment-control comparison on one family of problems.
+
+    ``ci`` is the interval over problems (hierarchical), ``ci_runs`` over runs only;
+    ``ps`` the paired probability of superiority; ``losses`` are Holm-significant,
+    ``raw_losses`` those at raw ``p < alpha``; ``functions`` the per-function table
+    (:func:`analysis.report.function_table`)."""
 
     treatment: str
     control: str
@@ -162,18 +85,37 @@ class Comparison:
     effect: float
     ci: tuple[float, float]
     table: pd.DataFrame = field(repr=False)
+    ci_runs: tuple[float, float] = (np.nan, np.nan)
+    ps: float = np.nan
+    ps_ci: tuple[float, float] = (np.nan, np.nan)
+    raw_losses: int = 0
+    functions: pd.DataFrame = field(default_factory=pd.DataFrame, repr=False)
+    contradicted_on: tuple[str, ...] = ()
 
     @property
     def n(self) -> int:
         return len(self.family)
 
     def summary(self) -> str:
-        """One sentence: counts, effect and interval."""
+        """One sentence: counts, effects and intervals."""
         lo, hi = self.ci
         return (
-            f"{self.treatment} vs {self.control}: significantly better on {self.wins} and "
-            f"worse on {self.losses} of {self.n} problems (Holm over the {self.n}); "
-            f"A12 {self.effect:.2f} [{lo:.2f}, {hi:.2f}]"
+            f"{self.treatment} vs {self.control}: significantly better on {self.wins} (Holm "
+            f"over the {self.n}) and worse on {self.raw_losses} (raw p) of {self.n} problems; "
+            f"A12 {self.effect:.2f} [{lo:.2f}, {hi:.2f}] over problems "
+            f"([{self.ci_runs[0]:.2f}, {self.ci_runs[1]:.2f}] over runs), paired PS "
+            f"{self.ps:.2f} [{self.ps_ci[0]:.2f}, {self.ps_ci[1]:.2f}]"
+        )
+
+    def worse_text(self) -> str:
+        """Where the claim is contradicted, with the function's effect (empty if nowhere)."""
+        if not self.contradicted_on:
+            return ""
+        rows = self.functions[self.functions["dim"].eq("all")].set_index("function")
+        return "; ".join(
+            f"worse on {f}: A12 {rows.loc[f, 'a12']:.2f} [{rows.loc[f, 'lo']:.2f}, "
+            f"{rows.loc[f, 'hi']:.2f}]"
+            for f in self.contradicted_on
         )
 
 
@@ -189,30 +131,47 @@ def compare(
     min_share: float = 0.0,
     n_boot: int = 1000,
     rng: int | np.random.Generator | None = 0,
+    identity: Mapping[str, Mapping] | None = None,
+    clusters: Sequence[str] = ("function",),
 ) -> Comparison:
     """The verdict of ``treatment`` against ``control`` on the problems ``family`` (see
-    the module docstring for the rule; ``values``: problem, solver, run, value)."""
+    the module docstring for the rule; ``values``: problem, solver, run, value).
+
+    ``identity`` (problem -> its identity: ``function``, ``dim``, ``instance``) gives the
+    clusters of the interval over problems (the identity ``clusters`` keys) and the
+    per-function table; without it every problem is a cluster of its own."""
     fam = tuple(family)
+    gen = np.random.default_rng(rng)
     sub = values[values["problem"].isin(fam)]
     table = paired_table(sub, treatment, control, higher_is_better=higher_is_better)
     table["p_holm"] = holm(table["p"].to_numpy(float))
-    sig = table["p_holm"] < alpha
-    wins = int((sig & (table["a12"] > 0.5)).sum())
-    losses = int((sig & (table["a12"] < 0.5)).sum())
-    effect, lo, hi = bootstrap_pooled_a12(
-        sub, treatment, control, higher_is_better=higher_is_better, n_boot=n_boot, rng=rng
-    )
+    sig, raw = table["p_holm"] < alpha, table["p"] < alpha
+    better, worse = table["a12"] > 0.5, table["a12"] < 0.5
+    wins, losses = int((sig & better).sum()), int((sig & worse).sum())
+    raw_wins, raw_losses = int((raw & better).sum()), int((raw & worse).sum())
+    eff = effects(sub, treatment, control, higher_is_better=higher_is_better, n_boot=n_boot,
+                  rng=gen)  # fmt: skip
+    labels = cluster_labels(eff.problems, identity, clusters)
+    lo, hi = interval(eff.over_problems(labels, n_boot=n_boot, rng=gen))
+    ps_ci = interval(eff.over_problems(labels, which="ps", n_boot=n_boot, rng=gen))
+    functions = function_table(eff, table, identity, alpha=alpha, n_boot=n_boot, rng=gen)
+    worse_on = tuple(functions.loc[functions["worse"], "function"]) if len(functions) else ()
     need = min_share * max(len(fam), 1)
     if wins and losses:
         verdict = "mixed"
-    elif lo > 0.5 and not losses and wins >= need:
+    elif lo > 0.5 and not raw_losses and wins >= need:
         verdict = "supported"
-    elif hi < 0.5 and not wins and losses >= need:
+    elif hi < 0.5 and not raw_wins and losses >= need:
         verdict = "contradicted"
     else:
         verdict = "not supported"
-    ci = (lo, hi)
-    return Comparison(treatment, control, fam, measure, verdict, wins, losses, effect, ci, table)
+    if worse_on and verdict != "contradicted":
+        verdict = f"{CONTRADICTED_ON} {', '.join(worse_on)}"
+    return Comparison(
+        treatment, control, fam, measure, verdict, wins, losses, eff.point(), (lo, hi), table,
+        ci_runs=interval(eff.over_runs()), ps=eff.point("ps"), ps_ci=ps_ci,
+        raw_losses=raw_losses, functions=functions, contradicted_on=worse_on,
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -242,6 +201,8 @@ def judge(
     *,
     default: str | None = None,
     control: str = "the control",
+    matched: str | None = None,
+    equivalent: Mapping[str, bool] | None = None,
 ) -> Judgement:
     """Combine the comparisons of one claim.
 
@@ -257,15 +218,18 @@ def judge(
         key of ``primary`` if not given.
     control : str
         How the reasons name the control (the claim's ``control_name``).
+    matched : str, optional
+        The control calibrated to move like the treatment (one of ``controls``); the
+        others are reported, and decide only when no control is calibrated.
+    equivalent : mapping mode -> bool, optional
+        Whether the calibration found the matched control equivalent under each mode.
 
     Returns
     -------
     Judgement
-        ``supported`` only if supported under every mode against the control and
-        against every step-size control; ``explained by step size`` if, under a mode where
-        it is supported against the control, it is not against a step-size control;
-        ``not robust`` if supported under some modes only (and the controls agree there);
-        otherwise the default mode's verdict.
+        See the module docstring: ``explained by step size`` needs the effect to vanish
+        against the matched control *and* that control to be equivalent; a control not
+        shown equivalent that the treatment does not beat gives ``step size not excluded``.
     """
     default = next(iter(primary), "-") if default is None else default
     if default not in primary:
@@ -281,24 +245,39 @@ def judge(
     if not supported:
         reason = f"{main.verdict}{_where(by_mode, default)}"
         return Judgement(main.verdict, reason, main, by_mode, summary)
-    # Where the effect is there, is it the reset rule or only a smaller step?
-    weak = [
-        f"{name} ({mode}: {v})"
-        for name, modes in ctrl.items()
-        for mode, v in modes.items()
-        if mode in supported and v != "supported"
-    ]
-    if weak:
-        reason = f"supported against {control}, not against " + ", ".join(weak)
-        return Judgement("explained by step size", reason, main, by_mode, summary)
+    step = _step_size(ctrl, supported, matched, equivalent or {}, control)
+    if step is not None:
+        return Judgement(step[0], step[1], main, by_mode, summary)
     if len(supported) < len(by_mode):
         failed = ", ".join(f"{m}: {v}" for m, v in by_mode.items() if v != "supported")
         reason = f"supported only under {', '.join(supported)} ({failed})"
         return Judgement("not robust", reason, main, by_mode, summary)
     reason = "supported under every boundary mode and against every control"
+    if matched in ctrl:
+        reason = f"supported under every boundary mode, against {control} and {matched}"
+        others = [c for c in ctrl if c != matched and summary[c] != "supported"]
+        if others:
+            reason += f" (not against {', '.join(others)}, a control not equivalent to it)"
     if default == "-":
         reason = f"supported against {control} and every step-size control" if ctrl else "supported"
     return Judgement("supported", reason, main, by_mode, summary)
+
+
+def _step_size(ctrl, supported, matched, equivalent, control) -> tuple[str, str] | None:
+    """The step-size verdict and reason where the claim is supported against the control,
+    or None when the deciding controls are beaten there (see :func:`judge`)."""
+    deciding = [matched] if matched in ctrl else list(ctrl)
+    weak = [(n, m, v) for n in deciding for m, v in ctrl[n].items()
+            if m in supported and v != "supported"]  # fmt: skip
+    if not weak:
+        return None
+    eq = [(n, m, v) for n, m, v in weak if n == matched and equivalent.get(m, False)]
+    text = ", ".join(f"{n} ({m}: {v})" for n, m, v in (eq or weak))
+    if eq:
+        return ("explained by step size", f"supported against {control}, not against {text}, "
+                "which the calibration found equivalent")  # fmt: skip
+    return ("step size not excluded", f"supported against {control}, not against {text}, "
+            "which no calibration shows equivalent")  # fmt: skip
 
 
 def _joined(ctrl: Mapping[str, Mapping[str, str]]) -> dict[str, str]:

@@ -15,17 +15,14 @@ from typing import Any
 import pandas as pd
 
 from ..evidence import to_csv
+from ._calibration import MATCHED, Calibration
 from ._figures import convergence_figure, ecdf_figure
 from ._inputs import ReportInputs, StudyRun, number_word, span, words
 from ._measures import FunctionClaim, stability_range
 from ._sections import Rendered
 from ._spec import FAMILY_ALIASES, ClaimSpec
 
-__all__ = ["StabilitySection", "FunctionsSection", "PARAM_NAMES", "BOUNDS_TEXT", "TUNED"]
-
-#: The label of the step-size control whose Vmax the tuning study chooses (``-MODE`` added
-#: by the report when it adds the control to the functions study).
-TUNED = "pso-tuned"
+__all__ = ["StabilitySection", "FunctionsSection", "PARAM_NAMES", "BOUNDS_TEXT"]
 
 #: How the prose names a solver parameter.
 PARAM_NAMES = {"vmax": "Vmax", "w": "w", "c1": "c1", "c2": "c2", "particles": "particles"}
@@ -131,16 +128,19 @@ def _apart_text(spec: ClaimSpec) -> str:
 @dataclass(frozen=True)
 class FunctionsSection:
     """The functions study's design, Figure 1 (convergence on one shifted instance at the
-    largest dimension), the runtime ECDFs per dimension, and each paired claim's
+    largest dimension), the runtime ECDFs per dimension, the calibration table of the
+    matched control (CSV), each paired claim's verdicts per function and dimension beside
+    the pooled effect with its intervals over problems and over runs (CSV), and its
     per-problem comparisons (CSV).
 
-    ``tuned`` is the label of the control whose Vmax the ``tuning`` study chose
-    (:func:`analysis.report.tuned_vmax`); ``figure_instance`` the instance Figure 1 shows.
+    ``matched`` is the label of the control whose Vmax the ``tuning`` study's calibration
+    chose (:func:`analysis.report.calibrate`); ``figure_instance`` the instance Figure 1
+    shows.
     """
 
     study: str = "paper-functions"
     tuning: str = "paper-tuning"
-    tuned: str = TUNED
+    matched: str = MATCHED
     figure_instance: int = 1
     name: str = "functions"
 
@@ -153,7 +153,18 @@ class FunctionsSection:
         heading = f"## Benchmark functions: {spec.control.upper()} against {spec.treatment.upper()}"
         lines = [heading, "", self._design(inputs, run, spec), ""]
         figures, files = self._figures(inputs, run, spec)
-        lines += figures + ["Exploratory tables (not counted by any verdict):", ""]
+        lines += figures
+        cal = self._calibration(inputs)
+        if cal is not None:
+            text, path = calibration_table(cal, inputs)
+            lines += text
+            files.append(path)
+        for j in inputs.judged.get(self.study, ()):
+            if isinstance(j, FunctionClaim) and j.judgement is not None:
+                text, path = function_verdicts(j, inputs)
+                lines += text
+                files.append(path)
+        lines += ["Exploratory tables (not counted by any verdict):", ""]
         for j in inputs.judged.get(self.study, ()):
             if isinstance(j, FunctionClaim):
                 line, path = _breakdown(j, inputs)
@@ -184,14 +195,21 @@ class FunctionsSection:
             f"{words([self._control(inputs, run, spec, c) for c in spec.controls])}."
         )
 
+    def _calibration(self, inputs: ReportInputs) -> Calibration | None:
+        return next((j for j in inputs.judged.get(self.tuning, ()) if isinstance(j, Calibration)),
+                    None)  # fmt: skip
+
     def _control(self, inputs: ReportInputs, run: StudyRun, spec: ClaimSpec, c: str) -> str:
-        tuning = inputs.study(self.tuning)
-        if c == self.tuned and tuning is not None:
-            tuned = ", ".join(f"{m}: {v:g}" for m, v in sorted(inputs.vmax.items()))
+        tuning, cal = inputs.study(self.tuning), self._calibration(inputs)
+        if c == self.matched and tuning is not None and cal is not None:
+            found = ", ".join(
+                f"{m}: {v:g}{'' if cal.equivalent[m] else ', the closest, not equivalent'}"
+                for m, v in sorted(cal.vmax.items())
+            )
             inst = sorted({i.get("instance") for i in tuning.data.identities().values()})
             return (
-                f"`{c}` (Vmax chosen on instances {span(inst)} by the `{tuning.config.name}` "
-                f"study: {tuned})"
+                f"`{c}` (Vmax matched to {spec.treatment.upper()} on instances {span(inst)} by "
+                f"the `{tuning.config.name}` calibration: {found})"
             )
         base, mine = _params(run, spec, spec.control), _params(run, spec, c)
         diff = [f"{PARAM_NAMES.get(k, k)} {v:g}" for k, v in mine.items() if base.get(k) != v]
@@ -251,3 +269,83 @@ def _breakdown(fc: FunctionClaim, inputs: ReportInputs) -> tuple[str, Any]:
         f"(every control and boundary mode; medians, A12, Wilcoxon p, Holm). {text}"
     )
     return line, inputs.out / name
+
+
+def _ci(a: float, lo: float, hi: float) -> str:
+    return f"{a:.2f} [{lo:.2f}, {hi:.2f}]"
+
+
+def calibration_table(cal: Calibration, inputs: ReportInputs) -> tuple[list[str], Any]:
+    """The calibration table (Markdown, and ``calibration.csv``): per mode and Vmax, A12
+    (VPSO better) with its interval and the TOST p per measure, and whether equivalent."""
+    spec, t = cal.spec, cal.table
+    to_csv(t, inputs.out / "calibration.csv")
+    measures = list(spec.measures)
+    lo, hi = spec.margin
+    head = "| boundary | Vmax | " + " | ".join(f"{m}: A12 [95% CI] | {m}: TOST p" for m in measures)
+    lines = [
+        f"Calibration of `{MATCHED}` (`{spec.id}`, fixed before the runs): PSO over a Vmax grid "
+        f"against {spec.treatment.upper()} on the tuning instances; A12 that "
+        f"{spec.treatment.upper()} is better, equivalence by TOST within [{lo:g}, {hi:g}] at "
+        f"alpha {spec.alpha:g} on every measure (`calibration.csv`). The matched Vmax of a mode "
+        "has the smallest larger TOST p; **bold**: matched.",
+        "",
+        head + " | equivalent |",
+        "| --- | ---: | " + " | ".join("---: | ---:" for _ in measures) + " | --- |",
+    ]
+    for (mode, vmax), g in t.groupby(["boundary", "vmax"], sort=False):
+        g = g.set_index("measure")
+        cells = " | ".join(
+            f"{_ci(g.loc[m, 'a12'], g.loc[m, 'lo'], g.loc[m, 'hi'])} | {g.loc[m, 'p_tost']:.3f}"
+            for m in measures
+        )
+        eq = "yes" if g["equivalent"].all() else "no"
+        v = f"**{vmax:g}**" if cal.vmax.get(mode) == vmax else f"{vmax:g}"
+        lines.append(f"| {mode} | {v} | {cells} | {eq} |")
+    return [*lines, ""], inputs.out / "calibration.csv"
+
+
+def function_verdicts(fc: FunctionClaim, inputs: ReportInputs) -> tuple[list[str], Any]:
+    """A claim's effect per function and dimension beside the pooled one, against its
+    control and its matched control under the default mode (Markdown), and under every
+    mode and control (``claim_ID_functions.csv``)."""
+    spec = fc.spec
+    mode = next(iter(fc.primary))
+    frames = [
+        comp.functions.assign(control=label, boundary=m)
+        for label, comps in [(spec.control, fc.primary), *fc.controls.items()]
+        for m, comp in comps.items()
+        if len(comp.functions)
+    ]
+    name = f"claim_{spec.id}_functions.csv"
+    to_csv(pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(), inputs.out / name)
+    shown = [(spec.control_name, fc.primary[mode])]
+    if spec.matched in fc.controls:
+        shown.append((spec.matched, fc.controls[spec.matched][mode]))
+    head = "| function | dim | " + " | ".join(
+        f"against {c}: A12 [95% CI] | paired PS | better / worse" for c, _ in shown
+    )
+    lines = [
+        f"*{spec.text}* per function ({mode}; `{name}`): A12 that {spec.treatment.upper()} is "
+        "better with its interval over instances and runs, paired probability of superiority, "
+        "problems better (Holm over the family) and worse (raw p); **worse**: the function's "
+        "interval (Bonferroni over the family's functions) lies below 0.5.",
+        "",
+        head + " |",
+        "| --- | --- | " + " | ".join("---: | ---: | ---:" for _ in shown) + " |",
+    ]
+    for k, row in shown[0][1].functions.iterrows():
+        cells = []
+        for _, comp in shown:
+            r = comp.functions.loc[k]
+            a = _ci(r["a12"], r["lo"], r["hi"])
+            cells.append(f"{'**' + a + '**' if r['worse'] else a} | {r['ps']:.2f} | "
+                         f"{r['wins']} / {r['losses']}")  # fmt: skip
+        lines.append(f"| {row['function']} | {row['dim']} | {' | '.join(cells)} |")
+    pooled = [
+        f"{_ci(c.effect, *c.ci)} (over runs [{c.ci_runs[0]:.2f}, {c.ci_runs[1]:.2f}]) | "
+        f"{c.ps:.2f} [{c.ps_ci[0]:.2f}, {c.ps_ci[1]:.2f}] | {c.wins} / {c.raw_losses}"
+        for _, c in shown
+    ]
+    lines.append(f"| pooled | all | {' | '.join(pooled)} |")
+    return [*lines, ""], inputs.out / name

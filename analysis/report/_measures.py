@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -22,8 +22,10 @@ import pandas as pd
 from planners.validation import InputError
 
 from ..evidence import default_targets
-from ._claims import Comparison, Judgement, compare, ecdf_area, pooled_a12_samples
+from ._calibration import Calibration
+from ._claims import Comparison, Judgement, compare, ecdf_area
 from ._claims import judge as judge_claim
+from ._effects import Effects, cluster_labels, effects, interval
 from ._inputs import StudyData
 from ._registry import measure, register_measure
 from ._spec import ClaimSpec, family_value
@@ -115,7 +117,9 @@ def claim_values(
 
 @dataclass(frozen=True)
 class FunctionClaim:
-    """A function claim's judgement, its comparisons and the contrast (``especially``)."""
+    """A function claim's judgement, its comparisons, the contrast (``especially``: mode ->
+    (family minus contrast A12, lo, hi)) and the family's functions that carry it (mode ->
+    names whose own A12 exceeds the contrast's, interval of the difference above 0)."""
 
     spec: ClaimSpec
     judgement: Judgement
@@ -123,6 +127,7 @@ class FunctionClaim:
     controls: dict[str, dict[str, Comparison]]
     contrast: dict[str, tuple[float, float, float]]  # mode -> (difference, lo, hi)
     textbook: Comparison | None  # on the problems the claim reports apart
+    carriers: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     @property
     def verdict(self) -> str:
@@ -132,12 +137,16 @@ class FunctionClaim:
         """The claim's row of the claims table (``description``: its measure's)."""
         spec, j = self.spec, self.judgement
         main = j.primary
-        lo, hi = main.ci
-        effect = f"A12 {main.effect:.2f} [{lo:.2f}, {hi:.2f}]; better on {main.wins}, worse "
-        effect += f"on {main.losses} of {main.n} (Holm over the {main.n})"
+        (lo, hi), (rlo, rhi), (plo, phi) = main.ci, main.ci_runs, main.ps_ci
+        effect = f"A12 {main.effect:.2f} [{lo:.2f}, {hi:.2f}] over problems ([{rlo:.2f}, "
+        effect += f"{rhi:.2f}] over runs), paired PS {main.ps:.2f} [{plo:.2f}, {phi:.2f}]; "
+        effect += f"better on {main.wins} (Holm), worse on {main.raw_losses} (raw p) of {main.n}"
+        if main.contradicted_on:
+            effect += f"; {main.worse_text()}"
         if self.contrast:
-            d, dlo, dhi = next(iter(self.contrast.values()))
+            mode, (d, dlo, dhi) = next(iter(self.contrast.items()))
             effect += f"; A12 on the family minus on the contrast {d:+.2f} [{dlo:+.2f}, {dhi:+.2f}]"
+            effect += f", carried by {', '.join(self.carriers.get(mode, ())) or 'no function'}"
         boundaries = ", ".join(f"{m}: {v}" for m, v in j.boundaries.items())
         controls = ", ".join(f"{c}: {v}" for c, v in j.controls.items()) or "-"
         text = f"{description} ({family_text(spec.family)})"
@@ -155,11 +164,19 @@ def _family(spec: ClaimSpec, identities: dict[str, dict], which: str = "family")
 
 
 def function_claim(
-    spec: ClaimSpec, runs: pd.DataFrame, history: pd.DataFrame, cells: pd.DataFrame, *, rng=0
+    spec: ClaimSpec,
+    runs: pd.DataFrame,
+    history: pd.DataFrame,
+    cells: pd.DataFrame,
+    *,
+    rng=0,
+    calibration: Calibration | None = None,
 ) -> FunctionClaim:
     """Judge a function claim: the primary comparison under every boundary mode, against
-    every step-size control, and for an ``especially`` claim (``contrast``) the A12 on the
-    family must exceed the contrast's (a bootstrap interval of the difference above 0)."""
+    every step-size control (the claim's ``matched`` one judged with the ``calibration``'s
+    equivalence per mode), and for an ``especially`` claim (``contrast``) the A12 on the
+    family must exceed the contrast's (an interval over problems of the difference above
+    0), naming the family's functions that carry the difference."""
     values, higher = claim_values(spec, runs, history)
     ids = StudyData(cells=cells).identities()
     family = _family(spec, ids)
@@ -167,7 +184,7 @@ def function_claim(
         raise InputError(f"claim {spec.id!r}: no stored problem in its family")
     modes = spec.boundaries or (None,)
     kw = {"higher_is_better": higher, "alpha": spec.alpha, "min_share": spec.min_share}
-    kw |= {"measure": spec.measure, "rng": rng}
+    kw |= {"measure": spec.measure, "rng": rng, "identity": ids, "clusters": spec.clusters}
     t = {m: spec.label(spec.treatment, m) for m in modes}
     primary = {m or "-": compare(values, t[m], spec.label(spec.control, m), family, **kw)
                for m in modes}  # fmt: skip
@@ -176,11 +193,13 @@ def function_claim(
         for c in spec.controls
     }
     contrast: dict[str, tuple[float, float, float]] = {}
+    carriers: dict[str, tuple[str, ...]] = {}
     if spec.contrast is not None:
         other = _family(spec, ids, "contrast")
         for m in modes:
-            diff = _a12_difference(values, t[m], spec.label(spec.control, m), family, other,
-                                   higher, rng)  # fmt: skip
+            e = effects(values[values["problem"].isin([*family, *other])], t[m],
+                        spec.label(spec.control, m), higher_is_better=higher, rng=rng)  # fmt: skip
+            diff, carriers[m or "-"] = _especially(e, family, other, ids, spec.clusters, rng)
             contrast[m or "-"] = diff
             if primary[m or "-"].verdict == "supported" and not diff[1] > 0:
                 primary[m or "-"] = _demote(primary[m or "-"])
@@ -189,8 +208,10 @@ def function_claim(
     book = [p for p, ident in ids.items() if spec.selects(ident, p, "apart")] if spec.apart else []
     if book:
         textbook = compare(values, t[modes[0]], spec.label(spec.control, modes[0]), book, **kw)
-    judgement = judge_claim(primary, controls, default=default, control=spec.control_name)
-    return FunctionClaim(spec, judgement, primary, controls, contrast, textbook)
+    equivalent = dict(calibration.equivalent) if calibration is not None else {}
+    judgement = judge_claim(primary, controls, default=default, control=spec.control_name,
+                            matched=spec.matched or None, equivalent=equivalent)  # fmt: skip
+    return FunctionClaim(spec, judgement, primary, controls, contrast, textbook, carriers)
 
 
 def _demote(c: Comparison) -> Comparison:
@@ -198,17 +219,24 @@ def _demote(c: Comparison) -> Comparison:
     return replace(c, verdict="not supported")
 
 
-def _a12_difference(values, treatment, control, family, other, higher, rng):
-    """Pooled A12 on ``family`` minus on ``other``, with a bootstrap interval (the two sets
-    of problems are disjoint, so their resamples are independent)."""
+def _especially(e: Effects, family, other, ids, clusters, rng):
+    """Pooled A12 on ``family`` minus on ``other`` with an interval over problems (the two
+    sets are disjoint, so their resamples are independent), and the family's functions
+    whose own A12 (dimensions as strata) minus the contrast's has an interval above 0."""
     gen = np.random.default_rng(rng)
-    kw = {"higher_is_better": higher, "rng": gen}
-    a, sa = pooled_a12_samples(values[values["problem"].isin(family)], treatment, control, **kw)
-    b, sb = pooled_a12_samples(values[values["problem"].isin(other)], treatment, control, **kw)
-    if not (sa.size and sb.size):
-        return (math.nan, math.nan, math.nan)
-    lo, hi = np.percentile(sa - sb, [2.5, 97.5])
-    return (a - b, float(lo), float(hi))
+    fam, oth = e.subset(family), e.subset(other)
+    if not (fam.problems and oth.problems):
+        return (math.nan, math.nan, math.nan), ()
+    sb = oth.over_problems(cluster_labels(oth.problems, ids, clusters), rng=gen)
+    sa = fam.over_problems(cluster_labels(fam.problems, ids, clusters), rng=gen)
+    carriers = []
+    for f in dict.fromkeys(ids[p].get("function") for p in fam.problems):
+        sub = fam.subset([p for p in fam.problems if ids[p].get("function") == f])
+        dims = [ids[p].get("dim") for p in sub.problems]
+        sf = sub.over_problems(dims, rng=gen, resample=False)
+        if f is not None and interval(sf - sb)[0] > 0:
+            carriers.append(str(f))
+    return (fam.point() - oth.point(), *interval(sa - sb)), tuple(carriers)
 
 
 def stability_range(c1: float, c2: float) -> tuple[float, float] | None:
@@ -317,8 +345,10 @@ class PairedMeasure:
     higher_is_better: bool
     values: Callable[[ClaimSpec, pd.DataFrame, pd.DataFrame], pd.DataFrame]
 
-    def judge(self, spec: ClaimSpec, data: StudyData) -> FunctionClaim:
-        return function_claim(spec, data.runs, data.history, data.cells)
+    def judge(
+        self, spec: ClaimSpec, data: StudyData, calibration: Calibration | None = None
+    ) -> FunctionClaim:
+        return function_claim(spec, data.runs, data.history, data.cells, calibration=calibration)
 
 
 @dataclass(frozen=True)
@@ -334,9 +364,17 @@ class RateMeasure:
         return self.rate(spec, data)
 
 
-def judge_claims(specs: tuple[ClaimSpec, ...], data: StudyData) -> tuple[Any, ...]:
-    """Every claim of a study judged by its registered measure, in the file's order."""
-    return tuple(measure(s.measure).judge(s, data) for s in specs)
+def judge_claims(
+    specs: tuple[ClaimSpec, ...], data: StudyData, calibration: Calibration | None = None
+) -> tuple[Any, ...]:
+    """Every claim of a study judged by its registered measure, in the file's order (a
+    paired claim's matched control judged with the ``calibration``'s equivalence)."""
+    out = []
+    for s in specs:
+        m = measure(s.measure)
+        paired = isinstance(m, PairedMeasure)
+        out.append(m.judge(s, data, calibration) if paired else m.judge(s, data))
+    return tuple(out)
 
 
 # The built-in measures: one registration each.

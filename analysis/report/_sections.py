@@ -17,7 +17,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
-from ._inputs import ReportInputs, StudyRun, number_word
+from ._inputs import ReportInputs, StudyRun
 from ._measures import FunctionClaim
 from ._registry import measure
 from ._text import Claim, claims_table
@@ -136,18 +136,21 @@ class ClaimsSection:
         specs = [fc.spec for fc in paired]
         treatment = specs[0].treatment.upper() if specs else "the treatment"
         control = "/".join(dict.fromkeys(s.control_name for s in specs)) or "the control"
-        n = len(specs[0].controls) if specs else 0
-        both = {0: "the", 1: "the", 2: "both"}.get(n, f"all {number_word(n)}")
-        plural = "s" if n != 1 else ""
         intro = (
             "Each claim is judged by one primary measure fixed in its study file before the "
             f"runs. Against one control it is *supported* when the probability that {treatment}"
-            " does better (A12, averaged over the family's problems) has a 95% bootstrap "
-            f"interval above 0.5 and no problem of the family shows {treatment} significantly "
-            "worse (paired Wilcoxon, runs share their initial swarm; Holm over exactly the "
-            "family's problems). A function claim holds only if it is supported against "
-            f"{control} under every boundary mode and against {both} step-size control{plural};"
-            " otherwise it is *explained by step size* or *not robust*."
+            " does better (A12, averaged over the family's problems; the paired probability of"
+            " superiority beside it) has a 95% interval over problems above 0.5 (hierarchical "
+            "bootstrap: function groups, then instances, then paired runs; the interval over "
+            f"runs only beside it) and no problem of the family shows {treatment} worse (paired"
+            " Wilcoxon at raw p < 0.05, runs share their initial swarm; wins count after Holm "
+            "over the family's problems); it is *contradicted on F* where a function F of the "
+            "family is significantly worse, whatever the pooled effect. A function claim holds"
+            f" only if it is supported against {control} under every boundary mode and against"
+            " the matched control (the PSO whose Vmax the calibration found equivalent to "
+            f"{treatment}); not against it, it is *explained by step size* if the calibration "
+            "found it equivalent, *step size not excluded* if not; supported under some modes "
+            "only, *not robust*."
         )
         table = claims_table(claim_rows(inputs), control)
         record = [

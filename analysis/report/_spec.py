@@ -5,6 +5,12 @@ each key names an identity key of the problems' kind (``bbob = [1, 2]``, ``fitne
 ["paper"]``), ``problems`` names problems, and the plural aliases of :data:`FAMILY_ALIASES`
 (``instances``, ``functions``, ``dims``) read the identity keys they list. A problem
 belongs when its value of every key is listed.
+
+A paired claim may name ``clusters`` (the identity keys whose values form the top level of
+its interval over problems; default ``["function"]``) and ``matched`` (the one of its
+``controls`` a calibration matched to the treatment). A calibration claim (``measure =
+"equivalence"``) names the ``measures`` it tests and its equivalence ``margin`` on A12
+(default ``[0.44, 0.56]``).
 """
 
 from __future__ import annotations
@@ -14,7 +20,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from planners.validation import check_keys, choice, fail, real, string
+from planners.validation import check_keys, choice, fail, real, real_pair, string
 
 from ._registry import MEASURES
 
@@ -33,6 +39,7 @@ DEFAULT_APART: tuple[tuple[str, tuple], ...] = (("instances", (0,)),)
 _CLAIM_KEYS = {
     "id", "text", "measure", "treatment", "control", "controls", "boundaries", "family",
     "contrast", "alpha", "min_share", "threshold", "solver", "control_text", "apart",
+    "clusters", "matched", "measures", "margin",
 }  # fmt: skip
 _FILTERS = ("family", "contrast", "apart")
 Filters = tuple[tuple[str, tuple], ...]
@@ -50,7 +57,8 @@ class ClaimSpec:
     """A claim as a study file fixes it before the runs (see the module docstring).
 
     ``control_text`` names the control in sentences (``plain PSO``; its label otherwise);
-    ``apart`` selects problems whose comparison is reported apart (not judged).
+    ``apart`` selects problems whose comparison is reported apart (not judged);
+    ``clusters``, ``matched``, ``measures`` and ``margin``: see the module docstring.
     """
 
     id: str
@@ -67,6 +75,10 @@ class ClaimSpec:
     threshold: float | None = None
     control_text: str = ""
     apart: Filters = DEFAULT_APART
+    clusters: tuple[str, ...] = ("function",)
+    matched: str = ""
+    measures: tuple[str, ...] = ()
+    margin: tuple[float, float] = (0.44, 0.56)
 
     @property
     def control_name(self) -> str:
@@ -151,13 +163,26 @@ def _claim(entry: dict, where: str, at: str) -> ClaimSpec:
     if control_text is not None:
         control_text = string(control_text, where, at + "control_text")
     treatment = entry.get("treatment", entry.get("solver", "vpso"))
+    controls = _strings(entry, "controls", where, at)
+    matched = entry.get("matched", "")
+    if matched and matched not in controls:
+        fail(where, at + "matched", "must be one of the claim's controls", matched)
+    margin = real_pair(entry.get("margin", [0.44, 0.56]), where, at + "margin", minimum=0)
+    if not margin[0] < 0.5 < margin[1] <= 1:
+        fail(where, at + "margin", "must be [low, high] with low < 0.5 < high <= 1", margin)
+    measures = _strings(entry, "measures", where, at)
+    for k, m in enumerate(measures):
+        choice(m, MEASURES, where, f"{at}measures[{k}]")
+    clusters = _strings(entry, "clusters", where, at) if "clusters" in entry else ("function",)
+    if not clusters:
+        fail(where, at + "clusters", "must name at least one identity key", [])
     return ClaimSpec(
         id=string(entry["id"], where, at + "id"),
         text=string(entry["text"], where, at + "text"),
         measure=choice(entry["measure"], MEASURES, where, at + "measure"),
         treatment=string(treatment, where, at + "treatment"),
         control=string(entry.get("control", "pso"), where, at + "control"),
-        controls=_strings(entry, "controls", where, at),
+        controls=controls,
         boundaries=_strings(entry, "boundaries", where, at),
         family=filters.get("family", ()),
         contrast=filters.get("contrast"),
@@ -170,6 +195,10 @@ def _claim(entry: dict, where: str, at: str) -> ClaimSpec:
         threshold=threshold,
         control_text=control_text or "",
         apart=filters.get("apart", DEFAULT_APART),
+        clusters=clusters,
+        matched=matched,
+        measures=measures,
+        margin=margin,
     )
 
 

@@ -75,9 +75,13 @@ def test_real_effect_is_supported():
 def test_pure_step_size_effect_is_explained_by_step_size():
     # VPSO is exactly as good as a PSO with the matching Vmax; both beat plain PSO.
     primary, controls = _world({m: -2.0 for m in MODES}, vmatch=-2.0, tuned=-2.5)
-    j = judge(primary, controls, default="reflect")
+    equivalent = dict.fromkeys(MODES, True)  # the calibration found pso-vmatch equivalent
+    j = judge(primary, controls, default="reflect", matched="pso-vmatch", equivalent=equivalent)
     assert j.verdict == "explained by step size", j.reason
-    assert "pso-vmatch" in j.reason
+    assert "pso-vmatch" in j.reason and "pso-tuned" not in j.reason
+    # Without a calibration a loss to a step-size control only says a step helps.
+    j = judge(primary, controls, default="reflect")
+    assert j.verdict == "step size not excluded", j.reason
 
 
 def test_boundary_artefact_is_not_robust():

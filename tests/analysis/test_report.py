@@ -16,6 +16,7 @@ from analysis.cli import main
 from analysis.harness import Serial, load_study, read_claims
 from analysis.report import (
     VERDICTS,
+    Calibration,
     ClaimSpec,
     build_report,
     function_claim,
@@ -24,7 +25,8 @@ from analysis.report import (
     wilson,
 )
 
-VERDICT = "|".join([*VERDICTS, "explained by step size", "not robust"])
+VERDICT = "|".join([*VERDICTS, "explained by step size", "step size not excluded", "not robust",
+                    r"contradicted on [a-z, ]+"])  # fmt: skip
 
 
 def _rows(db):
@@ -46,7 +48,8 @@ def test_quick_report_then_resume(tmp_path, capsys, monkeypatch):
         assert (out / csv).exists()
     claims = text.split("## Claims")[1].split("\n## ")[0]
     rows = [ln for ln in claims.splitlines() if ln.startswith("| ") and "---" not in ln][1:]
-    assert len(rows) == 4
+    assert len(rows) == 5  # the calibration's claim, the four of the paper
+    assert "calibration.csv" in text and "claim_faster_functions.csv" in text
     for row in rows:
         assert re.search(rf"\*\*({VERDICT})\*\*", row), row
     assert "numpy" in text and "master seed 2026" in text and "docs/model.md" in text
@@ -130,7 +133,7 @@ PROBLEMS = [(fn, i) for fn in ("sphere", "rastrigin") for i in (1, 2, 3, 4)]
 def _spec(**kw):
     base = dict(
         id="c", text="t", measure="final", treatment="vpso", control="pso",
-        controls=("pso-vmatch",), boundaries=("reflect", "clip"),
+        controls=("pso-vmatch",), matched="pso-vmatch", boundaries=("reflect", "clip"),
         family=(("instances", (1, 2, 3, 4)),),
     )  # fmt: skip
     return ClaimSpec(**(base | kw))
@@ -148,9 +151,15 @@ def test_function_claim_on_synthetic_stores():
     # A real effect: VPSO ends 10x lower than PSO and the matched-step PSO, in both modes.
     fc = function_claim(_spec(), *_store(_effects(0.1), PROBLEMS))
     assert fc.judgement.verdict == "supported", fc.judgement.reason
-    # A pure step-size effect: the matched-step PSO is as good as VPSO.
-    fc = function_claim(_spec(), *_store(_effects(0.1, vmatch=0.1), PROBLEMS))
+    # A pure step-size effect: the matched-step PSO, equivalent by calibration, is as good.
+    cal = Calibration(_spec(), pd.DataFrame(), {"reflect": 0.1, "clip": 0.1},
+                      {"reflect": True, "clip": True})  # fmt: skip
+    store = _store(_effects(0.1, vmatch=0.1), PROBLEMS)
+    fc = function_claim(_spec(), *store, calibration=cal)
     assert fc.judgement.verdict == "explained by step size", fc.judgement.reason
+    # Not shown equivalent (no calibration): the step size is not excluded, no more.
+    fc = function_claim(_spec(), *store)
+    assert fc.judgement.verdict == "step size not excluded", fc.judgement.reason
     # A boundary artefact: VPSO better only under clip.
     fc = function_claim(_spec(), *_store(_effects(1.0, clip_vpso=0.1), PROBLEMS))
     assert fc.judgement.verdict == "not robust", fc.judgement.reason

@@ -52,9 +52,10 @@ def _cells(config) -> pd.DataFrame:
 
 
 def _functions_inputs(tmp_path, **overrides) -> ReportInputs:
-    cfg = load_study("paper-functions").with_overrides(runs=3, **overrides)
+    cfg = load_study("paper-functions")
     for mode in ("reflect", "absorb", "clip"):
-        cfg = cfg.with_solver("pso", f"pso-tuned-{mode}", boundary=mode, vmax=0.05)
+        cfg = cfg.with_solver("pso", f"pso-matched-{mode}", boundary=mode, vmax=0.1)
+    cfg = cfg.with_overrides(runs=3, **overrides)
     run = StudyRun(cfg, tmp_path / "f.db", data=StudyData(cells=_cells(cfg)))
     spec = study_claims(cfg)[0]
     judged = FunctionClaim(spec, None, {}, {}, {}, None)  # the sections read its spec only
@@ -67,7 +68,7 @@ def test_prose_follows_the_study_file(tmp_path):
     text = StabilitySection().render(base).markdown
     assert "With 20 particles in 30 dimensions" in text
     assert "c1 = c2 = 2 " in text and "schedule 0.9 -> 0.4" in text
-    assert "[0.25, 0.75] Vmax" in text and "PSO with Vmax 0.1 (VPSO's" in text
+    assert "[0.25, 0.75] Vmax" in text
     changed = _functions_inputs(tmp_path, particles=7, iterations=13, c1=1.5)
     text = StabilitySection().render(changed).markdown
     assert "With 7 particles in 30 dimensions" in text and "20 particles" not in text
@@ -77,7 +78,7 @@ def test_prose_follows_the_study_file(tmp_path):
         changed, changed.studies[0], study_claims(changed.studies[0].config)[0]
     )
     assert "3 runs per problem and solver, 7 particles, 13 iterations" in design
-    assert "`pso-vmatch` (Vmax 0.1)" in design
+    assert "`pso-matched` (Vmax 0.1)" in design  # no calibration given: its parameters
     assert "(`reflect`, the default, `absorb`, `clip`)" in design
     assert "48 problems (four functions at 10-D and 30-D; instance 0 the textbook" in design
 
@@ -244,7 +245,7 @@ def test_judge_names_the_control_it_is_given():
     j = judge({"x": fc.judgement.primary, "y": fc.judgement.primary},
               {"b-vs": {"x": fc.judgement.primary.__class__(**{
                   **fc.judgement.primary.__dict__, "verdict": "not supported"})}},
-              control="the baseline")  # fmt: skip
+              control="the baseline", matched="b-vs", equivalent={"x": True})  # fmt: skip
     assert j.verdict == "explained by step size"
     assert j.reason.startswith("supported against the baseline, not against b-vs")
     assert "PSO" not in j.reason
