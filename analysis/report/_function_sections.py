@@ -26,6 +26,8 @@ __all__ = ["StabilitySection", "FunctionsSection", "PARAM_NAMES", "BOUNDS_TEXT"]
 
 #: How the prose names a solver parameter.
 PARAM_NAMES = {"vmax": "Vmax", "w": "w", "c1": "c1", "c2": "c2", "particles": "particles"}
+#: How a table names a claim measure.
+MEASURE_NAMES = {"auc": "ECDF area", "final": "final error"}
 #: How a caption names the bounds of a boundary mode.
 BOUNDS_TEXT = {"reflect": "reflecting", "absorb": "absorbing", "clip": "clipping"}
 
@@ -282,7 +284,8 @@ def calibration_table(cal: Calibration, inputs: ReportInputs) -> tuple[list[str]
     to_csv(t, inputs.out / "calibration.csv")
     measures = list(spec.measures)
     lo, hi = spec.margin
-    head = "| boundary | Vmax | " + " | ".join(f"{m}: A12 [95% CI] | {m}: TOST p" for m in measures)
+    names = [MEASURE_NAMES.get(m, m) for m in measures]
+    head = "| boundary | Vmax | " + " | ".join(f"{m}: A12 [95% CI] | {m}: TOST p" for m in names)
     lines = [
         f"Calibration of `{MATCHED}` (`{spec.id}`, fixed before the runs): PSO over a Vmax grid "
         f"against {spec.treatment.upper()} on the tuning instances; A12 that "

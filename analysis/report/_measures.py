@@ -1,5 +1,6 @@
-"""The claim measures and the evidence they compute from the stores only: the tuned
-control, the function claims (with their controls and boundary modes), the rates.
+"""The claim measures and the evidence they compute from the stores only: the function
+claims (with their controls, the matched one judged by the calibration of
+``_calibration.py``, and boundary modes), the rates, and the former tuning rule.
 
 Everything here is a pure function of stored runs and the study's pre-specified claims
 (:class:`analysis.report.ClaimSpec`); the report renders what it returns. The built-in
@@ -68,9 +69,9 @@ def _vmax_by_mode(labels: list[str], cells: pd.DataFrame | None) -> dict[str, li
 
 
 def tuned_vmax(runs: pd.DataFrame, cells: pd.DataFrame | None = None) -> dict[str, float]:
-    """The tuning rule of the ``paper-tuning`` study: per boundary mode, the Vmax whose
-    median final error has the best mean rank over the tuning problems (ties: the
-    smaller Vmax). Each solver's mode and Vmax are read from its stored parameters
+    """The former tuning rule (the report now matches the control by calibration,
+    :func:`analysis.report.calibrate`): per boundary mode, the Vmax whose median final
+    error has the best mean rank over the tuning problems (ties: the smaller Vmax). Each solver's mode and Vmax are read from its stored parameters
     (``cells``), or without them from labels ``pso-v{VMAX}-{MODE}``."""
     ok = runs[runs["status"] == "ok"]
     med = ok.groupby(["problem", "solver"])["error"].median().unstack("solver")
@@ -98,7 +99,7 @@ def _auc(spec: ClaimSpec, runs: pd.DataFrame, history: pd.DataFrame) -> pd.DataF
     budget on the problem."""
     ok = runs[runs["status"] == "ok"]
     hist = history.merge(ok[["problem", "solver", "run"]], on=["problem", "solver", "run"])
-    problems = list(dict.fromkeys(hist["problem"]))
+    problems = hist["problem"].drop_duplicates().tolist()
     targets = {p: default_targets(ok, hist, p) for p in problems}
     budget = hist.groupby("problem")["nfev"].max().to_dict()
     return ecdf_area(hist, targets, budget)

@@ -112,7 +112,7 @@ def study_claims(config: Any) -> tuple[ClaimSpec, ...]:
 def _check_claim_solvers(claims: Sequence[Any], labels: list[str], where: str) -> None:
     """Refuse a claim naming a solver the study does not run (under each of its
     boundary modes): its treatment, and the control of a comparison. (Its step-size
-    ``controls`` may be added by the report, as ``pso-tuned`` is, so they are not checked.)"""
+    ``controls`` may be added by the report, as ``pso-matched`` is, so they are not checked.)"""
     for i, claim in enumerate(claims):
         compared = claim.measure in ("auc", "final")
         for key, names in (("treatment", [claim.treatment]), ("control", [claim.control])):

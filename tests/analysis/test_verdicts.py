@@ -17,7 +17,9 @@ from analysis.report import (
     function_claim,
     judge,
     paired_table,
+    parse_claims,
 )
+from planners import InputError
 
 FUNCTIONS = ("sphere", "rosenbrock", "rastrigin", "griewank")
 DIMS = (10, 30)
@@ -237,3 +239,22 @@ def test_especially_names_the_functions_that_carry_it():
     assert d > 0.05 and lo < 0 < hi and fc.carriers["-"] == ("rastrigin",)
     assert "carried by rastrigin" in fc.row("final error").effect
     assert fc.verdict == "not supported"
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        ({"margin": [0.6, 0.7]}, "claims[0].margin: must be [low, high] with low < 0.5 < high"),
+        ({"matched": "pso-x"}, "claims[0].matched: must be one of the claim's controls"),
+        ({"measures": ["speed"]}, "claims[0].measures[0]: must be one of"),
+        ({"clusters": []}, "claims[0].clusters: must name at least one identity key"),
+    ],
+)
+def test_calibration_keys_are_validated_in_one_line(extra, needle):
+    entry = {"id": "m", "text": "t", "measure": "equivalence", "controls": ["pso-m"]} | extra
+    with pytest.raises(InputError) as err:
+        parse_claims([entry], "s.toml")
+    assert needle in str(err.value) and "\n" not in str(err.value)
+    spec = parse_claims([{"id": "m", "text": "t", "measure": "equivalence",
+                          "measures": ["auc", "final"]}], "s.toml")[0]  # fmt: skip
+    assert spec.margin == (0.44, 0.56) and spec.clusters == ("function",)
