@@ -71,8 +71,9 @@ def _vmax_by_mode(labels: list[str], cells: pd.DataFrame | None) -> dict[str, li
 def tuned_vmax(runs: pd.DataFrame, cells: pd.DataFrame | None = None) -> dict[str, float]:
     """The former tuning rule (the report now matches the control by calibration,
     :func:`analysis.report.calibrate`): per boundary mode, the Vmax whose median final
-    error has the best mean rank over the tuning problems (ties: the smaller Vmax). Each solver's mode and Vmax are read from its stored parameters
-    (``cells``), or without them from labels ``pso-v{VMAX}-{MODE}``."""
+    error has the best mean rank over the tuning problems (ties: the smaller Vmax). Each
+    solver's mode and Vmax are read from its stored parameters (``cells``), or without them
+    from labels ``pso-v{VMAX}-{MODE}``."""
     ok = runs[runs["status"] == "ok"]
     med = ok.groupby(["problem", "solver"])["error"].median().unstack("solver")
     by_mode = _vmax_by_mode(list(med.columns), cells)
