@@ -136,6 +136,7 @@ class ClaimsSection:
         specs = [fc.spec for fc in paired]
         treatment = specs[0].treatment.upper() if specs else "the treatment"
         control = "/".join(dict.fromkeys(s.control_name for s in specs)) or "the control"
+        alpha = specs[0].alpha if specs else 0.05
         intro = (
             "Each claim is judged by one primary measure fixed in its study file before the "
             f"runs. Against one control it is *supported* when the probability that {treatment}"
@@ -143,11 +144,12 @@ class ClaimsSection:
             " superiority beside it) has a 95% interval over problems above 0.5 (hierarchical "
             "bootstrap: function groups, then instances, then paired runs; the interval over "
             f"runs only beside it) and no problem of the family shows {treatment} worse (paired"
-            " Wilcoxon at raw p < 0.05, runs share their initial swarm; wins count after Holm "
+            f" Wilcoxon at raw p < {alpha:g}; paired runs share their initial swarm; wins count "
+            "after Holm "
             "over the family's problems); it is *contradicted on F* where a function F of the "
             "family is significantly worse, whatever the pooled effect. A function claim holds"
             f" only if it is supported against {control} under every boundary mode and against"
-            " the matched control (the PSO whose Vmax the calibration found equivalent to "
+            " the matched control (the control whose Vmax the calibration found equivalent to "
             f"{treatment}); not against it, it is *explained by step size* if the calibration "
             "found it equivalent, *step size not excluded* if not; supported under some modes "
             "only, *not robust*."
