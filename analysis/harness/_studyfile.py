@@ -213,7 +213,9 @@ class StudyConfig:
     ) -> StudyConfig:
         """A copy with other runs, iterations, solver parameters or tracking settings
         (``tracking``: fields of :class:`TrackingStage`, for quick reports and smoke tests);
-        a parameter is set on the solvers that take it, the others keep theirs."""
+        a parameter is set on the solvers that take it and already have a value for it
+        (set in the study or by default): an override never switches on an optional stop,
+        such as an OMPL planner's ``iterations`` cap; the others keep theirs."""
         new = self if runs is None else replace(self, runs=runs)
         if tracking and new.tracking is not None:
             new = replace(new, tracking=replace(new.tracking, **tracking))
@@ -223,7 +225,10 @@ class StudyConfig:
             return new
         solvers = []
         for s in new.solvers:
-            takes = {p.name for p in solver_parameters(s.name)}
+            own = dict(s.params)
+            takes = {
+                p.name for p in solver_parameters(s.name) if p.default is not None or p.name in own
+            }
             changes = {k: v for k, v in params.items() if k in takes}
             solvers.append(replace(s, params=_with(s.params, **changes)) if changes else s)
         return replace(new, solvers=tuple(solvers))
