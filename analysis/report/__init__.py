@@ -46,6 +46,7 @@ from ._measures import (
     tuned_vmax,
     wilson,
 )
+from ._mechanism import PHASES, mechanism_summary, mechanism_trace
 from ._path_sections import FITNESS_TEXT, SOLVER_NOTES, PathsSection
 from ._registry import MEASURES, Measure, measure, register_measure
 from ._scenes_section import ScenesSection, scenes_table
@@ -147,4 +148,7 @@ __all__ = [
     "anytime_points",
     "budget_table",
     "budget_values",
+    "PHASES",
+    "mechanism_trace",
+    "mechanism_summary",
 ]

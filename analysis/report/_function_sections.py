@@ -14,11 +14,14 @@ from typing import Any
 
 import pandas as pd
 
+from planners import make_solver
+
 from ..evidence import to_csv
 from ._calibration import MATCHED, Calibration
 from ._figures import convergence_figure, ecdf_figure
-from ._inputs import ReportInputs, StudyRun, number_word, span, words
+from ._inputs import ReportInputs, StudyRun, number_word, plural, span, words
 from ._measures import FunctionClaim, stability_range
+from ._mechanism import mechanism_summary, mechanism_text, mechanism_trace
 from ._sections import Rendered
 from ._spec import FAMILY_ALIASES, ClaimSpec
 
@@ -62,10 +65,15 @@ def _dims(run: StudyRun, problems: list[str] | None = None) -> dict[str, int]:
 
 @dataclass(frozen=True)
 class StabilitySection:
-    """Poli's order-2 stability region for the treatment's coefficients, and what the
-    inertia schedule, the velocity limit and the swarm size imply."""
+    """Poli's order-2 stability region for the treatment's coefficients, what the inertia
+    schedule and the swarm size imply, and the velocity rule's work as measured
+    (``mechanism.csv``): PSO, VPSO and the matched control with the functions study's
+    settings, traced (:func:`mechanism_trace`) on one problem per function of the ``tuning``
+    study (its smallest dimension and instance), one run per seed of ``seeds``."""
 
     study: str = "paper-functions"
+    tuning: str = "paper-tuning"
+    seeds: tuple[int, ...] = (0, 1, 2)
     name: str = "stability"
 
     def render(self, inputs: ReportInputs) -> Rendered:
@@ -80,43 +88,63 @@ class StabilitySection:
         lo, hi = stability_range(float(t["c1"]), float(t["c2"]))
         share = (w0 - hi) / (w0 - w1) if w0 != w1 else float(w0 > hi)
         r0, r1 = t.get("reset_range", (math.nan, math.nan))
-        mean_reset = (r0 + r1) / 2
         text = (
             f"With {_coefficients(t)} a {C} particle is order-2 stable only for inertia weights"
             f" w in [{lo:.3f}, {hi:.3f}] (Poli's condition c1 + c2 < 24 (1 - w^2) / (7 - 5 w))."
             f" The linear schedule {w0:g} -> {w1:g} stays above {hi:.2f} for the first "
-            f"{100 * share:.0f}% of the iterations: there the velocities grow until the limit "
-            f"binds, so the velocity rule ({C}'s clamp or {T}'s reset) acts on a large share "
-            f"of the components. {T}'s reset draws a magnitude uniform in [{r0:g}, {r1:g}] "
-            f"Vmax, {mean_reset:g} Vmax on average: it moves like a {C} with "
-            f"{_fraction(mean_reset)} the step limit. "
+            f"{100 * share:.0f}% of the iterations. A component beyond Vmax is clamped to Vmax "
+            f"by {C} and reset by {T} to a magnitude uniform in [{r0:g}, {r1:g}] Vmax. "
         )
-        text += self._controls(run, spec, t, mean_reset) + (
+        measured, files = self._mechanism(inputs, run, spec)
+        text += measured + (
             f"With {t['particles']} particles in {max(_dims(run).values())} dimensions the "
             "swarm spans a small subspace at a time, and the textbook optima at the centre of "
             "the box favour any centre-seeking swarm: the claims are judged on shifted "
             "instances."
         )
-        return Rendered("\n".join(["## What the paper's setting implies", "", text, ""]))
+        return Rendered("\n".join(["## What the paper's setting implies", "", text, ""]), files)
 
-    @staticmethod
-    def _controls(run: StudyRun, spec: ClaimSpec, t: dict, mean_reset: float) -> str:
-        C, T = spec.control.upper(), spec.treatment.upper()
-        vmax = {c: _params(run, spec, c)["vmax"] for c in spec.controls}
-        matched = [c for c, v in vmax.items() if math.isclose(v, mean_reset * t["vmax"])]
-        others = [c for c in spec.controls if c not in matched]
-        if not matched or not others:
-            return ""
-        return (
-            f"That is why the study adds a {C} with Vmax {vmax[matched[0]]:g} ({T}'s mean reset "
-            f"magnitude at Vmax {t['vmax']:g}) and one with Vmax tuned on other instances: an "
-            f"advantage of {T} that these controls share is a step-size effect, not evidence "
-            "for the reset rule. "
-        )
+    def _mechanism(self, inputs: ReportInputs, run: StudyRun, spec: ClaimSpec):
+        """The measured paragraph and ``mechanism.csv`` (nothing without the tuning study)."""
+        tuning = inputs.study(self.tuning)
+        if tuning is None:
+            return "", ()
+        problems = _trace_problems(tuning)
+        mode = _default(spec)
+        solvers = {
+            s: make_solver(s, **_params(run, spec, s)) for s in (spec.control, spec.treatment)
+        }
+        matched = spec.matched if spec.matched in spec.controls else None
+        if matched is not None:
+            solvers[matched] = make_solver(spec.control, **_params(run, spec, matched))
+        summary = mechanism_summary(mechanism_trace(solvers, problems, self.seeds), spec.control)
+        to_csv(summary.round(6), inputs.out / "mechanism.csv")
+        others = ", ".join(f"{m} {v:g}" for m, v in sorted(inputs.vmax.items()) if m != mode)
+        here = inputs.vmax.get(mode or "")
+        cal = others if here is None else f"{here:g}; {others}" if others else f"{here:g}"
+        names, bounds = words([str(p.name) for p in problems]), BOUNDS_TEXT.get(mode or "", mode)
+        where = (
+            f"Measured (`mechanism.csv`), with the functions study's settings under "
+            f"{bounds} bounds, on {names} "
+            f"of `{tuning.config.name}`, {plural(len(self.seeds), 'run')} each (shared seeds)"
+            + (f", `{matched}` at the Vmax the calibration matched to {spec.treatment.upper()} "
+               f"under these bounds ({cal})" if matched is not None and cal else "")
+            + ". "
+        )  # fmt: skip
+        text = mechanism_text(summary, spec.control, spec.treatment, matched)
+        return f"{where}{text} ", (inputs.out / "mechanism.csv",)
 
 
-def _fraction(x: float) -> str:
-    return {0.5: "half", 0.25: "a quarter of", 0.75: "three quarters of"}.get(x, f"{x:g} of")
+def _trace_problems(tuning: StudyRun) -> list[Any]:
+    """One problem per function of a study: its smallest dimension, then instance."""
+    ids = tuning.data.identities()
+    first: dict[Any, tuple] = {}
+    for name, i in ids.items():
+        key = (i.get("dim", 0), i.get("instance", 0), name)
+        f = i.get("function", name)
+        first[f] = min(first.get(f, key), key)
+    by_name = {p.name: p for p in tuning.config.problems}
+    return [by_name[k[2]].build() for k in first.values()]
 
 
 def _apart_text(spec: ClaimSpec) -> str:

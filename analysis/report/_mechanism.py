@@ -29,7 +29,7 @@ import pandas as pd
 
 from planners import SwarmRun
 
-__all__ = ["PHASES", "mechanism_trace", "mechanism_summary"]
+__all__ = ["PHASES", "mechanism_trace", "mechanism_summary", "mechanism_text"]
 
 #: The phases of a run the summary averages over: (name, start, end) as shares of its
 #: iterations; iteration ``t`` of ``T`` is in a phase when ``start < t / T <= end``.
@@ -157,3 +157,51 @@ def mechanism_summary(
                 }
             )
     return pd.DataFrame(rows)
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f}%"
+
+
+def mechanism_text(summary: pd.DataFrame, control: str, treatment: str, matched: str | None) -> str:
+    """The measured figures of :func:`mechanism_summary` in prose (every number from it).
+
+    ``control`` and ``treatment`` name the plain PSO and VPSO rows, ``matched`` a second PSO
+    (the calibrated step-size control) or None.
+    """
+    s = summary.set_index(["phase", "solver"])
+    C, T = control.upper(), treatment.upper()
+    first, *middle, whole = [name for name, *_ in PHASES]
+
+    def share(phase: str, solver: str, spread: bool = False) -> str:
+        r = s.loc[(phase, solver)]
+        rng = (
+            f" ({100 * r['over_lo']:.1f}-{_pct(r['over_hi'])} over the problems)" if spread else ""
+        )
+        return f"{_pct(r['over'])}{rng}"
+
+    phases = "; ".join(
+        f"{share(p, treatment, True)} against {share(p, control)} in {_phase_words(p)}"
+        for p in (first, *middle)
+    )
+    ratios = ", ".join(
+        f"{s.loc[(p, treatment), 'speed_ratio']:.2f} in {_phase_words(p)}" for p in (first, *middle)
+    )
+    text = (
+        f"Share of the velocity components beyond Vmax before the limit per iteration, {T}'s "
+        f"(reset) against {C}'s (clamped): {phases}; over the whole run "
+        f"{share(whole, treatment)} against {share(whole, control)}. {T}'s mean |v| is "
+        f"{s.loc[(whole, treatment), 'speed_ratio']:.2f} times {C}'s over the whole run "
+        f"({ratios})."
+    )
+    if matched is not None and (whole, matched) in s.index:
+        text += (
+            f" `{matched}` clamps {share(whole, matched)} of the components per iteration and "
+            f"its mean |v| is {s.loc[(whole, matched), 'speed_ratio']:.2f} times {C}'s."
+        )
+    return text
+
+
+def _phase_words(phase: str) -> str:
+    return {"first 10%": "the first 10% of the iterations", "10-60%": "10-60%",
+            "last 40%": "the last 40%"}.get(phase, phase)  # fmt: skip

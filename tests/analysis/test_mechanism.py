@@ -142,3 +142,52 @@ def test_summary_on_a_synthetic_trace():
     assert s.loc[("whole run", "vpso"), "speed_ratio"] == pytest.approx(0.5)
     assert s.loc[("whole run", "pso"), "speed_ratio"] == pytest.approx(1.0)
     assert s.loc[("last 40%", "vpso"), "peak"] == pytest.approx(0.5)
+
+
+def _cells(config) -> pd.DataFrame:
+    rows = [
+        {"problem": c.problem, "solver": c.solver, "hash": c.hash, "config": c.config}
+        for c in config.cells()
+    ]
+    return pd.DataFrame(rows)
+
+
+def test_stability_section_quotes_the_measurement(tmp_path):
+    """The section's mechanism figures are those of ``mechanism.csv``, computed at render
+    time with the stored settings; the unmeasured claims are gone."""
+    from analysis.harness import load_study
+    from analysis.report import (
+        FunctionClaim,
+        ReportInputs,
+        StabilitySection,
+        StudyData,
+        StudyRun,
+        study_claims,
+    )
+
+    cfg = load_study("paper-functions")
+    for mode, vmax in (("reflect", 0.15), ("absorb", 0.175), ("clip", 0.1)):
+        cfg = cfg.with_solver("pso", f"pso-matched-{mode}", boundary=mode, vmax=vmax)
+    cfg = cfg.with_overrides(runs=2, iterations=40)
+    tuning = load_study("paper-tuning")
+    runs = [
+        StudyRun(c, tmp_path / f"{c.name}.db", data=StudyData(cells=_cells(c)))
+        for c in (cfg, tuning)
+    ]
+    judged = FunctionClaim(study_claims(cfg)[0], None, {}, {}, {}, None)
+    vmax = {"reflect": 0.15, "absorb": 0.175, "clip": 0.1}
+    inputs = ReportInputs(tmp_path, tuple(runs), vmax=vmax, judged={cfg.name: (judged,)})
+    out = StabilitySection().render(inputs)
+    text = out.markdown
+    assert out.files == (tmp_path / "mechanism.csv",)
+    s = pd.read_csv(tmp_path / "mechanism.csv").set_index(["phase", "solver"])
+    assert set(s.index.get_level_values("solver")) == {"pso", "vpso", "pso-matched"}
+    assert "half the step limit" not in text and "large share" not in text
+    for phase in ("first 10%", "10-60%", "last 40%", "whole run"):
+        assert f"{100 * s.loc[(phase, 'vpso'), 'over']:.1f}%" in text
+        assert f"{100 * s.loc[(phase, 'pso'), 'over']:.1f}%" in text
+    assert f"{s.loc[('whole run', 'vpso'), 'speed_ratio']:.2f} times PSO's" in text
+    assert "under these bounds (0.15; absorb 0.175, clip 0.1)" in text
+    assert "sphere-10d-i11, rosenbrock-10d-i11, rastrigin-10d-i11 and griewank-10d-i11" in text
+    # the matched control is traced at its stored Vmax (0.15): slower than PSO at 0.2
+    assert s.loc[("whole run", "pso-matched"), "speed_ratio"] < 1.0
