@@ -126,7 +126,8 @@ class StabilitySection:
         where = (
             f"Measured (`mechanism.csv`), with the functions study's settings under "
             f"{bounds} bounds, on {names} "
-            f"of `{tuning.config.name}`, {plural(len(self.seeds), 'run')} each (shared seeds)"
+            f"of `{tuning.config.name}`, {plural(len(self.seeds), 'run')} each (seeds "
+            f"{span(list(self.seeds))}, the same for every solver)"
             + (f", `{matched}` at the Vmax the calibration matched to {spec.treatment.upper()} "
                f"under these bounds ({cal})" if matched is not None and cal else "")
             + ". "
