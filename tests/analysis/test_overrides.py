@@ -6,10 +6,9 @@ import pytest
 
 from analysis.harness import load_study
 
-pytest.importorskip("ompl")
-
 
 def test_quick_iterations_reach_the_swarms_not_ompls_iteration_cap() -> None:
+    pytest.importorskip("ompl")
     cfg = load_study("paper-paths").with_overrides(runs=1, iterations=30, time_limit=0.1)
     params = {s.label: dict(s.params) for s in cfg.solvers}
     assert params["pso"]["iterations"] == 30 and params["vpso"]["iterations"] == 30
@@ -23,3 +22,15 @@ def test_quick_iterations_reach_the_swarms_not_ompls_iteration_cap() -> None:
 def test_functions_take_quick_iterations_from_their_default() -> None:
     cfg = load_study("paper-functions").with_overrides(iterations=60)
     assert {dict(s.params)["iterations"] for s in cfg.solvers} == {60}
+
+
+def test_the_reports_matched_control_replaces_vmatch_keeping_its_budget() -> None:
+    from analysis.report._build import with_matched
+
+    cfg = with_matched(load_study("paper-budgets"), 0.15)
+    params = {s.label: dict(s.params) for s in cfg.solvers}
+    assert not [label for label in params if "vmatch" in label]
+    for budget in (1000, 10000, 100000):
+        p = params[f"pso-matched-b{budget}"]
+        assert (p["vmax"], p["max_nfev"], p["boundary"]) == (0.15, budget, "reflect")
+        assert p["iterations"] == params[f"pso-b{budget}"]["iterations"]
