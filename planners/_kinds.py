@@ -87,6 +87,11 @@ class ProblemKind:
         """The declared metrics of a finished run (missing ones are stored as NULL)."""
         return {}
 
+    def kept(self, problem: Problem, result: OptimizeResult) -> dict[str, Any]:
+        """JSON-ready data of the run's answer kept in its ``extra`` beside ``x`` (read
+        back as data, never run; default: none)."""
+        return {}
+
     def suite_entry(self, options: dict[str, Any]) -> dict[str, Any]:
         """The problem as a benchmark suite names it, for exports (IOHprofiler): ``suite``,
         ``function_id``, ``function_name``, ``dim``, ``instance``, from the options alone;

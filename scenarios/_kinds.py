@@ -160,6 +160,13 @@ class ScenarioKind(ProblemKind):
             "instance": 0,
         }
 
+    def kept(self, problem: Any, result: OptimizeResult) -> dict[str, Any]:
+        """A sampling planner's polyline answer (``result.solution``, unless a polish
+        replaced it): ``{"polyline": [[x, y], ...]}``, empty when it found no path; the
+        tracking stage flies it, and the stored metrics are its own."""
+        polyline = result_polyline(result)
+        return {} if polyline is None else {"polyline": polyline.tolist()}
+
     def measure(self, problem: Any, result: OptimizeResult) -> dict[str, Any]:
         """Exact figures of the run's path: the spline ``x``, or the polyline
         ``result.solution`` of a sampling planner (measured the same way) unless a polish

@@ -107,6 +107,18 @@ def _swarm(v: Any) -> bool:
     return isinstance(v, list) and all(_numbers(r) for r in v) and len({len(r) for r in v}) <= 1
 
 
+def _extra(v: Any) -> bool:
+    """A run's ``extra``: an object; its ``polyline``, if any, a list of ``[x, y]`` pairs of
+    finite numbers (empty when the planner found no path)."""
+    if not isinstance(v, dict):
+        return False
+    line = v.get("polyline", [])
+    return isinstance(line, list) and all(
+        isinstance(p, list) and len(p) == 2 and all(_is_number(c) and math.isfinite(c) for c in p)
+        for p in line
+    )
+
+
 def _flight(v: Any) -> bool:
     """A tracking row: an object of scalars, and the flight's sampled ``trajectory`` (an
     object of arrays, for the report's figure)."""
@@ -262,7 +274,7 @@ def read_runs(paths: str | Path | Sequence[str | Path]) -> pd.DataFrame:
 #: The JSON columns of ``runs``: what each holds, and its test.
 _RUN_JSON = (
     ("x", "a list of numbers", _numbers),
-    ("extra", "an object", lambda v: isinstance(v, dict)),
+    ("extra", "an object (its polyline a list of [x, y] pairs of finite numbers)", _extra),
     ("initial", "a list of equally long lists of numbers", _swarm),
 )
 

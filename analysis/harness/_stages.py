@@ -7,7 +7,10 @@ store's ``tracking`` table, so reports only read. Spawn seed 0 is the run's own 
 seed ``k >= 1`` is derived from it. The row of spawn 0 of the first run of ``solver``
 also keeps the trajectories (subsampled) for figures.
 
-Every path is flown, feasible or not: a flight along a plan that breaks d_safe (or the
+A run that kept a polyline (a sampling planner such as OMPL's BIT*, whose answer is the
+polyline, ``extra["polyline"]``; the spline ``x`` is only fitted to it) is flown along the
+polyline itself, as ``swarmpath track --path`` flies a polyline plan; any other along its
+spline ``x``. Every path is flown, feasible or not: a flight along a plan that breaks d_safe (or the
 map) fails whatever its bodies did (``passed`` is false), and a run with no path to fly
 (a failed run) is stored as a failed flight (``flown`` false), never left out.
 
@@ -31,7 +34,7 @@ from ._plan import track_layouts
 from ._reading import read_runs, read_tracking
 from ._studyfile import StudyConfig
 
-__all__ = ["run_tracking_stage", "spawn_seed", "flight_row", "TRAJECTORY_SAMPLES"]
+__all__ = ["run_tracking_stage", "spawn_seed", "flight_row", "stored_path", "TRAJECTORY_SAMPLES"]
 
 #: Time samples kept of the figure trajectories.
 TRAJECTORY_SAMPLES = 400
@@ -76,7 +79,8 @@ def flight_row(problem: Any, run: Any, result: Any, fraction: float = 1.0) -> di
     None: the run left nothing to fly (``flown`` false, a failed flight)."""
     plan = _plan_row(problem, run)
     if result is None:
-        why = str(run.get("status", "no path"))
+        status = str(run.get("status", "no path"))
+        why = "no path found" if status == "ok" else status
         return plan | {"flown": False, "why": why, "safe": False, "passed": False}
     m = result.metrics
     tracked = bool(m.centre_rms_error < plan["d_safe"] / 4)
@@ -114,14 +118,30 @@ def _params(stage: Any) -> Any:
     return TrackingParams(**settings) if settings else None
 
 
+def stored_path(run: Any) -> dict[str, np.ndarray] | None:
+    """What a stored run's flight follows: ``{"waypoints": (n, 2)}`` when the run kept a
+    polyline (a sampling planner's answer, ``extra["polyline"]``, checked on reading),
+    else ``{"x": spline}``; None if the run has no path (failed, or no polyline found)."""
+    if run.get("status") != "ok":
+        return None
+    extra = run.get("extra")
+    if isinstance(extra, dict) and "polyline" in extra:
+        line = np.asarray(extra["polyline"], dtype=float).reshape(-1, 2)
+        return {"waypoints": line} if len(line) >= 2 else None
+    if not isinstance(run.get("x"), list | np.ndarray):
+        return None
+    return {"x": np.asarray(run["x"], dtype=float)}
+
+
 def _fly(problem: Any, run: Any, seeds: list[int], stage: Any, params: Any) -> tuple:
-    """The flights along a stored run's path from the spawn layouts of ``seeds``, flown
-    together (``(None, [None, ...])`` if the run has no path)."""
-    if run.get("status") != "ok" or not isinstance(run.get("x"), list | np.ndarray):
+    """The flights along a stored run's path (its polyline or its spline) from the spawn
+    layouts of ``seeds``, flown together (``(None, [None, ...])`` if it has none)."""
+    path = stored_path(run)
+    if path is None:
         return None, [None] * len(seeds)
     return track_layouts(
         problem,
-        run["x"],
+        **path,
         seeds=seeds,
         robots=stage.robots,
         speed=stage.speed,

@@ -16,7 +16,9 @@ Schema (every table readable with ``sqlite3`` or pandas alone)
     ``(problem, solver, run)``: ``seed``, ``status``
     (``"ok"`` or ``"failed: ..."``), ``fun``, ``f_opt``, ``nfev``, ``nit``, ``budget``
     (the study's ``max_nfev``, NULL if none), ``wall_time_s``, ``success``, ``message``,
-    ``x`` (JSON list), ``extra`` (JSON object of the solver's other scalars), ``initial``
+    ``x`` (JSON list), ``extra`` (JSON object of the solver's other scalars, and what the
+    problem kind keeps of the answer: a sampling planner's ``polyline``, a list of
+    ``[x, y]``), ``initial``
     (JSON, the initial swarm of run 0, for figures) and ``code`` (fingerprint of the code
     that computed the run: version and source digests; see ``_study.code_fingerprint``).
 ``metrics(run_id, name, value)``

@@ -235,7 +235,7 @@ def _record(task: Task, r: int, s: int, res: Any, problem: Any, kind: Any, code:
         "success": int(bool(row["success"])),
         "message": message,
         "x": np.asarray(res.x, dtype=float),
-        "extra": {k: json_scalar(v) for k, v in extra.items()} or None,
+        "extra": {k: json_scalar(v) for k, v in extra.items()} | kind.kept(problem, res) or None,
         "initial": initial,
         "code": code,
         "metrics": kind.measure(problem, res),

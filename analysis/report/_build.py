@@ -78,7 +78,10 @@ QUICK = {
     "paper-tuning": (2, {"iterations": 60}),
     "paper-functions": (2, {"iterations": 60}),
     "paper-paths": (2, {"iterations": 30, "routes": 1, "k": 1, "time_limit": 0.1}),
-    "paper-tracking": (1, {"iterations": 30, "routes": 1, "tracking": {"spawn_seeds": 2}}),
+    "paper-tracking": (
+        1,
+        {"iterations": 30, "routes": 1, "time_limit": 0.1, "tracking": {"spawn_seeds": 2}},
+    ),
     "paper-scenes": (1, {"iterations": 30, "routes": 1, "k": 1, "time_limit": 0.1}),  # 2 scenes
     "baselines-10d": (2, {"max_nfev": 500}),
     "paper-budgets": (2, {"iterations": 30}),
