@@ -64,7 +64,10 @@ def _plan_row(problem: Any, run: Any) -> dict[str, Any]:
     scn = problem.scenario
     feasible = run.get("feasible")
     feasible = feasible is not None and not pd.isna(feasible) and bool(feasible)
+    extra = run.get("extra")
+    polyline = isinstance(extra, dict) and "polyline" in extra
     return {
+        "path_type": "polyline" if polyline else "spline",  # what the flight follows
         "path_feasible": bool(feasible and run.get("status") == "ok"),
         "path_clearance": float(run.get("clearance", np.nan)),
         "d_safe": float(scn.base_d_safe),

@@ -32,8 +32,10 @@ def _flights_table(flights: pd.DataFrame) -> pd.DataFrame:
     f = flights.assign(**{k: _flag(flights, k) for k in ("flown", "path_feasible", "safe")})
     f = f.assign(passed=_flag(flights, "passed"))
     g = f.groupby(["problem", "solver"], sort=False)
+    path = g["path_type"].first() if "path_type" in f else None  # older rows: not stored
     return pd.DataFrame(
         {
+            **({} if path is None else {"path": path}),
             "flights": g.size(),
             "plan_feasible": g["path_feasible"].mean(),
             "safe": g["safe"].mean(),
@@ -67,6 +69,20 @@ def _margin_table(flights: pd.DataFrame, margin: float) -> pd.DataFrame:
             "kept_d_safe": g["min_clearance"].min() >= g["d_safe"].first(),
         }
     ).reset_index()
+
+
+def _polylines(flights: pd.DataFrame) -> str:
+    """Which planners' paths were flown as polylines (their own answer, not a spline)."""
+    if "path_type" not in flights:
+        return ""
+    poly = flights.loc[flights["path_type"] == "polyline", "solver"].unique()
+    if not len(poly):
+        return ""
+    names = words([f"`{s}`" for s in poly])
+    return (
+        f" ({names}: the planner's polyline itself, its reference turning at each "
+        "waypoint, as `swarmpath track --path` flies a polyline plan; `path` in the table)"
+    )
 
 
 def _where(flights: pd.DataFrame) -> str:
@@ -124,7 +140,8 @@ class TrackingSection:
             f"{_first(flown, 'interaction')} attraction/repulsion, {_first(flown, 'method')} at "
             f"dt = {_first(flown, 'dt')}, follow the centre path at speed {stage.speed:g}. "
             f"The paths of {each} of each planner "
-            f"({words([f'`{s}`' for s in stage.solvers])}) are all flown, each from {layouts} "
+            f"({words([f'`{s}`' for s in stage.solvers])}) are all flown{_polylines(flights)}, "
+            f"each from {layouts} "
             f"spawn layouts: {runs * layouts} flights per problem and planner, {len(flights)} "
             "in all "
             f"(`tracking.csv`; shares over the flights). A flight is safe when every body keeps "

@@ -9,6 +9,7 @@ import json
 import sqlite3
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from analysis.harness import load_study, read_runs, read_tracking, run_study
@@ -127,3 +128,22 @@ def test_a_store_whose_polyline_is_junk_is_refused_with_one_line(store, tmp_path
         read_runs(bad)
     msg = str(err.value)
     assert "\n" not in msg and "extra" in msg and "polyline" in msg
+
+
+def test_the_section_shows_the_polyline_planner_like_the_others(store, tmp_path):
+    from analysis.harness import read_cells
+    from analysis.report import ReportInputs, StudyData, StudyRun, TrackingSection
+
+    d, db = store
+    data = StudyData(cells=read_cells(db), flights=read_tracking(db))
+    run = StudyRun(load_study(d / "study.toml"), db, data=data)
+    text = " ".join(
+        TrackingSection(study="bitfly").render(ReportInputs(tmp_path, (run,))).markdown.split()
+    )
+    assert "(`bitstar`: the planner's polyline itself, its reference turning at each" in text
+    table = pd.read_csv(tmp_path / "tracking.csv")
+    assert list(table["solver"]) == ["bitstar", "bitstar"]
+    assert list(table["path"]) == ["polyline", "polyline"] and list(table["flights"]) == [2, 2]
+    # beside the disk the body keeps 0.95 > d_safe; round single-disk BIT*'s polyline keeps
+    # d_safe exactly, so a body of radius 0.05 on it cannot: judged at d_safe, it fails
+    assert list(table["passed"]) == [1.0, 0.0] and list(table["safe"]) == [1.0, 0.0]
