@@ -16,6 +16,8 @@ nothing else, so adding a kind touches one file plus its registration:
 - ``metrics`` declares what :meth:`ProblemKind.measure` reports for a finished run (name,
   type, direction); the store keeps them in a generic table and the tables choose them by
   name.
+- :meth:`ProblemKind.kept` is what the store keeps of a run's answer beside ``x`` (in its
+  ``extra``, as JSON data): a path kind keeps a sampling planner's polyline.
 """
 
 from __future__ import annotations

@@ -253,7 +253,7 @@ def test_studies_name_shows_budget_tracking_and_grammar(capsys, tmp_path):
     assert main(["studies", "paper-tracking"]) == 0
     out = " ".join(capsys.readouterr().out.split())
     assert (
-        "tracking: the paths of vpso+ipopt, graph+ipopt, vpso, 5 runs per problem, "
+        "tracking: the paths of vpso+ipopt, graph+ipopt, vpso, bitstar-1s, 5 runs per problem, "
         "10 spawn layouts each" in out
     )
     assert "6 robots, speed 1, robot radius 0.05, spawn radius 0.35" in out
