@@ -82,9 +82,7 @@ def flight_row(problem: Any, run: Any, result: Any, fraction: float = 1.0) -> di
     None: the run left nothing to fly (``flown`` false, a failed flight)."""
     plan = _plan_row(problem, run)
     if result is None:
-        status = str(run.get("status", "no path"))
-        why = "no path found" if status == "ok" else status
-        return plan | {"flown": False, "why": why, "safe": False, "passed": False}
+        return plan | {"flown": False, "why": _why(run), "safe": False, "passed": False}
     m = result.metrics
     tracked = bool(m.centre_rms_error < plan["d_safe"] / 4)
     return (
@@ -121,13 +119,35 @@ def _params(stage: Any) -> Any:
     return TrackingParams(**settings) if settings else None
 
 
+def _unkept(extra: Any) -> bool:
+    """An OMPL answer stored without its polyline (a store of an earlier version): its
+    ``x`` is only a spline fitted to the answer, not the answer."""
+    return (
+        isinstance(extra, dict)
+        and "ompl_exact" in extra
+        and "polyline" not in extra
+        and extra.get("polish_accepted") is not True
+    )
+
+
+def _why(run: Any) -> str:
+    """Why a run left nothing to fly, as the row's ``why``."""
+    status = str(run.get("status", "no path"))
+    if status != "ok":
+        return status
+    if _unkept(run.get("extra")):
+        return "its polyline was not stored (an earlier version): run the study again"
+    return "no path found"
+
+
 def stored_path(run: Any) -> dict[str, np.ndarray] | None:
     """What a stored run's flight follows: ``{"waypoints": (n, 2)}`` when the run kept a
     polyline (a sampling planner's answer, ``extra["polyline"]``, checked on reading),
-    else ``{"x": spline}``; None if the run has no path (failed, or no polyline found)."""
-    if run.get("status") != "ok":
-        return None
+    else ``{"x": spline}``; None if the run has no path (failed, no polyline found, or an
+    OMPL answer stored without its polyline: the spline fitted to it is not flown)."""
     extra = run.get("extra")
+    if run.get("status") != "ok" or _unkept(extra):
+        return None
     if isinstance(extra, dict) and "polyline" in extra:
         line = np.asarray(extra["polyline"], dtype=float).reshape(-1, 2)
         return {"waypoints": line} if len(line) >= 2 else None

@@ -14,7 +14,7 @@ import pytest
 
 from analysis.harness import load_study, read_runs, read_tracking, run_study
 from planners import InputError
-from scenarios import load_scenario, polyline_metrics
+from scenarios import SplinePathProblem, load_scenario, polyline_metrics
 
 pytest.importorskip("ompl")
 
@@ -73,7 +73,6 @@ def test_an_ompl_run_keeps_its_polyline_exactly_and_its_metrics_are_its_own(stor
     line = np.array(run["extra"]["polyline"])
     assert line.shape[0] >= 3 and line.shape[1] == 2  # round the disk: at least one turn
     # the same seed and iteration cap plan the same polyline: stored to the last bit
-    from scenarios import SplinePathProblem
     from scenarios._path_solvers import BITstar
 
     problem = SplinePathProblem(load_scenario("single-disk"))
@@ -98,7 +97,7 @@ def test_the_stage_flies_a_straight_polyline_to_the_goal_at_its_clearance(store)
         assert f["reached_goal"] and f["final_goal_error"] < 0.1  # the controller's goal_tol
         # one body of radius 0.05 on the line: its clearance is the line's less its radius,
         # to the tracking error of the centre (the spawn offset has decayed by x = 5)
-        assert f["min_clearance"] == pytest.approx(closed - 0.05, abs=0.01)
+        assert f["min_clearance"] == pytest.approx(closed - 0.05, abs=1e-3)  # 0.950003
         assert f["centre_path_error"] < 0.35  # the spawn offset (spawn radius 0.3) at t = 0
 
 
@@ -147,3 +146,21 @@ def test_the_section_shows_the_polyline_planner_like_the_others(store, tmp_path)
     # beside the disk the body keeps 0.95 > d_safe; round single-disk BIT*'s polyline keeps
     # d_safe exactly, so a body of radius 0.05 on it cannot: judged at d_safe, it fails
     assert list(table["passed"]) == [1.0, 0.0] and list(table["safe"]) == [1.0, 0.0]
+
+
+def test_an_ompl_answer_stored_without_its_polyline_is_not_flown_as_its_spline():
+    from analysis.harness._stages import flight_row, stored_path
+
+    problem = SplinePathProblem(load_scenario("single-disk"))
+    run = {"status": "ok", "x": problem.straight_line(), "feasible": True, "clearance": 0.6}
+    assert set(stored_path(run)) == {"x"}  # a spline planner's run: its spline
+    line = [[1.0, 1.0], [1.0, 9.0], [9.0, 9.0]]
+    kept = run | {"extra": {"ompl_exact": True, "polyline": line}}
+    assert stored_path(kept)["waypoints"].tolist() == line
+    assert stored_path(run | {"extra": {"ompl_exact": False, "polyline": []}}) is None
+    old = run | {"extra": {"ompl_exact": True}}  # stored before polylines were kept
+    assert stored_path(old) is None
+    row = flight_row(problem, old, None)
+    assert row["flown"] is False and row["passed"] is False and "not stored" in row["why"]
+    polished = run | {"extra": {"ompl_exact": True, "polish_accepted": True}}
+    assert set(stored_path(polished)) == {"x"}  # the certified spline replaced the polyline
