@@ -16,6 +16,8 @@ nothing else, so adding a kind touches one file plus its registration:
 - ``metrics`` declares what :meth:`ProblemKind.measure` reports for a finished run (name,
   type, direction); the store keeps them in a generic table and the tables choose them by
   name.
+- :meth:`ProblemKind.kept` is what the store keeps of a run's answer beside ``x`` (in its
+  ``extra``, as JSON data): a path kind keeps a sampling planner's polyline.
 """
 
 from __future__ import annotations
@@ -85,6 +87,11 @@ class ProblemKind:
 
     def measure(self, problem: Problem, result: OptimizeResult) -> dict[str, Any]:
         """The declared metrics of a finished run (missing ones are stored as NULL)."""
+        return {}
+
+    def kept(self, problem: Problem, result: OptimizeResult) -> dict[str, Any]:
+        """JSON-ready data of the run's answer kept in its ``extra`` beside ``x`` (read
+        back as data, never run; default: none)."""
         return {}
 
     def suite_entry(self, options: dict[str, Any]) -> dict[str, Any]:
