@@ -116,9 +116,10 @@ class HeaderSection:
     def render(self, inputs: ReportInputs) -> Rendered:
         quick = "**Quick report** (few runs and iterations: a smoke test, not evidence). "
         made = (
-            f"Made by `{inputs.command}`. Everything below is read from the study stores in "
-            "this folder; tables are also saved as CSV beside this file. The model and its "
-            f"readings of the paper are in `{self.model}`."
+            f"Made by `{inputs.command}`. Everything below is read from the study stores that "
+            "command writes into this folder (`*.db`, not committed: the same command makes "
+            "them again, and resumes them when interrupted); tables are also saved as CSV "
+            f"beside this file. The model and its readings of the paper are in `{self.model}`."
         )
         return Rendered(
             "\n".join([f"# {self.title}", "", (quick if inputs.quick else "") + made, ""])
