@@ -88,6 +88,26 @@ QUICK = {
     "paper-anytime": (1, {"iterations": 10, "routes": 1, "time_limit": 0.03}),
 }
 
+#: --quick also keeps only the problems whose identity has these values (a smoke test of
+#: every stage in about a minute): one tuning instance, the tracking study's first scenes.
+QUICK_PROBLEMS: dict[str, dict[str, tuple[Any, ...]]] = {
+    "paper-tuning": {"instance": (11,)},
+    "paper-tracking": {"scenario": ("paper", "single-disk")},
+}
+
+
+def _quick_problems(cfg: StudyConfig) -> StudyConfig:
+    keep = QUICK_PROBLEMS.get(cfg.name)
+    if not keep:
+        return cfg
+    problems = tuple(
+        p
+        for p in cfg.problems
+        if all(p.identity().get(key) in values for key, values in keep.items())
+    )
+    return replace(cfg, problems=problems)
+
+
 #: The report's sections, in order: ``build_report`` renders these.
 SECTIONS: tuple[Section, ...] = (
     HeaderSection(),
@@ -120,7 +140,7 @@ def _run(
 ) -> StudyRun:
     if quick:
         runs, params = QUICK[cfg.name]
-        cfg = cfg.with_overrides(runs=runs, **params)
+        cfg = _quick_problems(cfg).with_overrides(runs=runs, **params)
     db = out / f"{cfg.name}{'-quick' if quick else ''}.db"
     if not amend_claims and db.is_file():  # refused before computing (the store untouched)
         _refuse_amended(StudyRun(cfg, db, record=_record(cfg, db)))
