@@ -281,11 +281,15 @@ def _step_size(ctrl, supported, matched, equivalent, control) -> tuple[str, str]
 
 
 def _joined(ctrl: Mapping[str, Mapping[str, str]]) -> dict[str, str]:
-    """Per control, its verdicts joined over the modes (``supported`` if all are)."""
+    """Per control, its verdict over the modes: one word if every mode agrees, else each
+    mode's (``reflect: mixed, absorb: supported``)."""
     out = {}
     for name, modes in ctrl.items():
         values = set(modes.values())
-        out[name] = values.pop() if len(values) == 1 else "/".join(modes[m] for m in modes)
+        if len(values) == 1:
+            out[name] = values.pop()
+        else:
+            out[name] = ", ".join(f"{m}: {v}" for m, v in modes.items())
     return out
 
 

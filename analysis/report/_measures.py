@@ -149,7 +149,10 @@ class FunctionClaim:
             effect += f"; A12 on the family minus on the contrast {d:+.2f} [{dlo:+.2f}, {dhi:+.2f}]"
             effect += f", carried by {', '.join(self.carriers.get(mode, ())) or 'no function'}"
         boundaries = ", ".join(f"{m}: {v}" for m, v in j.boundaries.items())
-        controls = ", ".join(f"{c}: {v}" for c, v in j.controls.items()) or "-"
+        controls = (
+            "; ".join(f"{c}: {v}" if ":" not in v else f"{c} ({v})" for c, v in j.controls.items())
+            or "-"
+        )
         text = f"{description} ({family_text(spec.family)})"
         return Claim(spec.text, text, effect, boundaries, controls, j.verdict, j.reason)
 

@@ -258,3 +258,10 @@ def test_calibration_keys_are_validated_in_one_line(extra, needle):
     spec = parse_claims([{"id": "m", "text": "t", "measure": "equivalence",
                           "measures": ["auc", "final"]}], "s.toml")[0]  # fmt: skip
     assert spec.margin == (0.44, 0.56) and spec.clusters == ("function",)
+
+
+def test_a_controls_verdicts_name_their_boundary_mode_when_they_differ() -> None:
+    from analysis.report._claims import _joined
+
+    ctrl = {"m": {"reflect": "mixed", "absorb": "supported"}, "n": {"reflect": "supported"}}
+    assert _joined(ctrl) == {"m": "reflect: mixed, absorb: supported", "n": "supported"}
