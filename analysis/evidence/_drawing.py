@@ -33,19 +33,49 @@ _PALETTE = (
 )
 
 
+#: The toolkit's own solver labels keep one colour in every figure of every call (the
+#: report's sections draw different sets of solvers); a label with a boundary-mode suffix
+#: (``vpso-reflect``) takes its solver's colour.
+KNOWN_COLORS = {
+    "pso": "tab:blue",
+    "vpso": "tab:orange",
+    "pso-matched": "tab:green",
+    "vpso+ipopt": "tab:red",
+    "graph+ipopt": "tab:purple",
+    "bitstar-0.1s": "tab:brown",
+    "bitstar-1s": "tab:pink",
+    "cmaes": "tab:gray",
+    "de": "tab:olive",
+    "random-search": "tab:cyan",
+}
+_MODES = ("-reflect", "-absorb", "-clip")
+
+
+def _known(name: str) -> str | None:
+    for mode in _MODES:
+        if name.endswith(mode) and name[: -len(mode)] in KNOWN_COLORS:
+            return KNOWN_COLORS[name[: -len(mode)]]
+    return KNOWN_COLORS.get(name)
+
+
 def solver_colors(solvers: Iterable[Any]) -> dict[str, str]:
-    """One colour per solver label: the ``k``-th of the sorted distinct labels gets the
-    ``k``-th colour of the palette (repeating after 20).
+    """One colour per solver label: the toolkit's own labels (:data:`KNOWN_COLORS`) keep
+    theirs; the others, sorted, take the palette's colours those leave free, in order
+    (repeating after 20).
 
     Every figure of one ``plot`` or report call takes the mapping made once from all the
     solvers that call shows, so a solver keeps its colour across the convergence plots,
     the ECDFs, the box plots and the path maps, whichever solvers one figure leaves out.
 
-    >>> solver_colors(["vpso", "pso", "vpso"])
-    {'pso': 'tab:blue', 'vpso': 'tab:orange'}
+    >>> solver_colors(["vpso", "pso", "vpso", "mine"])
+    {'mine': 'tab:green', 'pso': 'tab:blue', 'vpso': 'tab:orange'}
     """
     names = sorted({str(s) for s in solvers})
-    return {name: _PALETTE[k % len(_PALETTE)] for k, name in enumerate(names)}
+    out = {name: c for name in names if (c := _known(name)) is not None}
+    free = [c for c in _PALETTE if c not in set(out.values())] or list(_PALETTE)
+    others = [name for name in names if name not in out]
+    out |= {name: free[k % len(free)] for k, name in enumerate(others)}
+    return {name: out[name] for name in names}
 
 
 def color_of(colors: Mapping[str, str] | None, solver: Any) -> str | None:

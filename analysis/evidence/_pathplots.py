@@ -15,6 +15,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.legend_handler import HandlerTuple
 from matplotlib.patches import Circle
+from matplotlib.ticker import NullFormatter
 
 from planners import InputError
 
@@ -300,6 +301,7 @@ def anytime_figure(points: Any, colors: Mapping[str, str] | None = None) -> Figu
         ):
             ax.set_xscale("log")
             ax.set_yscale("log")
+            ax.xaxis.set_minor_formatter(NullFormatter())  # no crowded 2x10^2, 3x10^2 labels
             ax.set_xlabel(what)
             ax.set_ylabel("gap to L* (%), median")
             ax.set_title(scene, fontsize=9)

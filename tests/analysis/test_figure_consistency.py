@@ -175,3 +175,11 @@ def test_solver_without_history_has_no_legend_entry_and_is_named():
     assert [ln.get_label() for ln in ax.lines] == ["pso", "vpso"]
     assert [t.get_text() for t in ax.get_legend().get_texts()] == ["pso", "vpso"]
     assert "no evaluation history" in ax.get_title() and "bitstar-1s" in ax.get_title()
+
+
+def test_the_toolkits_solvers_keep_their_colour_whatever_else_a_figure_shows():
+    alone = solver_colors(["vpso", "graph+ipopt"])
+    crowd = solver_colors(["a", "vpso", "cmaes", "graph+ipopt", "bitstar-1s", "z"])
+    assert alone == {s: crowd[s] for s in alone}
+    assert solver_colors(["vpso-reflect", "vpso"])["vpso-reflect"] == crowd["vpso"]
+    assert len(set(crowd.values())) == len(crowd)  # the others take the colours left free
