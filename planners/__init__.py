@@ -28,7 +28,7 @@ from ._kernels import (
     velocity_update,
 )
 from ._kinds import Metric, ProblemKind
-from ._polish import GlobalStarts, Polish, Polishable, Polished
+from ._polish import GlobalStarts, Polish, Polishable, Polished, Refinable
 from ._problem import MultiStart, Problem, check_problem, resolve_rng
 from ._pso import PSO, VPSO
 from ._registry import (
@@ -82,6 +82,7 @@ __all__ = [
     "Parameter",
     "Polish",
     "Polishable",
+    "Refinable",
     "Polished",
     "Problem",
     "ProblemKind",

@@ -61,7 +61,7 @@ from ._solver import params_of, solve_batch
 from ._stepping import Callback, capabilities
 from .validation import InputError
 
-__all__ = ["GlobalStarts", "Polish", "Polishable", "Polished"]
+__all__ = ["GlobalStarts", "Polish", "Polishable", "Polished", "Refinable"]
 
 
 @dataclass(frozen=True)
@@ -84,6 +84,9 @@ class Polish:
     extra : dict
         Problem-specific scalars (flattened into the result's ``extra`` with the prefix
         ``polish_``).
+    problem : object, optional
+        The problem ``x`` is a point of when it is not the one polished (a refinement in a
+        finer representation, :class:`Refinable`); None: the problem polished.
     """
 
     x: np.ndarray
@@ -92,6 +95,7 @@ class Polish:
     nit: int
     message: str
     extra: dict[str, Any] = field(default_factory=dict)
+    problem: Any = None
 
 
 @runtime_checkable
@@ -118,6 +122,21 @@ class GlobalStarts(Protocol):
     def global_starts(
         self, settings: Any, chosen: np.ndarray
     ) -> tuple[list[tuple[str, np.ndarray, int | None]], dict[str, Any]]: ...
+
+
+@runtime_checkable
+class Refinable(Protocol):
+    """A problem that can refine a polished point in a finer representation of its own (a
+    path: more splines), the capability :class:`Polished` applies to its best accepted point.
+
+    ``refine(x, settings)`` returns None when the settings ask for no refinement, else a
+    :class:`Polish` whose ``problem`` is the finer problem its ``x`` belongs to (None: ``x``
+    is the problem's own, the refinement kept nothing) and whose ``nfev`` counts its own
+    evaluations. The result's ``x`` is then a point of that finer problem: the problem says
+    in ``extra`` how a consumer finds it (a path problem: ``for_path(x)``).
+    """
+
+    def refine(self, x: np.ndarray, settings: Any) -> Polish | None: ...
 
 
 @dataclass(frozen=True)
@@ -257,11 +276,15 @@ class Polished:
         starts, note, info = self._labelled_starts(problem, run)
         best, first, reasons, spent = self._run_starts(problem, run, starts, left, budget)
         nfev, nit, evaluated, last, n = spent
+        if best is not None and isinstance(problem, Refinable):
+            room = None if left is None else left - nfev - evaluated
+            best, more = self._refine(problem, best, room)
+            nfev, nit = nfev + more[0], nit + more[1]
         elapsed = time.perf_counter() - t0
         total = run.nfev + nfev + evaluated
         accepted = best is not None
         if accepted:
-            x, fun, pol, k = best
+            x, fun, pol, k = best[:4]
             of = f" (start {k + 1} of {len(starts)})" if len(starts) > 1 else ""
             reason, label = pol.message + of, starts[k][0]
         else:
@@ -270,6 +293,8 @@ class Polished:
         if note:
             reason = f"{reason}; {note}"
         extra |= {f"polish_{k2}": v for k2, v in pol.extra.items()} | info
+        if accepted and len(best) > 4:  # the refinement's figures (Refinable)
+            extra |= {f"polish_{k2}": v for k2, v in best[4].extra.items()}
         extra |= {"polish_accepted": accepted, "polish_reason": reason, "polish_nfev": nfev}
         extra |= {"polish_nit": nit, "polish_time_s": elapsed, "polish_starts": n}
         if info:  # a problem that names starts of its own says which one won
@@ -320,6 +345,26 @@ class Polished:
             elif best is None or fun < best[1]:
                 best = (x, fun, pol, k)
         return best, first, reasons, (nfev, nit, evaluated, last, len(starts) - skipped)
+
+    def _refine(self, problem: Any, best: tuple, room: int | None) -> tuple[tuple, tuple]:
+        """The best accepted ``(x, fun, polish, index)`` refined (:class:`Refinable`), with
+        the refinement appended, and its ``(nfev, nit)``. A refinement is kept when it is
+        in a finer problem and its value there (one evaluation, counted as the polish's
+        own: the problem seen is the coarse one) is not above the point's; a refinement over
+        ``room`` evaluations is dropped."""
+        x, fun, pol, k = best
+        ref = problem.refine(x, _capped(self.settings, None if room is None else room - 1))
+        if ref is None:
+            return best, (0, 0)
+        spent = int(ref.nfev) + (ref.problem is not None)
+        if room is not None and spent > room:
+            return best, (int(ref.nfev), int(ref.nit))
+        if ref.success and ref.problem is not None:
+            x2 = np.asarray(ref.x, dtype=float)
+            fun2 = float(ref.problem.evaluate(x2[None, :])[0])
+            if fun2 <= fun:
+                return (x2, fun2, pol, k, ref), (spent, int(ref.nit))
+        return (x, fun, pol, k, ref), (spent, int(ref.nit))
 
     def _skipped(self, problem, run, extra, left, budget) -> OptimizeResult:
         """The base result, unpolished: the problem offers no polish or the budget is spent."""

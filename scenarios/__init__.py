@@ -20,8 +20,9 @@ from ._kinds import FUNCTION, SCENARIO, FunctionKind, ScenarioKind
 from ._ompl import PLANNER_LABELS, polyline_metrics
 from ._optimum import ShortestPath, polyline_clearance, scenario_optimum, shortest_path
 from ._path_nlp import IpoptSettings, PathNLP, path_nlp
-from ._path_polish import RefinedPolish, polish_path, refine_polish
+from ._path_polish import polish_path
 from ._path_problem import FEASIBILITY_TOL, FITNESSES, PathProblem, SplinePathProblem
+from ._path_refine import RefinedPolish, refine_certified, refine_polish
 from ._path_solvers import OMPL_SOLVERS, GraphRoutes, OMPLPlanner, result_polyline
 from ._scenario import (
     Scenario,
@@ -86,6 +87,7 @@ __all__ = [
     "path_nlp",
     "polish_path",
     "refine_polish",
+    "refine_certified",
     "RefinedPolish",
     "polyline_clearance",
     "polyline_metrics",

@@ -8,10 +8,16 @@ without knowing what they are::
     function = "rastrigin"            scenario = "paper"      # or a TOML file
     dim = 30                          fitness = "paper"       # optional
     instance = 1                      # optional
+                                      segments = 10           # optional: the splines
+
+``segments`` replaces the scene's ``n_splines`` (1 to 50): the problem every solver of the
+cell searches. To refine only the polished result, use the IPOPT setting ``segments``
+(an integer or ``"adaptive"``, :mod:`scenarios._path_refine`) in the solver's entry.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import json
@@ -27,7 +33,13 @@ from ._path_problem import FITNESSES, SplinePathProblem
 from ._path_solvers import result_polyline
 from ._route_graph import optimal_routes
 from ._routes import spline_route
-from ._scenario import list_scenarios, read_scenario_text, scenario_from_toml, with_margin
+from ._scenario import (
+    MAX_SPLINES,
+    list_scenarios,
+    read_scenario_text,
+    scenario_from_toml,
+    with_margin,
+)
 
 __all__ = ["FunctionKind", "ScenarioKind", "FUNCTION", "SCENARIO"]
 
@@ -91,7 +103,7 @@ class ScenarioKind(ProblemKind):
 
     name = "scenario"
     key = "scenario"
-    keys = frozenset({"scenario", "fitness", "margin"})
+    keys = frozenset({"scenario", "fitness", "margin", "segments"})
     metrics = (
         Metric("length", "float", True, "exact path length"),
         Metric("clearance", "float", False, "exact clearance from the obstacles"),
@@ -121,14 +133,21 @@ class ScenarioKind(ProblemKind):
         digest = hashlib.sha256(text.encode()).hexdigest()[:16]
         margin = real(entry.get("margin", 0.0), where, "margin", minimum=0.0, maximum=1e3)
         options = {"scenario": name, "source": source, "toml": text, "digest": digest}
-        return options | {"fitness": fitness, "margin": margin}
+        options |= {"fitness": fitness, "margin": margin}
+        if "segments" in entry:
+            options["segments"] = _segments(entry["segments"], where)
+        return options
 
     def build(self, options: dict[str, Any]) -> Any:
         scenario = scenario_from_toml(options["toml"], options["source"])
         margin = float(options.get("margin", 0.0))
         if margin:
             scenario = with_margin(scenario, margin)
-        return SplinePathProblem(scenario, fitness=options.get("fitness", "paper"))
+        segments = options.get("segments")
+        if segments is not None:  # a cell of its own: named NAME+sN beside the plain scene
+            scenario = dataclasses.replace(scenario, name=f"{scenario.name}+s{segments}")
+        fitness = options.get("fitness", "paper")
+        return SplinePathProblem(scenario, fitness=fitness, segments=segments)
 
     def identity(self, options: dict[str, Any]) -> dict[str, Any]:
         # The content, not where the file lives, identifies the problem.
@@ -136,6 +155,8 @@ class ScenarioKind(ProblemKind):
         ident = {"scenario": name, "digest": options["digest"], "fitness": options["fitness"]}
         if options.get("margin"):
             ident["margin"] = options["margin"]
+        if options.get("segments") is not None:
+            ident["segments"] = options["segments"]
         return ident
 
     def suite_entry(self, options: dict[str, Any]) -> dict[str, Any]:
@@ -146,7 +167,8 @@ class ScenarioKind(ProblemKind):
         fitness = str(ident.get("fitness", "paper"))
         margin = float(ident.get("margin", 0.0) or 0.0)
         name = str(ident["scenario"])
-        fid = SCENE_IDS.get(name) if not margin and _shipped(name, ident.get("digest")) else None
+        plain = not margin and ident.get("segments") is None
+        fid = SCENE_IDS.get(name) if plain and _shipped(name, ident.get("digest")) else None
         if fid is not None and fitness in FITNESSES:
             fid += FITNESSES.index(fitness)
         else:
@@ -156,22 +178,26 @@ class ScenarioKind(ProblemKind):
         return super().suite_entry(options) | {
             "suite": SCENARIO_SUITE,
             "function_id": fid,
-            "function_name": label + (f"-margin{margin:g}" if margin else ""),
+            "function_name": label
+            + (f"-margin{margin:g}" if margin else "")
+            + (f"-s{ident['segments']}" if ident.get("segments") is not None else ""),
             "instance": 0,
         }
 
     def measure(self, problem: Any, result: OptimizeResult) -> dict[str, Any]:
-        """Exact figures of the run's path: the spline ``x``, or the polyline
-        ``result.solution`` of a sampling planner (measured the same way) unless a polish
-        replaced it (:func:`~scenarios._path_solvers.result_polyline`)."""
+        """Exact figures of the run's path: the spline ``x`` (on ``problem.for_path(x)``: a
+        refined polish's ``x`` has more splines), or the polyline ``result.solution`` of a
+        sampling planner (measured the same way) unless a polish replaced it
+        (:func:`~scenarios._path_solvers.result_polyline`)."""
         scn = problem.scenario
         polyline = result_polyline(result)
         if polyline is not None:
             m = polyline_metrics(scn, polyline)
             route = m["signature"]
-        else:
-            m = problem.metrics(result.x)
-            route = problem.route(result.x)
+        else:  # the problem of x: a refined polish's x has more splines (_path_refine)
+            path = problem.for_path(result.x)
+            m = path.metrics(result.x)
+            route = path.route(result.x)
         out = {k: m.get(k) for k in ("length", "clearance", "feasible", "optimality_gap")}
         out["search_failure"] = not bool(m.get("feasible"))
         out["route"] = route
@@ -180,6 +206,16 @@ class ScenarioKind(ProblemKind):
         pop = result.population
         out["routes_visited"] = len(set(spline_route(problem, pop))) if pop is not None else None
         return out
+
+
+def _segments(value: Any, where: str) -> int:
+    """A study's ``segments``: the splines of the problem, an integer from 1 to 50."""
+    if isinstance(value, str):
+        raise InputError(
+            f"{where}: segments: must be an integer from 1 to {MAX_SPLINES} (the problem's "
+            f"splines; 'adaptive' is the IPOPT solver setting segments), got {value!r}"
+        )
+    return integer(value, where, "segments", minimum=1, maximum=MAX_SPLINES)
 
 
 @functools.cache

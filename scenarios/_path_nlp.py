@@ -79,7 +79,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from planners.validation import boolean, integer, real
+from planners.validation import InputError, boolean, integer, real
 
 from ._ipopt_guard import ipopt_options
 from ._nlp_shape import (
@@ -91,6 +91,7 @@ from ._nlp_shape import (
     coefficients,
     nlp_shape,
 )
+from ._scenario import MAX_SPLINES
 
 __all__ = ["IpoptSettings", "PathNLP", "path_nlp"]
 
@@ -178,6 +179,13 @@ class IpoptSettings:
         the base's starts only (the plain polish). ``pso+ipopt`` and ``vpso+ipopt`` are
         registered with 1: on 12 scenes 1 and 2 gave the same figures, 2 cost 0.04-0.15 s
         more per plan (``tests/benchmarks/bench_global_polish.py``).
+    segments : int or "adaptive", default 5
+        Refine the polished result on more splines (:func:`scenarios.refine_polish`, after
+        the starts: the best certified path only): an integer, a multiple of the problem's
+        splines ``S`` (``S``, as the default 5 on a 5-spline scene, is off), or
+        ``"adaptive"`` (split to 20 splines where a clearance constraint is active over a
+        long arc). The result's ``x`` is then a point of that finer problem and its
+        ``extra["polish_segments"]`` says how many splines it has.
     """
 
     method: ClassVar[str] = "ipopt"
@@ -188,6 +196,7 @@ class IpoptSettings:
         "rounds": 0,
         "routes": 1,
         "graph_routes": 0,
+        "segments": 5,
     }
 
     max_iter: int = 200
@@ -203,6 +212,7 @@ class IpoptSettings:
     routes: int = 2
     reach: float = 0.2
     graph_routes: int = 0
+    segments: int | str = 5
 
     def __post_init__(self) -> None:
         n = "ipopt"
@@ -227,6 +237,20 @@ class IpoptSettings:
             object.__setattr__(self, key, value)
         object.__setattr__(self, "keep_inside", boolean(self.keep_inside, n, "keep_inside"))
         object.__setattr__(self, "ipopt_options", ipopt_options(self.ipopt_options))
+        object.__setattr__(self, "segments", segments_setting(self.segments, n))
+
+
+def segments_setting(value: Any, where: str) -> int | str:
+    """The ``segments`` setting: ``"adaptive"`` or an integer from 1 to ``MAX_SPLINES``
+    (one line naming the bad value)."""
+    if isinstance(value, str):
+        if value.strip().lower() == "adaptive":
+            return "adaptive"
+        raise InputError(
+            f"{where}: segments: must be 'adaptive' or an integer from 1 to {MAX_SPLINES}, "
+            f"got {value!r}"
+        )
+    return integer(value, where, "segments", minimum=1, maximum=MAX_SPLINES)
 
 
 # ----------------------------------------------------------------------------- the NLP

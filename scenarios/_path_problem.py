@@ -63,6 +63,7 @@ from . import _clearance, _spline
 from ._optimum import scenario_optimum
 from ._path_nlp import IpoptSettings
 from ._path_polish import polish_path
+from ._path_refine import refine_certified
 from ._route_graph import fit_spline, k_shortest_routes, optimal_routes, problem_routes
 from ._routes import spline_route
 from ._scenario import FEASIBILITY_TOL, MAX_SPLINES, Scenario
@@ -263,6 +264,47 @@ class SplinePathProblem:
             raise InputError(f"{self.name}: no polish method {method!r} (only 'ipopt')")
         return polish_path(self, x0, settings)
 
+    def refine(self, x: np.ndarray, settings: IpoptSettings | None = None) -> Polish | None:
+        """The certified path ``x`` refined on more splines (:class:`planners.Refinable`,
+        :func:`scenarios.refine_certified`) as ``settings.segments`` asks; None when it asks
+        for none (the problem's own count). The polish's ``problem`` is the finer problem
+        when a finer path was kept; ``extra`` has ``segments`` (the splines of its ``x``)
+        and ``segments_tried`` (the counts polished, e.g. ``"5 20"``)."""
+        settings = settings or IpoptSettings()
+        S, segments = self.n_splines, settings.segments
+        if segments == S:
+            return None
+        if segments != "adaptive" and (segments < S or segments % S):
+            raise InputError(
+                f"{self.name}: ipopt: segments: must be 'adaptive' or a multiple of the "
+                f"problem's {S} splines, got {segments}"
+            )
+        ref = refine_certified(self, x, settings, segments=settings.segments)
+        pol, fine = ref.polish, ref.problem
+        tried = " ".join(str(n) for n in pol.extra.get("segments", [S]))
+        extra = {"segments": fine.n_splines, "segments_tried": tried}
+        return replace(pol, extra=extra, problem=None if fine is self else fine)
+
+    def for_path(self, x: np.ndarray) -> SplinePathProblem:
+        """The problem whose particle ``x`` is: this one, or the same scene with
+        ``len(x) / 4`` splines (a refined polish's result, :mod:`scenarios._path_refine`),
+        chosen by the length of ``x`` alone (cached per problem and count)."""
+        n = int(np.shape(x)[-1])
+        if n == self.dim:
+            return self
+        if n % 4 or not 1 <= n // 4 <= MAX_SPLINES:
+            raise InputError(
+                f"{self.name}: a path of {n} numbers is no particle of a spline path "
+                f"(4 numbers per spline, 1 to {MAX_SPLINES} splines)"
+            )
+        key = (id(self), n // 4)
+        cached = _FINER.get(key)
+        if cached is None or cached[0] is not self:
+            if len(_FINER) >= 64:
+                _FINER.clear()
+            cached = _FINER[key] = (self, replace(self, segments=n // 4))
+        return cached[1]
+
     def polish_starts(self, settings: IpoptSettings) -> int:
         """How many route classes the polish starts from: ``settings.routes``."""
         return int(settings.routes)
@@ -391,6 +433,10 @@ class SplinePathProblem:
         P = _spline.evaluate(K, T, t)  # (..., S, m+1, 2)
         body = P[..., :, :-1, :].reshape(*P.shape[:-3], -1, 2)
         return np.concatenate([body, P[..., -1:, -1, :]], axis=-2)
+
+
+#: :meth:`SplinePathProblem.for_path`'s problems: (id, splines) -> (problem, finer problem).
+_FINER: dict[tuple[int, int], tuple[Any, Any]] = {}
 
 
 def _index(items: list[str], item: str) -> int | None:

@@ -225,7 +225,8 @@ def _path_to_fly(args: argparse.Namespace) -> tuple[Any, dict[str, Any], str]:
         if args.scenario is not None:
             from scenarios import load_scenario
 
-            if load_scenario(args.scenario) != problem.scenario:
+            named = load_scenario(args.scenario)  # the plan's splines may be more (refined)
+            if dataclasses.replace(named, n_splines=problem.n_splines) != problem.scenario:
                 raise InputError(
                     f"--path {args.path}: plans scenario {problem.scenario.name!r}, "
                     f"not {args.scenario!r}; drop SCENARIO or give the matching one"

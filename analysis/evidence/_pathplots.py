@@ -138,9 +138,11 @@ def plan_plot(
             )
     polyline = result_polyline(result)
     if polyline is None:
-        m = problem.metrics(result.x)
-        K, _ = problem.decode(result.x)
-        best, marks = problem.sample(result.x), K[1:-1]
+        x = np.asarray(result.x, dtype=float)
+        path = problem.for_path(x) if hasattr(problem, "for_path") else problem  # refined
+        m = path.metrics(x)
+        K, _ = path.decode(x)
+        best, marks = path.sample(x), K[1:-1]
         start = getattr(result, "solution", None)  # the polyline a polish started from
         if start is not None:
             start = np.asarray(start, dtype=float).reshape(-1, 2)

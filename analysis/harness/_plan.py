@@ -95,8 +95,8 @@ def plan(
     result = solve_checked(solve, problem, rng=seed, where=f"solver {solver!r}")
     full = params_of(solve, params)
     polyline = result_polyline(result)
-    if polyline is None:
-        return PlanOutcome(problem, result, problem.metrics(result.x), full)
+    if polyline is None:  # a refined polish's x has more splines (scenarios._path_refine)
+        return PlanOutcome(problem, result, problem.for_path(result.x).metrics(result.x), full)
     polyline = polyline.copy()
     polyline.setflags(write=False)
     return PlanOutcome(problem, result, polyline_metrics(scn, polyline), full, polyline)
@@ -109,7 +109,8 @@ def plan_record(out: PlanOutcome) -> dict[str, Any]:
     solver, seed and settings, and the exact figures of the path: ``length``,
     ``clearance`` (to the nearest obstacle surface), ``d_safe``, ``feasible``,
     ``optimal_length``, ``optimality_gap``, and its ``route`` class, measured as the
-    study store measures a run. A spline plan adds ``knots``, ``tangents``, ``x``, its
+    study store measures a run. A spline plan adds ``segments`` (its splines: more than
+    the scene's after a refined polish), ``knots``, ``tangents``, ``x``, its
     ``fitness``, curvature and bending energy (and ``polish``); a polyline plan adds
     ``waypoints``, ``map_clearance`` and ``extra`` (the planner's own figures).
     """
@@ -154,8 +155,10 @@ def plan_record(out: PlanOutcome) -> dict[str, Any]:
 def _spline_fields(out: PlanOutcome) -> dict[str, Any]:
     """What only a spline plan holds: the path's knots, tangents, particle and fitness."""
     m = out.metrics
-    K, T = out.problem.decode(out.result.x)
+    path = out.problem.for_path(out.result.x)
+    K, T = path.decode(out.result.x)
     return {
+        "segments": path.n_splines,
         "knots": K.tolist(),
         "tangents": T.tolist(),
         "x": np.asarray(out.result.x).tolist(),
@@ -256,8 +259,9 @@ def _flight(
 
     if (x is None) == (waypoints is None):
         raise InputError("track: give exactly one of x (a spline) and waypoints (a polyline)")
-    if waypoints is None:
-        points = problem.sample(x, 400)
+    if waypoints is None:  # on the problem of x (a refined polish's has more splines)
+        path = problem.for_path(x) if hasattr(problem, "for_path") else problem
+        points = path.sample(np.asarray(x, dtype=float), 400)
     else:
         points = np.asarray(waypoints, dtype=float)
     ref = PathReference.from_points(points, speed=speed)

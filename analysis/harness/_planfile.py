@@ -118,7 +118,9 @@ def read_plan(path: str | Path) -> LoadedPlan:
     start and goal must be the scenario's, its knots inside the map and its tangents
     within the problem's bounds; a polyline plan's first and last waypoints must be the
     scenario's start and goal, every waypoint inside the map, at most
-    :data:`MAX_WAYPOINTS`. Every refusal is one :class:`InputError` line.
+    :data:`MAX_WAYPOINTS`. A spline plan's ``segments`` (default the scene's splines) is
+    the splines of its path; ``problem`` is then that path's problem (the scene with as
+    many splines). Every refusal is one :class:`InputError` line.
     """
     from scenarios import SplinePathProblem
 
@@ -149,13 +151,25 @@ def read_plan(path: str | Path) -> LoadedPlan:
         T = np.asarray(data["tangents"], dtype=float)
     except (TypeError, ValueError, OverflowError):
         raise InputError(f"{where}: knots/tangents: must be lists of [x, y]") from None
-    want = (scn.n_splines + 1, 2)
+    problem = _spline_problem(problem, data.get("segments", scn.n_splines), where)
+    want = (problem.n_splines + 1, 2)
     if K.shape != want or T.shape != want or not (np.isfinite(K).all() and np.isfinite(T).all()):
         raise InputError(f"{where}: knots/tangents: must be finite with shape {want}")
     _check_ends(K, scn, where, "knots")
     x = problem.encode(K, T)
     _check_inside(x, problem, where)
     return LoadedPlan(problem, x=x)
+
+
+def _spline_problem(problem: Any, segments: Any, where: str) -> Any:
+    """The problem of a spline plan's path: the scene with the plan's ``segments`` splines
+    (more than the scene's after a refined polish, ``scenarios._path_refine``)."""
+    if isinstance(segments, bool) or not isinstance(segments, int) or segments < 1:
+        raise InputError(f"{where}: segments: must be a positive integer, got {shown(segments)}")
+    try:
+        return problem.for_path(np.zeros(4 * min(segments, 1000)))
+    except InputError as err:
+        raise InputError(f"{where}: segments: {err}") from None
 
 
 def load_plan(path: str | Path) -> tuple[Any, np.ndarray]:
