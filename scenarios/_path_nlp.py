@@ -182,7 +182,7 @@ class IpoptSettings:
     segments : int or "adaptive", default 5
         Refine the polished result on more splines (:func:`scenarios.refine_polish`, after
         the starts: the best certified path only): an integer, a multiple of the problem's
-        splines ``S`` (``S``, as the default 5 on a 5-spline scene, is off), or
+        splines ``S`` (a count not above ``S``, as the default 5, is off), or
         ``"adaptive"`` (split to 20 splines where a clearance constraint is active over a
         long arc). The result's ``x`` is then a point of that finer problem and its
         ``extra["polish_segments"]`` says how many splines it has.

@@ -267,14 +267,14 @@ class SplinePathProblem:
     def refine(self, x: np.ndarray, settings: IpoptSettings | None = None) -> Polish | None:
         """The certified path ``x`` refined on more splines (:class:`planners.Refinable`,
         :func:`scenarios.refine_certified`) as ``settings.segments`` asks; None when it asks
-        for none (the problem's own count). The polish's ``problem`` is the finer problem
-        when a finer path was kept; ``extra`` has ``segments`` (the splines of its ``x``)
-        and ``segments_tried`` (the counts polished, e.g. ``"5 20"``)."""
+        for none (a count not above the problem's own splines). The polish's ``problem`` is
+        the finer problem when a finer path was kept; ``extra`` has ``segments`` (the
+        splines of its ``x``) and ``segments_tried`` (the counts polished, e.g. ``"5 20"``)."""
         settings = settings or IpoptSettings()
         S, segments = self.n_splines, settings.segments
-        if segments == S:
-            return None
-        if segments != "adaptive" and (segments < S or segments % S):
+        if segments != "adaptive" and segments <= S:
+            return None  # the problem's own splines (the default 5 on a finer problem too)
+        if segments != "adaptive" and segments % S:
             raise InputError(
                 f"{self.name}: ipopt: segments: must be 'adaptive' or a multiple of the "
                 f"problem's {S} splines, got {segments}"

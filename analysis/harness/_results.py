@@ -107,7 +107,10 @@ def suite_metadata(results: Results) -> pd.DataFrame:
     InputError
         Two different problems with one ``(suite, function_id, dim, instance)``.
     """
-    x_dim = results.runs.groupby("problem")["x"].first()
+    # The problem's own dimension: the shortest x (a refined polish's x is longer).
+    x_dim = results.runs.groupby("problem")["x"].agg(
+        lambda xs: min((len(v) for v in xs if v is not None), default=None)
+    )
     rows = []
     for cell in results.cells.drop_duplicates("problem").itertuples(index=False):
         ident = {k: v for k, v in cell.config["problem"].items() if k != "kind"}
@@ -115,7 +118,7 @@ def suite_metadata(results: Results) -> pd.DataFrame:
             entry = problem_kind(cell.kind).suite_entry(ident)
         except (InputError, KeyError):
             entry = {}
-        x = x_dim.get(cell.problem)
+        n = x_dim.get(cell.problem)
         text = json.dumps({"kind": cell.kind, **ident}, sort_keys=True, default=str)
         rows.append(
             {
@@ -123,7 +126,7 @@ def suite_metadata(results: Results) -> pd.DataFrame:
                 "suite": entry.get("suite") or f"swarmpath-{cell.kind}",
                 "function_id": entry.get("function_id") or _hashed_id(text),
                 "function_name": entry.get("function_name") or cell.problem,
-                "dim": entry.get("dim") or (len(x) if x is not None else 0),
+                "dim": entry.get("dim") or (int(n) if n is not None and n == n else 0),
                 "instance": entry.get("instance") or 0,
                 "identity": text,
             }
