@@ -22,7 +22,7 @@ import numpy as np
 from planners.validation import InputError, check_keys, choice, integer, real, string
 from planners.validation import fail as _fail
 
-from ._kinds import FITNESSES, ScenarioKind
+from ._kinds import FITNESSES, ScenarioKind, _segments
 from ._optimum import shortest_path
 from ._route_graph import k_shortest_routes
 from ._scenario import Scenario, scenario_to_toml
@@ -300,7 +300,7 @@ class GeneratedKind(ScenarioKind):
 
     name = "generated"
     key = "generated"
-    keys = frozenset({"generated", "fitness", "margin"})
+    keys = frozenset({"generated", "fitness", "margin", "segments"})
 
     def parse(self, entry: dict[str, Any], where: str, base: Path) -> dict[str, Any]:
         check_keys(entry, self.keys, ("generated",), where)
@@ -312,7 +312,10 @@ class GeneratedKind(ScenarioKind):
         margin = real(entry.get("margin", 0.0), where, "margin", minimum=0.0, maximum=1e3)
         digest = hashlib.sha256(text.encode()).hexdigest()[:16]
         options = {"scenario": name, "source": "generated", "toml": text, "digest": digest}
-        return options | {"fitness": fitness, "margin": margin}
+        options |= {"fitness": fitness, "margin": margin}
+        if "segments" in entry:
+            options["segments"] = _segments(entry["segments"], where)
+        return options
 
 
 GENERATED = GeneratedKind()
