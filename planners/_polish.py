@@ -40,6 +40,12 @@ spend: the polish is skipped when fewer than 2 evaluations are left, is handed i
 capped to what is left (:func:`_capped`), and one that spent more anyway is rejected, so a
 study never stores more than its budget (the harness cuts a run at it).
 
+Refinement is a capability too (:class:`Refinable`): a problem that can represent a point
+more finely (a path: more splines) refines the best accepted point when the settings ask for
+it (``IpoptSettings.segments``). The result's ``x`` is then a point of the finer problem the
+refinement names, its value that problem's, and the problem's figures (``polish_segments``)
+say how a consumer finds it; the refinement's evaluations are the polish's own.
+
 A polish method is registered by name with its settings class
 (:func:`planners.register_polisher`); ``NAME+METHOD`` then builds
 ``Polished(make_solver(NAME), settings)`` for every registered solver ``NAME``.
@@ -364,6 +370,7 @@ class Polished:
             fun2 = float(ref.problem.evaluate(x2[None, :])[0])
             if fun2 <= fun:
                 return (x2, fun2, pol, k, ref), (spent, int(ref.nit))
+            return best, (spent, int(ref.nit))  # its figures would describe the finer x
         return (x, fun, pol, k, ref), (spent, int(ref.nit))
 
     def _skipped(self, problem, run, extra, left, budget) -> OptimizeResult:

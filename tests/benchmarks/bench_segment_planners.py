@@ -6,8 +6,8 @@ problem kinds ``scenario`` and ``generated`` as a study builds them) and seed: `
 and ``graph+ipopt`` (deterministic: seed 0 only), each plain and with ``segments="adaptive"``.
 The figures are those a study stores (``SCENARIO.measure``: the refined ``x`` measured on its
 own finer problem): the gap to the exact optimum, feasibility, the splines of the result,
-and the CPU seconds of the plan (``time.process_time``; wall beside it), as a ratio to the
-5-segment plan of the same scene and seed.
+and the CPU seconds of the plan (``time.process_time``, the least of ``--repeat`` plans; wall
+beside it), as a ratio to the 5-segment plan of the same scene and seed.
 
 A warm-up plan of each planner and mode on ``paper`` builds the NLP shapes first, and each
 scene's cached routes (``problem_routes``, ``optimal_routes``) are computed before its plans
@@ -46,11 +46,14 @@ def scenes(hard: int) -> list:
     return out
 
 
-def plan(problem, planner: str, mode, seed: int) -> dict:
+def plan(problem, planner: str, mode, seed: int, repeat: int = 1) -> dict:
+    """One plan's stored figures, its CPU and wall seconds the least of ``repeat`` plans."""
     solver = make_solver(planner, segments=mode)
-    c, w = time.process_time(), time.perf_counter()
-    result = solver.solve(problem, rng=seed)
-    cpu, wall = time.process_time() - c, time.perf_counter() - w
+    cpu = wall = float("inf")
+    for _ in range(repeat):
+        c, w = time.process_time(), time.perf_counter()
+        result = solver.solve(problem, rng=seed)
+        cpu, wall = min(cpu, time.process_time() - c), min(wall, time.perf_counter() - w)
     m = SCENARIO.measure(problem, result)
     gap = 100 * m["optimality_gap"] if m["feasible"] else float("nan")
     return {"gap": gap, "feasible": bool(m["feasible"]), "S": len(result.x) // 4,
@@ -61,6 +64,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hard", type=int, default=8, help="generated hard-NN scenes (default 8)")
     ap.add_argument("--seeds", type=int, default=2, help="vpso+ipopt seeds per scene")
+    ap.add_argument("--repeat", type=int, default=2, help="timed plans each (the least kept)")
     args = ap.parse_args()
     warm = scenes(0)[0]
     for planner in PLANNERS:
@@ -73,7 +77,7 @@ def main() -> None:
         problem_routes(problem, 4), optimal_routes(problem)
         for planner in PLANNERS:
             for seed in range(args.seeds if planner.startswith("vpso") else 1):
-                a, b = (plan(problem, planner, mode, seed) for mode in MODES)
+                a, b = (plan(problem, planner, mode, seed, args.repeat) for mode in MODES)
                 rows.append({"planner": planner, "a": a, "b": b})
                 print(
                     f"{problem.name:<13}{planner:<13}{seed:>4}{a['gap']:>8.4f}%{b['gap']:>8.4f}%"
