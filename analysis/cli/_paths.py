@@ -176,6 +176,9 @@ def _print_plan(out: Any, prog: str) -> None:
         )
     gap_text = "" if gap is None else f", gap {100 * gap:.2f}%"
     what = "" if out.polyline is None else f" (a polyline of {len(out.polyline)} waypoints)"
+    splines = len(res.x) // 4
+    if out.polyline is None and splines != out.problem.n_splines:  # a refined polish
+        what = f" ({splines} splines)"
     if out.polyline is not None and len(out.polyline) < 2:
         print(
             f"{res.solver} on {out.problem.name}: found no path ({res.message}), "
