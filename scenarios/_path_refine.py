@@ -6,8 +6,11 @@ midpoint (:meth:`SplinePathProblem.split`: the same curve, so the next polish st
 last optimum) and polishes the finer path, keeping it only when certified and shorter: a
 fixed ``segments`` count, or ``"adaptive"``: when some segment's clearance constraint is
 active (within ``2 margin + 1e-4 L``) over an arc of ``arc * L / S`` or more, the largest
-multiple of ``S`` up to ``max_segments`` (then, if that fails, twice ``S``). Every segment is
-cut, not only the active ones: consecutive segments share their knot tangent, so a lone
+multiple of ``S`` up to ``max_segments`` (then, if that fails, twice ``S``); the tolerance
+grows by the path's own excess clearance over ``d_safe`` (up to ``1e-2 L / S``), since a
+certification round may have raised the margin (on ``hard-12`` the path keeps 4e-3 more and
+no arc was active within ``2 margin + 1e-4 L``, yet 20 splines cut its gap 0.41 % -> 0.04 %).
+Every segment is cut, not only the active ones: consecutive segments share their knot tangent, so a lone
 segment cannot be cut exactly. One jump measured cheaper than doubling twice (5 -> 20: 2.8x
 the 5-segment polish, 5 -> 10 -> 20: 4.4x, the same paths), and the finer polish samples 6
 points per segment, not 12 (:func:`_finer`): 2.4x, median gap 0.016 % on 16 scenes
@@ -171,7 +174,11 @@ def _factors(problem, x, segments, cap: int, arc: float, s: IpoptSettings) -> li
     if segments != "adaptive":
         return [] if segments == S else [segments // S]
     L = float(np.linalg.norm(problem.scenario.goal - problem.scenario.start))
-    if cap < 2 * S or active_arcs(problem, x, 2 * s.margin + 1e-4 * L).max() < arc * L / S:
+    # Active: within the tolerance of the path's own closest approach, when that is near
+    # d_safe (a certification round may have raised the margin: hard-12 keeps 4e-3).
+    excess = float(problem.geometry(x)[1]) - problem.scenario.d_safe
+    tol = 2 * s.margin + 1e-4 * L + min(max(excess, 0.0), 1e-2 * L / S)
+    if cap < 2 * S or active_arcs(problem, x, tol).max() < arc * L / S:
         return []
     return list(dict.fromkeys([cap // S, 2]))
 
