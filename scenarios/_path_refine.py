@@ -11,10 +11,10 @@ grows by the path's own excess clearance over ``d_safe`` (up to ``1e-2 L / S``),
 certification round may have raised the margin (on ``hard-12`` the path keeps 4e-3 more and
 no arc was active within ``2 margin + 1e-4 L``, yet 20 splines cut its gap 0.41 % -> 0.04 %).
 Every segment is cut, not only the active ones: consecutive segments share their knot
-tangent, so a lone segment cannot be cut exactly. One jump measured cheaper than doubling twice (5 -> 20: 2.8x
-the 5-segment polish, 5 -> 10 -> 20: 4.4x, the same paths), and the finer polish samples 6
-points per segment, not 12 (:func:`_finer`): 2.4x, median gap 0.016 % on 16 scenes
-(``tests/benchmarks/bench_segments.py``).
+tangent, so a lone segment cannot be cut exactly. One jump measured cheaper than doubling
+twice (5 -> 20: 2.8x the 5-segment polish, 5 -> 10 -> 20: 4.4x, the same paths), and the
+finer polish samples 6 points per segment, not 12 (:func:`_finer`): 2.4x, median gap
+0.016 % on 16 scenes (``tests/benchmarks/bench_segments.py``).
 
 In a planner
 ------------
