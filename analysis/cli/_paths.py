@@ -176,6 +176,9 @@ def _print_plan(out: Any, prog: str) -> None:
         )
     gap_text = "" if gap is None else f", gap {100 * gap:.2f}%"
     what = "" if out.polyline is None else f" (a polyline of {len(out.polyline)} waypoints)"
+    splines = len(res.x) // 4
+    if out.polyline is None and splines != out.problem.n_splines:  # a refined polish
+        what = f" ({splines} splines)"
     if out.polyline is not None and len(out.polyline) < 2:
         print(
             f"{res.solver} on {out.problem.name}: found no path ({res.message}), "
@@ -225,7 +228,8 @@ def _path_to_fly(args: argparse.Namespace) -> tuple[Any, dict[str, Any], str]:
         if args.scenario is not None:
             from scenarios import load_scenario
 
-            if load_scenario(args.scenario) != problem.scenario:
+            named = load_scenario(args.scenario)  # the plan's splines may be more (refined)
+            if dataclasses.replace(named, n_splines=problem.n_splines) != problem.scenario:
                 raise InputError(
                     f"--path {args.path}: plans scenario {problem.scenario.name!r}, "
                     f"not {args.scenario!r}; drop SCENARIO or give the matching one"
