@@ -94,27 +94,9 @@ class PathProblem(Protocol):
     def straight_line(self) -> np.ndarray: ...
 
     def split(self, x: np.ndarray, k: int = 2) -> tuple[SplinePathProblem, np.ndarray]:
-        """The same curve as a path of ``k`` times the splines: the problem with
-        ``segments = k S`` and the particle of ``x`` in it.
-
-        Exact: segment ``i`` is cut at ``t = j / k``; each piece's knots are the curve's
-        points there and its tangents the curve's derivatives divided by ``k`` (the piece
-        runs over ``1 / k`` of the parameter), so each piece is the cubic ``r_i`` on its
-        interval reparametrised to ``[0, 1]``. Every segment is cut alike because
-        consecutive segments share their knot tangent: a lone segment cut in two would
-        need a halved tangent its neighbour does not have. The particle may lie outside
-        the finer problem's box where the curve leaves the map or runs faster than the
-        tangent bound mid-segment; a certified path stays inside the map.
-        """
-        k = integer(k, self.name, "split", minimum=1, maximum=MAX_SPLINES // self.n_splines)
-        K, T = self.decode(np.asarray(x, dtype=float))
-        t = np.arange(k) / k
-        P = _spline.evaluate(K, T, t)  # (S, k, 2)
-        D = _spline.evaluate(K, T, t, der=1) / k
-        K2 = np.concatenate([P.reshape(-1, 2), K[-1:]])
-        T2 = np.concatenate([D.reshape(-1, 2), T[-1:] / k])
-        fine = replace(self, segments=k * self.n_splines)
-        return fine, fine.encode(K2, T2)
+        """The same curve on ``k`` times the splines: the finer problem and ``x`` in it
+        (exact; :meth:`SplinePathProblem.split`)."""
+        ...
 
     def route_starts(self, k: int) -> np.ndarray: ...
 
