@@ -195,3 +195,38 @@ def test_sizes(pkg, path):
             if n > MAX_FUNCTION_LINES:
                 long.append(f"{node.name} ({n} lines)")
     assert not long, f"{path.relative_to(ROOT)}: " + ", ".join(long)
+
+
+def _protocol_bodies(tree: ast.AST) -> list[str]:
+    """Methods of ``Protocol`` classes whose body is more than a docstring and ``...``."""
+    bad = []
+    for cls in ast.walk(tree):
+        bases = [getattr(b, "id", getattr(b, "attr", "")) for b in getattr(cls, "bases", [])]
+        if not isinstance(cls, ast.ClassDef) or "Protocol" not in bases:
+            continue
+        for f in cls.body:
+            if not isinstance(f, ast.FunctionDef | ast.AsyncFunctionDef):
+                continue
+            body = f.body[1:] if ast.get_docstring(f) is not None else f.body
+            if not body:
+                continue  # a docstring alone
+            stub = len(body) == 1 and isinstance(body[0], ast.Expr)
+            if not (stub and getattr(body[0].value, "value", None) is Ellipsis):
+                bad.append(f"{cls.name}.{f.name}")
+    return bad
+
+
+@pytest.mark.parametrize(
+    ("pkg", "path"), MODULES, ids=[str(p.relative_to(ROOT)) for _, p in MODULES]
+)
+def test_protocols_declare_and_never_implement(pkg, path):
+    # A copy of an implementation in a protocol's body is dead code that drifts (twice).
+    assert not _protocol_bodies(ast.parse(path.read_text())), path.relative_to(ROOT)
+
+
+def test_the_protocol_check_finds_a_body():
+    tree = ast.parse(
+        "class P(Protocol):\n    def f(self) -> int:\n        'doc'\n        return 1\n"
+        "    def g(self) -> int: ...\n"
+    )
+    assert _protocol_bodies(tree) == ["P.f"]
