@@ -15,7 +15,8 @@ _TRACKING |= {"solvers", "safety_fraction"}
 
 @dataclass(frozen=True)
 class TrackingStage:
-    """The optional tracking stage: robots fly along the stored paths of one solver."""
+    """The optional tracking stage: robots fly along the stored paths of the study's
+    solvers ``solvers`` (``solver`` first); the defaults are the study file's."""
 
     solver: str
     runs: int = 1
@@ -32,6 +33,11 @@ class TrackingStage:
             object.__setattr__(self, "solvers", (self.solver,))
 
 
+def _given(data: Any, key: str) -> Any:
+    """The file's value of ``key``, else :class:`TrackingStage`'s default."""
+    return data.get(key, TrackingStage.__dataclass_fields__[key].default)
+
+
 def parse_tracking(data: Any, where: str, labels: list[str]) -> TrackingStage:
     check_keys(data, _TRACKING, ("solver",), where, "tracking.")
     solver = string(data["solver"], where, "tracking.solver")
@@ -44,16 +50,16 @@ def parse_tracking(data: Any, where: str, labels: list[str]) -> TrackingStage:
         )
     return TrackingStage(
         solver=solver,
-        runs=integer(data.get("runs", 1), where, "tracking.runs", minimum=1, maximum=1000),
+        runs=integer(_given(data, "runs"), where, "tracking.runs", minimum=1, maximum=1000),
         spawn_seeds=integer(
-            data.get("spawn_seeds", 10), where, "tracking.spawn_seeds", minimum=1, maximum=1000
+            _given(data, "spawn_seeds"), where, "tracking.spawn_seeds", minimum=1, maximum=1000
         ),
-        robots=integer(data.get("robots", 6), where, "tracking.robots", minimum=1, maximum=200),
+        robots=integer(_given(data, "robots"), where, "tracking.robots", minimum=1, maximum=200),
         speed=real(
-            data.get("speed", 1.0), where, "tracking.speed", minimum=0.0, strict=True, maximum=100.0
+            _given(data, "speed"), where, "tracking.speed", minimum=0.0, strict=True, maximum=100.0
         ),  # fmt: skip
         robot_radius=real(
-            data.get("robot_radius", 0.0),
+            _given(data, "robot_radius"),
             where,
             "tracking.robot_radius",
             minimum=0.0,
@@ -62,7 +68,7 @@ def parse_tracking(data: Any, where: str, labels: list[str]) -> TrackingStage:
         spawn_radius=_spawn_radius(data, where),
         solvers=_tracked_solvers(data, solver, where, labels),
         safety_fraction=real(
-            data.get("safety_fraction", 1.0),
+            _given(data, "safety_fraction"),
             where,
             "tracking.safety_fraction",
             minimum=0.0,
