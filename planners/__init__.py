@@ -28,7 +28,7 @@ from ._kernels import (
     velocity_update,
 )
 from ._kinds import Metric, ProblemKind
-from ._polish import GlobalStarts, Polish, Polishable, Polished, Refinable
+from ._polish import GlobalStarts, Polish, Polishable, Polished, Refinable, StartBounds
 from ._problem import MultiStart, Problem, check_problem, resolve_rng
 from ._pso import PSO, VPSO
 from ._registry import (
@@ -90,6 +90,7 @@ __all__ = [
     "Recorded",
     "RouteParticles",
     "STOPPED_BY_CALLBACK",
+    "StartBounds",
     "Solver",
     "SwarmRun",
     "VPSO",
@@ -126,20 +127,21 @@ __all__ = [
 register_solver("pso", PSO)
 register_solver("vpso", VPSO)
 # The paper's path experiment: 100 iterations (the swarms' own default is 1000); the polish
-# also starts from the graph's shortest route unless a swarm start of its class was certified
-# (``graph_routes`` of a path problem's ipopt polish: 1 and 2 measured alike, 1 is cheaper;
-# tests/benchmarks/bench_global_polish.py).
+# also starts from the graph's 4 shortest routes (``graph_routes`` of a path problem's ipopt
+# polish), shortest class first, and skips every start whose class cannot beat the best
+# certified path (``prune``): a route the first cannot certify is not lost, and the others
+# cost nothing when it can (tests/benchmarks/bench_scenes.py).
 register_solver(
     "pso+ipopt",
     compose("pso", "ipopt"),
     description="PSO, then IPOPT from its best paths and the graph's routes, certified",
-    defaults={"iterations": 100, "graph_routes": 1},
+    defaults={"iterations": 100, "graph_routes": 4},
 )
 register_solver(
     "vpso+ipopt",
     compose("vpso", "ipopt"),
     description="VPSO, then IPOPT from its best paths and the graph's routes, certified",
-    defaults={"iterations": 100, "graph_routes": 1},
+    defaults={"iterations": 100, "graph_routes": 4},
 )
 register_solver("random-search", RandomSearch)
 register_solver("de", DifferentialEvolution)

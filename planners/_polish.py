@@ -40,6 +40,13 @@ spend: the polish is skipped when fewer than 2 evaluations are left, is handed i
 capped to what is left (:func:`_capped`), and one that spent more anyway is rejected, so a
 study never stores more than its budget (the harness cuts a run at it).
 
+Bounds prune the starts (:class:`StartBounds`): a problem that can bound from below what a
+polish from a start can reach (a path: the exact shortest length of the start's route class)
+has its starts polished in order of their bounds, and a start whose bound is not below the
+best value accepted so far (or the base's value) is skipped: it cannot win. The result's
+``polish_pruned`` counts them. A multi-start polish whose first start is its best then costs
+one polish, not one per start.
+
 Refinement is a capability too (:class:`Refinable`): a problem that can represent a point
 more finely (a path: more splines) refines the best accepted point when the settings ask for
 it (``IpoptSettings.segments``). The result's ``x`` is then a point of the finer problem the
@@ -67,7 +74,7 @@ from ._solver import params_of, solve_batch
 from ._stepping import Callback, capabilities
 from .validation import InputError
 
-__all__ = ["GlobalStarts", "Polish", "Polishable", "Polished", "Refinable"]
+__all__ = ["GlobalStarts", "Polish", "Polishable", "Polished", "Refinable", "StartBounds"]
 
 
 @dataclass(frozen=True)
@@ -120,14 +127,30 @@ class GlobalStarts(Protocol):
     ``global_starts(settings, chosen)`` gets the base's starts ``(m, dim)`` (its best first)
     and returns labelled starts ``[(label, x, cover), ...]`` (none when the settings ask for
     none), ``cover`` the index in ``chosen`` of a start of the same kind or None, and a dict
-    of scalars about the base's best (kept in the result's ``extra``). A covered start is
-    polished only when the polish from the start covering it failed: a kind is not polished
-    twice, and a base's start that IPOPT cannot certify does not lose its kind.
+    of scalars about the base's best (kept in the result's ``extra``). Of two starts of one
+    kind the second polished (the base's first, or the problem's when bounds put it first,
+    :class:`StartBounds`) is polished only when the first failed: a kind is not polished
+    twice, and a start that IPOPT cannot certify does not lose its kind.
     """
 
     def global_starts(
         self, settings: Any, chosen: np.ndarray
     ) -> tuple[list[tuple[str, np.ndarray, int | None]], dict[str, Any]]: ...
+
+
+@runtime_checkable
+class StartBounds(Protocol):
+    """A problem that bounds from below the value a polish from each start can reach (for a
+    path: the exact shortest length of the start's route class), the capability
+    :class:`Polished` uses to polish its starts best bound first and to skip those that
+    cannot win.
+
+    ``start_bounds(settings, X)`` returns ``(m,)`` lower bounds for the starts ``X`` ``(m,
+    dim)``: on the value (``problem.evaluate``) of any point the polish with ``settings``
+    accepts from that start; ``-inf`` where nothing is known.
+    """
+
+    def start_bounds(self, settings: Any, X: np.ndarray) -> np.ndarray: ...
 
 
 @runtime_checkable
@@ -280,8 +303,9 @@ class Polished:
             return self._skipped(problem, run, extra, left, budget)
         t0 = time.perf_counter()
         starts, note, info = self._labelled_starts(problem, run)
-        best, first, reasons, spent = self._run_starts(problem, run, starts, left, budget)
-        nfev, nit, evaluated, last, n = spent
+        starts, bounds = self._ordered(problem, starts)
+        best, first, reasons, spent = self._run_starts(problem, run, starts, bounds, left, budget)
+        nfev, nit, evaluated, last, n, pruned = spent
         if best is not None and isinstance(problem, Refinable):
             room = None if left is None else left - nfev - evaluated
             best, more = self._refine(problem, best, room)
@@ -303,6 +327,7 @@ class Polished:
             extra |= {f"polish_{k2}": v for k2, v in best[4].extra.items()}
         extra |= {"polish_accepted": accepted, "polish_reason": reason, "polish_nfev": nfev}
         extra |= {"polish_nit": nit, "polish_time_s": elapsed, "polish_starts": n}
+        extra["polish_pruned"] = pruned
         if info:  # a problem that names starts of its own says which one won
             extra["polish_start"] = label
         word = "polished" if accepted else "polish rejected"
@@ -316,17 +341,41 @@ class Polished:
             solver=self.name, message=f"{run.message}; {word}: {reason}", extra=extra,
         )  # fmt: skip
 
-    def _run_starts(self, problem, run, starts, left, budget) -> tuple:
+    def _ordered(self, problem: Any, starts: list) -> tuple[list, np.ndarray]:
+        """The starts best bound first, with their bounds (:class:`StartBounds`; ``-inf``
+        and the order unchanged on another problem), ``cover`` indices following the new
+        order. Of equal bounds a start the problem named (:class:`GlobalStarts`: for a
+        path, its class's shortest path fitted) goes before the base's (where the base
+        stopped): nearer its kind's best, it converges sooner."""
+        if not isinstance(problem, StartBounds) or len(starts) < 2:
+            return starts, np.full(len(starts), -np.inf)
+        X = np.stack([np.asarray(x0, dtype=float) for _, x0, _ in starts])
+        bounds = np.asarray(problem.start_bounds(self.settings, X), dtype=float)
+        base = np.array([label == "swarm" for label, _, _ in starts])
+        if not np.isfinite(bounds).any():
+            return starts, bounds
+        order = np.lexsort((np.arange(len(starts)), base, bounds))
+        where = np.empty_like(order)
+        where[order] = np.arange(order.size)
+        moved = [starts[i] for i in order]
+        moved = [(a, x0, None if c is None else int(where[c])) for a, x0, c in moved]
+        return moved, bounds[order]
+
+    def _run_starts(self, problem, run, starts, bounds, left, budget) -> tuple:
         """Polish from each start within the budget: the best accepted ``(x, fun, polish,
         index)`` or None, the first polish, the reasons of the rejections, and ``(nfev, nit,
-        evaluated, last value, starts polished)`` spent."""
+        evaluated, last value, starts polished, starts pruned)`` spent."""
         lower, upper = check_problem(problem)
         best, first, reasons, last = None, None, [], run.last_fun
-        nfev, nit, evaluated, certified, skipped = 0, 0, 0, set(), 0
+        nfev, nit, evaluated, certified, skipped, pruned = 0, 0, 0, set(), 0, 0
+        covers = {c: k for k, (_, _, c) in enumerate(starts) if c is not None}
         for k, (_, x0, cover) in enumerate(starts):
-            if cover is not None and cover in certified:
+            if (cover is not None and cover in certified) or covers.get(k) in certified:
                 skipped += 1
                 continue  # its kind is polished already (GlobalStarts)
+            if not bounds[k] < min(run.fun, np.inf if best is None else best[1]):
+                skipped, pruned = skipped + 1, pruned + 1
+                continue  # it cannot win (StartBounds)
             room = None if left is None else left - nfev - evaluated - 1  # 1: the point
             if room is not None and room < 1:
                 reasons.append(f"no evaluations left of the budget of {budget}")
@@ -350,7 +399,7 @@ class Polished:
                 reasons.append(f"polished value {fun:.6g} not better than {run.fun:.6g}")
             elif best is None or fun < best[1]:
                 best = (x, fun, pol, k)
-        return best, first, reasons, (nfev, nit, evaluated, last, len(starts) - skipped)
+        return best, first, reasons, (nfev, nit, evaluated, last, len(starts) - skipped, pruned)
 
     def _refine(self, problem: Any, best: tuple, room: int | None) -> tuple[tuple, tuple]:
         """The best accepted ``(x, fun, polish, index)`` refined (:class:`Refinable`), with

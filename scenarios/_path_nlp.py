@@ -95,8 +95,6 @@ from ._scenario import MAX_SPLINES
 
 __all__ = ["IpoptSettings", "PathNLP", "path_nlp"]
 
-_PREPARED = (32, 48)  # the capacities path_nlp builds (what paper, cluttered use)
-
 
 @dataclass(frozen=True)
 class IpoptSettings:
@@ -186,6 +184,11 @@ class IpoptSettings:
         ``"adaptive"`` (split to 20 splines where a clearance constraint is active over a
         long arc). The result's ``x`` is then a point of that finer problem and its
         ``extra["polish_segments"]`` says how many splines it has.
+    prune : bool, default True
+        Polish the starts shortest route class first and skip a start whose class's
+        shortest path (the graph's, exact) is not shorter than the best certified path so
+        far: it cannot win (:class:`planners.StartBounds`). Off: every start is polished,
+        in the order given (``tests/benchmarks/bench_scenes.py`` compares the two).
     """
 
     method: ClassVar[str] = "ipopt"
@@ -197,6 +200,7 @@ class IpoptSettings:
         "routes": 1,
         "graph_routes": 0,
         "segments": 5,
+        "prune": True,
     }
 
     max_iter: int = 200
@@ -213,6 +217,7 @@ class IpoptSettings:
     reach: float = 0.2
     graph_routes: int = 0
     segments: int | str = 5
+    prune: bool = True
 
     def __post_init__(self) -> None:
         n = "ipopt"
@@ -236,6 +241,7 @@ class IpoptSettings:
         for key, value in (ints | floats).items():
             object.__setattr__(self, key, value)
         object.__setattr__(self, "keep_inside", boolean(self.keep_inside, n, "keep_inside"))
+        object.__setattr__(self, "prune", boolean(self.prune, n, "prune"))
         object.__setattr__(self, "ipopt_options", ipopt_options(self.ipopt_options))
         object.__setattr__(self, "segments", segments_setting(self.segments, n))
 
@@ -343,14 +349,12 @@ def path_nlp(problem: Any, settings: IpoptSettings | None = None) -> PathNLP:
     Made on first use for a scenario geometry and settings, then reused (an LRU cache of
     32). The fields ``IpoptSettings.NLP_FREE`` (``margin``, ``rounds``, ``routes``,
     ``graph_routes``) only enter the bounds and the loops, so they share one
-    (``PathNLP.settings`` holds them as 0, 0, 1, 0). The solvers of the shapes a
-    polish usually needs are built here; others when first needed.
+    (``PathNLP.settings`` holds them as 0, 0, 1, 0). The solvers of a shape are built
+    when a solve first needs it (0.08-0.2 s each; a polish usually needs one or two), and
+    the build is reported apart (``polish_build_s``).
     """
     settings = dataclasses.replace(settings or IpoptSettings(), **IpoptSettings.NLP_FREE)
-    nlp = _scene(_fingerprint(problem), settings)
-    for capacity in _PREPARED:
-        nlp.shape(capacity)
-    return nlp
+    return _scene(_fingerprint(problem), settings)
 
 
 @functools.lru_cache(maxsize=32)
@@ -375,5 +379,5 @@ def _shape_settings(settings: IpoptSettings) -> IpoptSettings:
     """The settings with only the fields that enter the solvers left as given."""
     return dataclasses.replace(
         settings, margin=0.0, rounds=0, routes=1, graph_routes=0, capacity=1, samples_per_segment=1,
-        keep_inside=True, reach=0.0,
+        keep_inside=True, reach=0.0, prune=True,
     )  # fmt: skip

@@ -45,7 +45,9 @@ distinct route classes among the base solver's best and its population; and the 
 capability (:class:`planners.GlobalStarts`): the visibility graph's ``graph_routes`` shortest
 routes of classes the base's starts do not cover, fitted to splines, join them, so a swarm's
 route is never the only one polished. The same routes (:meth:`SplinePathProblem.route_starts`)
-are the ``graph`` solver's answer.
+are the ``graph`` solver's answer. The bounds capability (:class:`planners.StartBounds`):
+no path of a route class is shorter than the class's exact shortest path (the graph's), so
+the polish tries its starts shortest class first and skips those that cannot win.
 """
 
 from __future__ import annotations
@@ -331,6 +333,27 @@ class SplinePathProblem:
             for i, r in enumerate(routes, start=1)
         ]
         return starts, info
+
+    def start_bounds(self, settings: IpoptSettings, X: np.ndarray) -> np.ndarray:
+        """Lower bounds ``(m,)`` on the length a certified polish from each start in ``X``
+        can reach (:class:`planners.StartBounds`): the exact shortest length of the start's
+        route class, from the graph's :data:`ROUTE_CLASSES` shortest classes (cached per
+        problem); a class not among them gets the longest of theirs (the search lists
+        classes shortest first, so every other class is at least as long).
+
+        The bound holds for a polish that stays in its start's class, which IPOPT's steps
+        (a deformation of the path, away from every disk's centre) do: on the scenes of
+        ``tests/benchmarks/bench_scenes.py`` every certified polish ended in its start's
+        class. ``-inf`` for every start when ``settings.prune`` is off, when the polish may
+        leave the map (``keep_inside`` off: the graph's routes keep to it) or when no route
+        exists.
+        """
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        routes = problem_routes(self, ROUTE_CLASSES)
+        if not routes or not settings.prune or not settings.keep_inside:
+            return np.full(X.shape[0], -np.inf)
+        length = {r.signature: r.length for r in routes}
+        return np.array([length.get(c, routes[-1].length) for c in spline_route(self, X)])
 
     def split(self, x: np.ndarray, k: int = 2) -> tuple[SplinePathProblem, np.ndarray]:
         """The same curve as a path of ``k`` times the splines: the problem with

@@ -35,21 +35,28 @@ import argparse
 import statistics
 import time
 
+import numpy as np
+
 from planners import make_solver
-from scenarios import SCENARIO, IpoptSettings, SplinePathProblem, load_scenario, path_nlp
+from scenarios import SCENARIO, IpoptSettings, SplinePathProblem, load_scenario
 from scenarios._generate import GENERATED, hard_scenes
+from scenarios._nlp_shape import build_seconds
 
 SHIPPED = ("paper", "single-disk", "corridor", "cluttered")
 PLANNERS = {
     "vpso+ipopt": ("vpso+ipopt", {}),
+    "vpso+ipopt-all": ("vpso+ipopt", {"prune": False}),
+    "vpso+ipopt-adapt": ("vpso+ipopt", {"segments": "adaptive"}),
     "graph+ipopt": ("graph+ipopt", {}),
+    "graph+ipopt-adapt": ("graph+ipopt", {"segments": "adaptive"}),
     "vpso-routes+ipopt": ("vpso+ipopt", {"init_routes": 0.25}),
     "vpso-routes": ("vpso", {"iterations": 100, "init_routes": 0.25}),
     "vpso": ("vpso", {"iterations": 100}),
     "bitstar-0.1s": ("ompl-bitstar", {"time_limit": 0.1}),
+    "bitstar-0.3s-cpu": ("ompl-bitstar", {"time_limit": 0.3, "clock": "cpu"}),
     "bitstar-1s": ("ompl-bitstar", {"time_limit": 1.0}),
 }
-POLISHED = ("vpso+ipopt", "graph+ipopt", "vpso-routes+ipopt")
+POLISHED = tuple(k for k, (name, _) in PLANNERS.items() if name.endswith("+ipopt"))
 
 
 def problems(n: int) -> list[SplinePathProblem]:
@@ -90,6 +97,29 @@ def show(label: str, s: dict, base: dict) -> str:
     )
 
 
+def classes_kept(scenes: list[SplinePathProblem], seeds: int) -> None:
+    """Whether a certified polish ends in its start's route class (what the pruning bound,
+    ``start_bounds``, assumes): from the graph's 4 routes and VPSO's best (``seeds`` seeds)
+    of every scene, and whether its length is at least the start's bound."""
+    settings = IpoptSettings()
+    kept = certified = below = 0
+    for p in scenes:
+        X = list(p.route_starts(4))
+        X += [make_solver("vpso", iterations=100).solve(p, rng=s).x for s in range(seeds)]
+        bounds = p.start_bounds(settings, np.stack(X))
+        for x0, bound in zip(X, bounds, strict=True):
+            pol = p.polish(x0, settings)
+            if pol.success:
+                certified += 1
+                kept += p.route(pol.x) == p.route(x0)
+                below += p.metrics(pol.x)["length"] < bound
+    print(
+        f"polish keeps its start's class: {kept} of {certified} certified polishes "
+        f"({len(scenes)} scenes, 4 graph routes and {seeds} VPSO results each); "
+        f"shorter than the start's bound: {below}"
+    )
+
+
 def cluttered(runs: int) -> None:
     """VPSO's feasible share on cluttered: plain and hybrid, paper and feasible-first."""
     for fitness in ("paper", "feasible-first"):
@@ -108,15 +138,21 @@ def main() -> None:
     ap.add_argument("--scenes", type=int, default=24)
     ap.add_argument("--planners", nargs="+", default=list(PLANNERS), choices=list(PLANNERS))
     ap.add_argument("--no-cluttered", action="store_true", help="skip the 20-seed cluttered part")
+    ap.add_argument("--no-classes", action="store_true", help="skip the class-kept check")
     args = ap.parse_args()
     if not args.no_cluttered:
         cluttered(20)
     scenes = problems(args.scenes)
     solvers = {k: make_solver(n, **kw) for k, (n, kw) in PLANNERS.items() if k in args.planners}
     t_build = time.process_time()
-    for p in scenes:
-        path_nlp(p, IpoptSettings())  # the one-off builds, outside the timing
-    print(f"NLP builds: {time.process_time() - t_build:.2f} CPU-s for {len(scenes)} scenes")
+    for p in scenes:  # the one-off builds (NLP shapes, route graphs), outside the timing
+        for label in ("graph+ipopt", "vpso+ipopt-adapt"):
+            if label in solvers:
+                solvers[label].solve(p, rng=10_000)
+    print(
+        f"warm-up (NLP shapes, graphs): {time.process_time() - t_build:.2f} CPU-s for "
+        f"{len(scenes)} scenes; NLP shapes built in {build_seconds():.2f} s"
+    )
     rows: dict[str, list[dict]] = {k: [] for k in solvers}
     for p in scenes:
         for label, solver in solvers.items():
@@ -132,6 +168,13 @@ def main() -> None:
     print(f"\n{len(scenes)} scenes x {args.seeds} seeds; ratios to bitstar-0.1s in this run")
     for label, s in sums.items():
         print(show(label, s, base))
+    print("\ngap against CPU (medians; + beats bitstar-0.1s on gap, = at no more CPU):")
+    for label, s in sorted(sums.items(), key=lambda kv: kv[1]["cpu"]):
+        wins = "+" if s["median"] < base["median"] else " "
+        wins += "=" if s["cpu"] <= base["cpu"] else " "
+        print(f"  {wins} {label:17s} {s['cpu']:7.3f} CPU-s  {s['median']:.3f}%")
+    if not args.no_classes:
+        classes_kept(scenes, 2)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ import pytest
 
 from planners import GlobalStarts, OptimizeResult, Polished, make_solver, solver_parameters
 from scenarios import IpoptSettings, SplinePathProblem, load_scenario
-from scenarios._route_graph import optimal_routes
+from scenarios._route_graph import optimal_routes, problem_routes
 
 #: Seeds where VPSO (100 iterations) ends outside the optimal route class (measured).
 STUCK = {"paper": 1, "cluttered": 2}
@@ -27,8 +27,8 @@ def case(request):
 
 def test_the_registered_default_polishes_the_graphs_shortest_route():
     params = {p.name: p.default for p in solver_parameters("vpso+ipopt")}
-    assert params["graph_routes"] == 1 and params["iterations"] == 100
-    assert {p.name: p.default for p in solver_parameters("pso+ipopt")}["graph_routes"] == 1
+    assert params["graph_routes"] == 4 and params["iterations"] == 100
+    assert {p.name: p.default for p in solver_parameters("pso+ipopt")}["graph_routes"] == 4
     assert IpoptSettings().graph_routes == 0  # the method's own default: the plain polish
     assert make_solver("graph+ipopt").settings.graph_routes == 0
     assert make_solver("ompl-bitstar+ipopt").settings.graph_routes == 0
@@ -60,7 +60,8 @@ def test_evaluations_are_counted_as_for_the_plain_polish(case):
         spent = base.nfev + e["polish_nfev"]
         assert spent < run.nfev <= spent + e["polish_starts"]
         assert run.history_nfev[-1] == run.nfev
-    assert full.extra["polish_starts"] > plain.extra["polish_starts"]  # the graph's joined
+    # The graph's 4 routes joined; all but the one polished were pruned or covered.
+    assert full.extra["polish_starts"] == 1 and full.extra["polish_pruned"] >= 3
 
 
 def test_setting_zero_is_the_plain_polish_bit_for_bit():
@@ -113,3 +114,48 @@ def test_a_base_without_population_polishes_its_own_path_only():
     run = Polished(Base(), IpoptSettings(graph_routes=2)).solve(problem, rng=0)
     assert run.extra["polish_starts"] == 1 and run.extra["polish_start"] == "swarm"
     assert problem.route(run.x) == problem.route(x)
+
+
+@pytest.mark.parametrize("name", ["paper", "cluttered"])
+def test_every_certified_polish_is_at_least_its_start_bound(name):
+    """The bound of a start is its class's exact shortest length (the graph's): no
+    certified polish from it is shorter, and it stays in that class."""
+    problem = SplinePathProblem(load_scenario(name))
+    settings = IpoptSettings()
+    X = problem.route_starts(4)
+    bounds = problem.start_bounds(settings, X)
+    lengths = [r.length for r in problem_routes(problem, 4)]
+    np.testing.assert_allclose(bounds, lengths, rtol=0, atol=0)
+    assert np.all(np.diff(bounds) > 0)
+    for x0, bound in zip(X, bounds, strict=True):
+        pol = problem.polish(x0, settings)
+        assert pol.success
+        m = problem.metrics(pol.x)
+        assert bound < m["length"] < bound * 1.005
+        assert problem.route(pol.x) == problem.route(x0)
+    off = problem.start_bounds(IpoptSettings(prune=False), X)
+    assert np.all(off == -np.inf)
+
+
+@pytest.mark.parametrize("name", ["paper", "cluttered"])
+def test_pruning_skips_only_starts_that_cannot_win(name):
+    """graph+ipopt: the shortest class first; the others' bounds are above its certified
+    length, so they are skipped, and the result is the one of polishing every start."""
+    problem = SplinePathProblem(load_scenario(name))
+    pruned = make_solver("graph+ipopt").solve(problem, rng=0)
+    every = make_solver("graph+ipopt", prune=False).solve(problem, rng=0)
+    assert pruned.extra["polish_starts"] == 1 and pruned.extra["polish_pruned"] == 3
+    assert every.extra["polish_starts"] == 4 and every.extra["polish_pruned"] == 0
+    np.testing.assert_array_equal(pruned.x, every.x)  # same start, same solves: bit for bit
+    assert pruned.fun == every.fun and pruned.nfev < every.nfev
+
+
+def test_of_one_class_the_graphs_start_goes_first():
+    """vpso+ipopt, a seed whose swarm ends in the optimal class: the graph's route of that
+    class is polished first (nearer the class's shortest path) and the swarm's start of
+    the same class is then not polished again."""
+    problem = SplinePathProblem(load_scenario("cluttered"))
+    run = make_solver("vpso+ipopt").solve(problem, rng=1)
+    assert run.extra["swarm_route_optimal"] is True
+    assert run.extra["polish_start"] == "graph route 1" and run.extra["polish_starts"] == 1
+    assert run.extra["polish_pruned"] == 4  # the swarm's other class and 3 graph routes
