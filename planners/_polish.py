@@ -99,7 +99,9 @@ class Polish:
         ``polish_``).
     problem : object, optional
         The problem ``x`` is a point of when it is not the one polished (a refinement in a
-        finer representation, :class:`Refinable`); None: the problem polished.
+        finer representation, :class:`Refinable`, or a polish that had to move to one to
+        succeed); None: the problem polished. :class:`Polished` then takes the value, the
+        bounds and any refinement from that problem.
     """
 
     x: np.ndarray
@@ -391,9 +393,11 @@ class Polished:
                 continue
             certified.add(k)
             x = np.asarray(pol.x, dtype=float)
-            fun = last = float(problem.evaluate(x[None, :])[0])
+            owner = problem if pol.problem is None else pol.problem  # a finer one: its value
+            fun = last = float(owner.evaluate(x[None, :])[0])
             evaluated += 1
-            if not np.all((x >= lower) & (x <= upper)):
+            lo, hi = (lower, upper) if owner is problem else check_problem(owner)
+            if not np.all((x >= lo) & (x <= hi)):
                 reasons.append("polished point outside the bounds")
             elif not fun < run.fun:  # scipy's rule: strictly better (module docstring)
                 reasons.append(f"polished value {fun:.6g} not better than {run.fun:.6g}")
@@ -408,7 +412,8 @@ class Polished:
         own: the problem seen is the coarse one) is not above the point's; a refinement over
         ``room`` evaluations is dropped."""
         x, fun, pol, k = best
-        ref = problem.refine(x, _capped(self.settings, None if room is None else room - 1))
+        owner = problem if pol.problem is None else pol.problem  # the polish's own problem
+        ref = owner.refine(x, _capped(self.settings, None if room is None else room - 1))
         if ref is None:
             return best, (0, 0)
         spent = int(ref.nfev) + (ref.problem is not None)

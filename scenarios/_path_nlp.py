@@ -184,6 +184,14 @@ class IpoptSettings:
         ``"adaptive"`` (split to 20 splines where a clearance constraint is active over a
         long arc). The result's ``x`` is then a point of that finer problem and its
         ``extra["polish_segments"]`` says how many splines it has.
+    retry_finer : int, default 2
+        A polish that fails (IPOPT fails, or the path is not certified) is tried once more
+        on ``retry_finer`` times the splines, from the shortest path of the start's route
+        class (the graph's, fitted) when the graph lists that class, else from the start's
+        own curve split: a narrow gap that no path of ``S`` cubic segments passes at
+        ``d_safe`` (IPOPT then ends a hair inside a disk, or finds the problem infeasible)
+        is passed by a finer one. The result's ``x`` is then a point of that finer problem
+        (``extra["polish_segments"]``). 1: no retry.
     prune : bool, default True
         Polish the starts shortest route class first and skip a start whose class's
         shortest path (the graph's, exact) is not shorter than the best certified path so
@@ -201,6 +209,7 @@ class IpoptSettings:
         "graph_routes": 0,
         "segments": 5,
         "prune": True,
+        "retry_finer": 1,
     }
 
     max_iter: int = 200
@@ -218,6 +227,7 @@ class IpoptSettings:
     graph_routes: int = 0
     segments: int | str = 5
     prune: bool = True
+    retry_finer: int = 2
 
     def __post_init__(self) -> None:
         n = "ipopt"
@@ -231,6 +241,9 @@ class IpoptSettings:
             "capacity": integer(self.capacity, n, "capacity", minimum=1, maximum=10_000),
             "routes": integer(self.routes, n, "routes", minimum=1, maximum=64),
             "graph_routes": integer(self.graph_routes, n, "graph_routes", minimum=0, maximum=64),
+            "retry_finer": integer(
+                self.retry_finer, n, "retry_finer", minimum=1, maximum=MAX_SPLINES
+            ),
         }
         floats = {
             "margin": real(self.margin, n, "margin", minimum=0.0),
@@ -379,5 +392,5 @@ def _shape_settings(settings: IpoptSettings) -> IpoptSettings:
     """The settings with only the fields that enter the solvers left as given."""
     return dataclasses.replace(
         settings, margin=0.0, rounds=0, routes=1, graph_routes=0, capacity=1, samples_per_segment=1,
-        keep_inside=True, reach=0.0, prune=True,
+        keep_inside=True, reach=0.0, prune=True, retry_finer=1,
     )  # fmt: skip

@@ -246,7 +246,31 @@ class SplinePathProblem:
         if getattr(settings, "method", None) != "ipopt":
             method = getattr(settings, "method", type(settings).__name__)
             raise InputError(f"{self.name}: no polish method {method!r} (only 'ipopt')")
-        return polish_path(self, x0, settings)
+        pol = polish_path(self, x0, settings)
+        k = settings.retry_finer
+        if pol.success or k <= 1 or k * self.n_splines > MAX_SPLINES:
+            return pol
+        return self._retry_finer(pol, np.asarray(x0, dtype=float), settings, k)
+
+    def _retry_finer(self, failed: Polish, x0: np.ndarray, settings: IpoptSettings, k: int):
+        """The failed polish from ``x0`` tried again on ``k`` times the splines
+        (``IpoptSettings.retry_finer``): from the graph's shortest path of ``x0``'s class,
+        fitted, or ``x0``'s curve split when the graph does not list that class."""
+        fine = self.for_path(np.zeros(4 * k * self.n_splines))
+        route = {r.signature: r for r in problem_routes(self, ROUTE_CLASSES)}.get(self.route(x0))
+        if route is not None:
+            start, origin = fit_spline(fine, route.points), "its class's shortest path"
+        else:
+            start, origin = np.clip(self.split(x0, k)[1], fine.lower, fine.upper), "its curve"
+        again = polish_path(fine, start, settings)
+        nfev, nit = failed.nfev + again.nfev, failed.nit + again.nit
+        message = f"{failed.message}; on {fine.n_splines} splines from {origin}: {again.message}"
+        extra = again.extra | {"build_s": failed.extra["build_s"] + again.extra["build_s"]}
+        extra |= {"rounds": failed.extra["rounds"] + again.extra["rounds"]}
+        if not again.success:
+            return replace(failed, nfev=nfev, nit=nit, message=message, extra=extra)
+        extra["segments"] = fine.n_splines
+        return Polish(again.x, True, nfev, nit, message, extra, problem=fine)
 
     def refine(self, x: np.ndarray, settings: IpoptSettings | None = None) -> Polish | None:
         """The certified path ``x`` refined on more splines (:class:`planners.Refinable`,

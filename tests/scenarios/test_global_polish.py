@@ -20,8 +20,10 @@ def case(request):
     name = request.param
     problem = SplinePathProblem(load_scenario(name))
     seed = STUCK[name]
-    plain = make_solver("vpso+ipopt", graph_routes=0).solve(problem, rng=seed)
-    full = make_solver("vpso+ipopt").solve(problem, rng=seed)
+    # retry_finer=1: the swarm's own starts as they are (a retry on 10 splines would start
+    # from the graph's shortest path of the class, test_a_polish_that_fails_is_retried...).
+    plain = make_solver("vpso+ipopt", graph_routes=0, retry_finer=1).solve(problem, rng=seed)
+    full = make_solver("vpso+ipopt", retry_finer=1).solve(problem, rng=seed)
     return problem, seed, plain, full
 
 
@@ -76,8 +78,8 @@ def test_a_class_the_swarm_covers_is_polished_again_only_when_its_polish_failed(
     """``cluttered`` seed 0: the swarm is in the optimal class but IPOPT cannot certify its
     start; the graph's route of that class is then polished and wins."""
     problem = SplinePathProblem(load_scenario("cluttered"))
-    plain = make_solver("vpso+ipopt", graph_routes=0).solve(problem, rng=0)
-    full = make_solver("vpso+ipopt").solve(problem, rng=0)
+    plain = make_solver("vpso+ipopt", graph_routes=0, retry_finer=1).solve(problem, rng=0)
+    full = make_solver("vpso+ipopt", retry_finer=1).solve(problem, rng=0)
     assert not problem.metrics(plain.x)["feasible"] and plain.extra["polish_start"] is None
     assert full.extra["swarm_route_optimal"] is True
     assert problem.metrics(full.x)["feasible"] and full.extra["polish_start"] == "graph route 1"
@@ -159,3 +161,30 @@ def test_of_one_class_the_graphs_start_goes_first():
     assert run.extra["swarm_route_optimal"] is True
     assert run.extra["polish_start"] == "graph route 1" and run.extra["polish_starts"] == 1
     assert run.extra["polish_pruned"] == 4  # the swarm's other class and 3 graph routes
+
+
+def _hard(name: str) -> SplinePathProblem:
+    from scenarios._generate import GENERATED
+
+    return GENERATED.build(GENERATED.parse({"generated": name}, "test", None))
+
+
+def test_a_polish_that_fails_is_retried_on_more_splines():
+    """``hard-17``: the optimum's class passes a gap no 5-spline path clears at d_safe
+    (IPOPT ends 0.002 inside a disk); on 10 splines from the class's shortest path the
+    polish certifies, 0.17% above L*, where without the retry the best is the second
+    class, 1.15% above."""
+    problem = _hard("hard-17")
+    start = problem.route_starts(1)[0]
+    once = problem.polish(start, IpoptSettings(retry_finer=1))
+    assert not once.success and once.problem is None
+    pol = problem.polish(start, IpoptSettings())
+    assert pol.success and pol.problem.n_splines == 10 and pol.extra["segments"] == 10
+    assert pol.nfev > once.nfev and "on 10 splines from its class's shortest path" in pol.message
+    m = pol.problem.metrics(pol.x)
+    assert m["feasible"] and 0.0 < m["optimality_gap"] < 0.003
+    run = make_solver("graph+ipopt").solve(problem, rng=0)
+    assert run.x.shape == (40,) and run.extra["polish_segments"] == 10
+    np.testing.assert_allclose(run.fun, m["length"], rtol=1e-12)
+    plain = make_solver("graph+ipopt", retry_finer=1).solve(problem, rng=0)
+    assert plain.x.shape == (20,) and problem.metrics(plain.x)["optimality_gap"] > 0.01
