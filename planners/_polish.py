@@ -40,12 +40,10 @@ spend: the polish is skipped when fewer than 2 evaluations are left, is handed i
 capped to what is left (:func:`_capped`), and one that spent more anyway is rejected, so a
 study never stores more than its budget (the harness cuts a run at it).
 
-Bounds prune the starts (:class:`StartBounds`): a problem that can bound from below what a
-polish from a start can reach (a path: the exact shortest length of the start's route class)
-has its starts polished in order of their bounds, and a start whose bound is not below the
-best value accepted so far (or the base's value) is skipped: it cannot win. The result's
-``polish_pruned`` counts them. A multi-start polish whose first start is its best then costs
-one polish, not one per start.
+Bounds prune the starts (:class:`StartBounds`): a problem that bounds from below what a
+polish from a start can reach (a path: its route class's exact shortest length) has its starts
+polished best bound first, and one whose bound is not below the best value accepted so far
+(or the base's) is skipped, counted in ``polish_pruned``: it cannot win.
 
 Refinement is a capability too (:class:`Refinable`): a problem that can represent a point
 more finely (a path: more splines) refines the best accepted point when the settings ask for
@@ -147,9 +145,8 @@ class StartBounds(Protocol):
     :class:`Polished` uses to polish its starts best bound first and to skip those that
     cannot win.
 
-    ``start_bounds(settings, X)`` returns ``(m,)`` lower bounds for the starts ``X`` ``(m,
-    dim)``: on the value (``problem.evaluate``) of any point the polish with ``settings``
-    accepts from that start; ``-inf`` where nothing is known.
+    ``start_bounds(settings, X)`` returns ``(m,)`` lower bounds, for the starts ``X`` ``(m,
+    dim)``, on the value of any point the polish accepts from each; ``-inf``: unknown.
     """
 
     def start_bounds(self, settings: Any, X: np.ndarray) -> np.ndarray: ...
@@ -344,11 +341,9 @@ class Polished:
         )  # fmt: skip
 
     def _ordered(self, problem: Any, starts: list) -> tuple[list, np.ndarray]:
-        """The starts best bound first, with their bounds (:class:`StartBounds`; ``-inf``
-        and the order unchanged on another problem), ``cover`` indices following the new
-        order. Of equal bounds a start the problem named (:class:`GlobalStarts`: for a
-        path, its class's shortest path fitted) goes before the base's (where the base
-        stopped): nearer its kind's best, it converges sooner."""
+        """The starts best bound first, and their bounds (:class:`StartBounds`, else
+        ``-inf`` and the order kept), ``cover`` following. Of equal bounds the problem's own
+        start (a class's shortest path) goes before the base's: it converges sooner."""
         if not isinstance(problem, StartBounds) or len(starts) < 2:
             return starts, np.full(len(starts), -np.inf)
         X = np.stack([np.asarray(x0, dtype=float) for _, x0, _ in starts])

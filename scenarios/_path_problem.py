@@ -66,7 +66,8 @@ from ._optimum import scenario_optimum
 from ._path_nlp import IpoptSettings
 from ._path_polish import polish_path
 from ._path_refine import refine_certified
-from ._route_graph import fit_spline, k_shortest_routes, optimal_routes, problem_routes
+from ._path_starts import graph_starts, retry_finer, start_bounds
+from ._route_graph import fit_spline, k_shortest_routes, problem_routes
 from ._routes import spline_route
 from ._scenario import FEASIBILITY_TOL, MAX_SPLINES, Scenario
 from ._spline import _outside_depth, map_clearance
@@ -250,27 +251,7 @@ class SplinePathProblem:
         k = settings.retry_finer
         if pol.success or k <= 1 or k * self.n_splines > MAX_SPLINES:
             return pol
-        return self._retry_finer(pol, np.asarray(x0, dtype=float), settings, k)
-
-    def _retry_finer(self, failed: Polish, x0: np.ndarray, settings: IpoptSettings, k: int):
-        """The failed polish from ``x0`` tried again on ``k`` times the splines
-        (``IpoptSettings.retry_finer``): from the graph's shortest path of ``x0``'s class,
-        fitted, or ``x0``'s curve split when the graph does not list that class."""
-        fine = self.for_path(np.zeros(4 * k * self.n_splines))
-        route = {r.signature: r for r in problem_routes(self, ROUTE_CLASSES)}.get(self.route(x0))
-        if route is not None:
-            start, origin = fit_spline(fine, route.points), "its class's shortest path"
-        else:
-            start, origin = np.clip(self.split(x0, k)[1], fine.lower, fine.upper), "its curve"
-        again = polish_path(fine, start, settings)
-        nfev, nit = failed.nfev + again.nfev, failed.nit + again.nit
-        message = f"{failed.message}; on {fine.n_splines} splines from {origin}: {again.message}"
-        extra = again.extra | {"build_s": failed.extra["build_s"] + again.extra["build_s"]}
-        extra |= {"rounds": failed.extra["rounds"] + again.extra["rounds"]}
-        if not again.success:
-            return replace(failed, nfev=nfev, nit=nit, message=message, extra=extra)
-        extra["segments"] = fine.n_splines
-        return Polish(again.x, True, nfev, nit, message, extra, problem=fine)
+        return retry_finer(self, pol, np.asarray(x0, dtype=float), settings, k, ROUTE_CLASSES)
 
     def refine(self, x: np.ndarray, settings: IpoptSettings | None = None) -> Polish | None:
         """The certified path ``x`` refined on more splines (:class:`planners.Refinable`,
@@ -335,49 +316,16 @@ class SplinePathProblem:
     def global_starts(
         self, settings: IpoptSettings, chosen: np.ndarray
     ) -> tuple[list[tuple[str, np.ndarray, int | None]], dict[str, Any]]:
-        """Starts of the polish beyond the base's ``chosen`` ones (``(m, dim)``, its best
-        first), and figures about the base (:class:`planners.GlobalStarts`).
-
-        The starts are splines fitted to the visibility graph's ``settings.graph_routes``
-        shortest routes of distinct classes, labelled ``"graph route i"`` (``i``: the rank,
-        1 the shortest), each with the index of the start in ``chosen`` of the same class
-        (None: a class no start covers); such a start is polished only when that one's
-        polish failed (a class is not polished twice). The figures: ``swarm_route_optimal``,
-        whether the base's best is in an optimal route class
-        (:func:`scenarios._route_graph.optimal_routes`).
-        """
-        covered = spline_route(self, np.asarray(chosen, dtype=float))
-        info = {"swarm_route_optimal": bool(covered[0] in optimal_routes(self))}
-        g = int(settings.graph_routes)
-        if g <= 0:
-            return [], info
-        routes = problem_routes(self, max(g, 4))[:g]  # 4: the routes optimal_routes looks at
-        starts = [
-            (f"graph route {i}", fit_spline(self, r.points), _index(covered, r.signature))
-            for i, r in enumerate(routes, start=1)
-        ]
-        return starts, info
+        """Starts of the polish beyond the base's ``chosen`` ones: the graph's
+        ``settings.graph_routes`` shortest routes, fitted, and figures about the base
+        (:class:`planners.GlobalStarts`; :func:`scenarios._path_starts.graph_starts`)."""
+        return graph_starts(self, settings, chosen)
 
     def start_bounds(self, settings: IpoptSettings, X: np.ndarray) -> np.ndarray:
         """Lower bounds ``(m,)`` on the length a certified polish from each start in ``X``
-        can reach (:class:`planners.StartBounds`): the exact shortest length of the start's
-        route class, from the graph's :data:`ROUTE_CLASSES` shortest classes (cached per
-        problem); a class not among them gets the longest of theirs (the search lists
-        classes shortest first, so every other class is at least as long).
-
-        The bound holds for a polish that stays in its start's class, which IPOPT's steps
-        (a deformation of the path, away from every disk's centre) do: on the scenes of
-        ``tests/benchmarks/bench_scenes.py`` every certified polish ended in its start's
-        class. ``-inf`` for every start when ``settings.prune`` is off, when the polish may
-        leave the map (``keep_inside`` off: the graph's routes keep to it) or when no route
-        exists.
-        """
-        X = np.atleast_2d(np.asarray(X, dtype=float))
-        routes = problem_routes(self, ROUTE_CLASSES)
-        if not routes or not settings.prune or not settings.keep_inside:
-            return np.full(X.shape[0], -np.inf)
-        length = {r.signature: r.length for r in routes}
-        return np.array([length.get(c, routes[-1].length) for c in spline_route(self, X)])
+        can reach, its class's shortest length (:class:`planners.StartBounds`;
+        :func:`scenarios._path_starts.start_bounds`)."""
+        return start_bounds(self, settings, X, ROUTE_CLASSES)
 
     def split(self, x: np.ndarray, k: int = 2) -> tuple[SplinePathProblem, np.ndarray]:
         """The same curve as a path of ``k`` times the splines: the problem with
@@ -466,8 +414,3 @@ class SplinePathProblem:
 
 #: :meth:`SplinePathProblem.for_path`'s problems: (id, splines) -> (problem, finer problem).
 _FINER: dict[tuple[int, int], tuple[Any, Any]] = {}
-
-
-def _index(items: list[str], item: str) -> int | None:
-    """The first index of ``item`` in ``items``, None when absent."""
-    return items.index(item) if item in items else None

@@ -41,6 +41,7 @@ particles = 10
 iterations = 5
 routes = 1
 graph_routes = 0  # one start: run 0's IPOPT solves are its polish_rounds
+retry_finer = 1  # and no retry on more splines
 ipopt_options = {print_level = 5}
 """
 

@@ -61,7 +61,12 @@ def measure(name: str) -> dict:
     from scenarios import SplinePathProblem, load_scenario, path_nlp, polish_path
 
     problem = SplinePathProblem(load_scenario(name))
+    try:  # NLP shapes are built when a polish first needs them (since the pruned polish)
+        from scenarios._nlp_shape import build_seconds, nlp_shape
+    except ImportError:  # an older revision (--reference): path_nlp built them
+        build_seconds, nlp_shape = None, None
     _, build_cpu, build_wall = _clock(lambda: path_nlp(problem))
+    paid, shapes = (build_seconds(), nlp_shape.cache_info().currsize) if nlp_shape else (0, 0)
     out = {"build_cpu": build_cpu, "build_wall": build_wall, "plans": {}, "starts": []}
     planners = {"graph+ipopt": make_solver("graph+ipopt"), "vpso+ipopt": make_solver("vpso+ipopt")}
     planners["bitstar-0.1s"] = make_solver("ompl-bitstar", time_limit=0.1)
@@ -83,6 +88,10 @@ def measure(name: str) -> dict:
                 "length": m["length"], "gap": m["optimality_gap"], "feasible": m["feasible"],
             })  # fmt: skip
         out["plans"][label] = rows
+    if nlp_shape is not None:  # the shapes the plans built (wall seconds, as built)
+        out["build_wall"] += build_seconds() - paid
+        out["build_cpu"] = out["build_wall"]
+        out["shapes"] = nlp_shape.cache_info().currsize - shapes
     starts = list(make_solver("graph", k=4).solve(problem, rng=0).population)
     starts += [make_solver("vpso", iterations=100).solve(problem, rng=s).x for s in SEEDS]
     for x0 in starts:
@@ -123,8 +132,11 @@ def report(name: str, new: dict, old: dict | None) -> None:
     bit = new["plans"]["bitstar-0.1s"]
     bit_cpu, bit_wall = _med(bit, "cpu"), _med(bit, "wall")
     print(f"\n== {name}: BIT* 0.1 s per plan: CPU {bit_cpu:.3f} s, wall {bit_wall:.3f} s")
+    shapes = (
+        f" for {new['shapes']} NLP shape(s), built when first needed" if "shapes" in new else ""
+    )
     print(
-        f"NLP build (path_nlp): CPU {new['build_cpu']:.3f} s, wall {new['build_wall']:.3f} s"
+        f"NLP build: wall {new['build_wall']:.3f} s{shapes}"
         + (f"  (before: CPU {old['build_cpu']:.3f} s)" if old else "")
     )
     head = f"{'planner':14}{'CPU s':>8}{'wall s':>8}{'/BIT* cpu':>10}{'/before':>8}"

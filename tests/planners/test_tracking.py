@@ -488,9 +488,10 @@ def test_default_gains_keep_robots_safe_on_every_shipped_scenario():
     for name in list_scenarios():
         problem = SplinePathProblem(load_scenario(name))
         res = solver.solve(problem, rng=0)
-        if not problem.metrics(res.x)["feasible"]:
+        path = problem.for_path(res.x)  # 10 splines where the polish needed them (corridor)
+        if not path.metrics(res.x)["feasible"]:
             continue
-        _, tr = track(problem, res.x, robots=6, seed=0)
+        _, tr = track(path, res.x, robots=6, seed=0)
         assert tr.metrics.collision_free and tr.metrics.robots_separated, (name, tr.metrics)
         assert tr.metrics.reached_goal
 
