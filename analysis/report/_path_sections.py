@@ -25,7 +25,10 @@ __all__ = ["PathsSection", "SOLVER_NOTES", "FITNESS_TEXT"]
 #: What a solver (by registered name) does, in the paths section; ``{labels}``: its labels.
 SOLVER_NOTES = {
     "vpso+ipopt": "{labels} polishes with IPOPT from the best particle of the best route "
-    "classes of the swarm",
+    "classes of the swarm and from the visibility graph's 4 shortest routes, shortest class "
+    "first, skipping starts whose class's exact shortest length cannot beat the best "
+    "certified path (`swarm_start_won`: the share of runs whose kept path came from a swarm "
+    "start)",
     "graph+ipopt": "{labels} from the shortest routes of the tangent visibility graph",
     "ompl-bitstar": "BIT* (OMPL: {labels}) plans on the disks inflated by d_safe",
 }
@@ -69,6 +72,7 @@ class PathsSection:
         ok = run.data.runs[run.data.runs["status"] == "ok"].copy()
         ok["feasible"] = ok["feasible"].fillna(False).astype(bool)
         ok["gap_pct"] = 100 * ok["optimality_gap"].where(ok["feasible"])
+        ok["swarm_won"] = ok["extra"].map(_swarm_won)
         table, by_route = _summary(ok), _routes(ok, scene, [swarm, refined])
         to_csv(table, inputs.out / "paths_summary.csv")
         to_csv(by_route, inputs.out / "paths_routes.csv")
@@ -139,9 +143,18 @@ def _summary(ok: pd.DataFrame) -> pd.DataFrame:
             "gap_worst_pct": g["gap_pct"].max(),
             "optimal_route_rate": g["optimal_route"].mean(),
             "routes_visited_median": g["routes_visited"].median(),
+            "swarm_start_won": g["swarm_won"].mean(),
             "time_median_s": g["wall_time_s"].median(),
         }
     ).reset_index()
+
+
+def _swarm_won(extra: Any) -> float:
+    """1 when a polish with global starts kept a swarm start's path, 0 when another start's
+    (or none), NaN when the solver names no starts (``polish_start`` absent)."""
+    if not isinstance(extra, dict) or "polish_start" not in extra:
+        return float("nan")
+    return float(extra["polish_start"] == "swarm")
 
 
 def _routes(ok: pd.DataFrame, scene: str, solvers: list[str]) -> pd.DataFrame:

@@ -2,16 +2,23 @@
 
 On ``paper`` and ``cluttered`` (or ``--scenes``), in one process:
 
-- ``graph+ipopt`` (the 4 shortest visibility-graph routes, each polished) and ``vpso+ipopt``
-  (VPSO, 100 iterations, then the polish from ``routes=2`` starts) for seeds 0..4: the whole
-  plan, and the polish part of it;
+- ``graph+ipopt`` (the 4 shortest visibility-graph routes) and ``vpso+ipopt`` (VPSO, 100
+  iterations, then the polish from its ``routes=2`` starts and the graph's 4 routes), both
+  shortest class first with the starts that cannot win skipped (``prune``), for seeds 0..4:
+  the whole plan, and the polish part of it;
 - the polish alone from fixed starts: the 4 graph routes and the VPSO results of seeds 0..4
   (IPOPT iterations, solves, time per iteration, certified or not, length);
 - OMPL BIT* with a 0.1 s budget (seeds 0..4): the yardstick every figure is divided by.
 
 Every plan runs twice; the first pass builds what the NLP needs (reported apart as "build",
-CPU and wall), the second is timed. Times are CPU (``time.process_time``) and wall; the
-machine is shared, so read the ratios to BIT* 0.1 s measured in the same run.
+CPU and wall; the NLP shapes are built when a polish first needs them), the second is timed.
+
+Measured (this machine, the test suite running on the other core): ``graph+ipopt`` 0.062
+CPU-s per plan on ``paper`` (0.60x BIT* 0.1 s) and 0.077 on ``cluttered`` (0.72x);
+``vpso+ipopt`` 0.148 and 0.155 (1.42x, 1.45x); gaps 0.16% and 0.18% (BIT* 0.1 s: 0.77%,
+0.66%); one NLP shape, 0.17 s wall, serves both scenes. Times are CPU
+(``time.process_time``) and wall; the machine is shared, so read the ratios to BIT* 0.1 s
+measured in the same run.
 
 With ``--reference REV`` (default: the commit before the fast polish, ``fdcd3be``) the same
 measurement runs in a subprocess on that revision's code (``git archive`` into a temporary
