@@ -26,10 +26,10 @@ picks them among the base's best and its ``population``. A base that returned no
 
 Global starts are a capability as well (:class:`GlobalStarts`): a problem that can name good
 starts of its own (a path problem: the visibility graph's shortest routes of distinct classes,
-``IpoptSettings.graph_routes`` of them) adds those its base's starts do not cover, after a base
-that returned a population (a swarm), so the swarm's route is never the only one polished. The
-result's ``polish_start`` says which start won (``"swarm"``, a label of the problem's, or None
-when none was kept), beside the problem's figures about the base (``swarm_route_optimal``).
+``IpoptSettings.graph_routes`` of them) adds them after a base that returned a population (a
+swarm), so the swarm's route is never the only one polished. ``polish_start`` says which
+start won (``"swarm"``: one of the base's; a problem's label; None: none kept), ``polish_offered``
+how many the problem added, beside its figures about the base (``swarm_route_optimal``).
 
 The polish's own evaluations (for IPOPT, its evaluations of the model's objective) are
 counted: the result's ``nfev`` is the base's, plus the polish's, plus one evaluation of each
@@ -96,10 +96,9 @@ class Polish:
         Problem-specific scalars (flattened into the result's ``extra`` with the prefix
         ``polish_``).
     problem : object, optional
-        The problem ``x`` is a point of when it is not the one polished (a refinement in a
-        finer representation, :class:`Refinable`, or a polish that had to move to one to
-        succeed); None: the problem polished. :class:`Polished` then takes the value, the
-        bounds and any refinement from that problem.
+        The problem ``x`` is a point of when it is not the one polished (a finer one: a
+        refinement, :class:`Refinable`, or a polish that moved there to succeed; its value
+        and bounds count); None: the problem polished.
     """
 
     x: np.ndarray
@@ -292,7 +291,7 @@ class Polished:
         more, info = problem.global_starts(self.settings, np.stack(starts))
         if run.population is None:
             more = []  # the base's own path only (module docstring)
-        return labelled + list(more), note, dict(info)
+        return labelled + list(more), note, dict(info) | {"polish_offered": len(more)}
 
     def _polish(self, problem: Problem, run: OptimizeResult) -> OptimizeResult:
         extra = {**run.extra, "base_fun": run.fun, "base_time_s": run.wall_time_s}
@@ -321,7 +320,7 @@ class Polished:
             reason = "; ".join(dict.fromkeys(reasons)) or "nothing to polish"
         if note:
             reason = f"{reason}; {note}"
-        extra |= {f"polish_{k2}": v for k2, v in pol.extra.items()} | info
+        extra |= {f"polish_{k2}": v for k2, v in (pol.extra if pol else {}).items()} | info
         if accepted and len(best) > 4:  # the refinement's figures (Refinable)
             extra |= {f"polish_{k2}": v for k2, v in best[4].extra.items()}
         extra |= {"polish_accepted": accepted, "polish_reason": reason, "polish_nfev": nfev}
@@ -348,6 +347,7 @@ class Polished:
             return starts, np.full(len(starts), -np.inf)
         X = np.stack([np.asarray(x0, dtype=float) for _, x0, _ in starts])
         bounds = np.asarray(problem.start_bounds(self.settings, X), dtype=float)
+        bounds = np.where(np.isnan(bounds), -np.inf, bounds)  # NaN: nothing known
         base = np.array([label == "swarm" for label, _, _ in starts])
         if not np.isfinite(bounds).any():
             return starts, bounds
@@ -372,6 +372,8 @@ class Polished:
                 continue  # its kind is polished already (GlobalStarts)
             if not bounds[k] < min(run.fun, np.inf if best is None else best[1]):
                 skipped, pruned = skipped + 1, pruned + 1
+                if best is None:
+                    reasons.append(f"no start's bound is below the base's value {run.fun:.6g}")
                 continue  # it cannot win (StartBounds)
             room = None if left is None else left - nfev - evaluated - 1  # 1: the point
             if room is not None and room < 1:
@@ -407,8 +409,7 @@ class Polished:
         own: the problem seen is the coarse one) is not above the point's; a refinement over
         ``room`` evaluations is dropped."""
         x, fun, pol, k = best
-        owner = problem if pol.problem is None else pol.problem  # the polish's own problem
-        ref = owner.refine(x, _capped(self.settings, None if room is None else room - 1))
+        ref = problem.refine(x, _capped(self.settings, None if room is None else room - 1))
         if ref is None:
             return best, (0, 0)
         spent = int(ref.nfev) + (ref.problem is not None)

@@ -191,7 +191,8 @@ class IpoptSettings:
         own curve split: a narrow gap that no path of ``S`` cubic segments passes at
         ``d_safe`` (IPOPT then ends a hair inside a disk, or finds the problem infeasible)
         is passed by a finer one. The result's ``x`` is then a point of that finer problem
-        (``extra["polish_segments"]``). 1: no retry.
+        (``extra["polish_segments"]``). 1: no retry; nor when ``max_iter`` is below its
+        default 200 (a budget capped it: ``planners.Polished``).
     prune : bool, default True
         Polish the starts shortest route class first and skip a start whose class's
         shortest path (the graph's, exact) is not shorter than the best certified path so
@@ -361,10 +362,10 @@ def path_nlp(problem: Any, settings: IpoptSettings | None = None) -> PathNLP:
 
     Made on first use for a scenario geometry and settings, then reused (an LRU cache of
     32). The fields ``IpoptSettings.NLP_FREE`` (``margin``, ``rounds``, ``routes``,
-    ``graph_routes``) only enter the bounds and the loops, so they share one
-    (``PathNLP.settings`` holds them as 0, 0, 1, 0). The solvers of a shape are built
-    when a solve first needs it (0.08-0.2 s each; a polish usually needs one or two), and
-    the build is reported apart (``polish_build_s``).
+    ``graph_routes``, ``segments``, ``prune``, ``retry_finer``) only enter the bounds and the
+    loops, so they share one (``PathNLP.settings`` holds them as ``NLP_FREE`` gives them).
+    The solvers of a shape are built when a solve first needs it (0.08-0.2 s each; a polish
+    usually needs one or two), and the build is reported apart (``polish_build_s``).
     """
     settings = dataclasses.replace(settings or IpoptSettings(), **IpoptSettings.NLP_FREE)
     return _scene(_fingerprint(problem), settings)

@@ -43,11 +43,12 @@ solve of a smooth model of the path with certified clearance (``_path_nlp``), wh
 capability (:class:`planners.MultiStart`): the polish starts from ``IpoptSettings.routes``
 distinct route classes among the base solver's best and its population; and the global-start
 capability (:class:`planners.GlobalStarts`): the visibility graph's ``graph_routes`` shortest
-routes of classes the base's starts do not cover, fitted to splines, join them, so a swarm's
-route is never the only one polished. The same routes (:meth:`SplinePathProblem.route_starts`)
-are the ``graph`` solver's answer. The bounds capability (:class:`planners.StartBounds`):
-no path of a route class is shorter than the class's exact shortest path (the graph's), so
-the polish tries its starts shortest class first and skips those that cannot win.
+routes, fitted to splines, join them (a class is polished twice only when its first polish
+failed), so a swarm's route is never the only one polished. The same routes
+(:meth:`SplinePathProblem.route_starts`) are the ``graph`` solver's answer. The bounds
+capability (:class:`planners.StartBounds`): no path of a route class is shorter than the
+class's exact shortest path (the graph's), so the polish tries its starts shortest class
+first and skips those that cannot win.
 """
 
 from __future__ import annotations
@@ -249,15 +250,18 @@ class SplinePathProblem:
             raise InputError(f"{self.name}: no polish method {method!r} (only 'ipopt')")
         pol = polish_path(self, x0, settings)
         k = settings.retry_finer
-        if pol.success or k <= 1 or k * self.n_splines > MAX_SPLINES:
+        capped = settings.max_iter < IpoptSettings.max_iter  # by a budget (planners.Polished)
+        if pol.success or k <= 1 or k * self.n_splines > MAX_SPLINES or capped:
             return pol
         return retry_finer(self, pol, np.asarray(x0, dtype=float), settings, k, ROUTE_CLASSES)
 
     def refine(self, x: np.ndarray, settings: IpoptSettings | None = None) -> Polish | None:
         """The certified path ``x`` refined on more splines (:class:`planners.Refinable`,
         :func:`scenarios.refine_certified`) as ``settings.segments`` asks; None when it asks
-        for none (a count not above the problem's own splines). The polish's ``problem`` is
-        the finer problem when a finer path was kept; ``extra`` has ``segments`` (the
+        for none (a count not above the problem's own splines, or, for a path ``x`` with more
+        splines than the problem's, a polish retried on more, a count not above or not a
+        multiple of its own). The polish's ``problem`` is the finer problem when a finer
+        path was kept; ``extra`` has ``segments`` (the
         splines of its ``x``) and ``segments_tried`` (the counts polished, e.g. ``"5 20"``)."""
         settings = settings or IpoptSettings()
         S, segments = self.n_splines, settings.segments
@@ -268,11 +272,15 @@ class SplinePathProblem:
                 f"{self.name}: ipopt: segments: must be 'adaptive' or a multiple of the "
                 f"problem's {S} splines, got {segments}"
             )
-        ref = refine_certified(self, x, settings, segments=settings.segments)
+        owner = self.for_path(x)  # a polish retried on more splines returns a finer path
+        n = owner.n_splines
+        if segments != "adaptive" and (segments <= n or segments % n):
+            return None  # it has as many already, or no whole split of it reaches the count
+        ref = refine_certified(owner, x, settings, segments=segments)
         pol, fine = ref.polish, ref.problem
-        tried = " ".join(str(n) for n in pol.extra.get("segments", [S]))
+        tried = " ".join(str(n) for n in pol.extra.get("segments", [n]))
         extra = {"segments": fine.n_splines, "segments_tried": tried}
-        return replace(pol, extra=extra, problem=None if fine is self else fine)
+        return replace(pol, extra=extra, problem=None if fine is owner else fine)
 
     def for_path(self, x: np.ndarray) -> SplinePathProblem:
         """The problem whose particle ``x`` is: this one, or the same scene with

@@ -63,13 +63,13 @@ def start_bounds(problem: Any, settings: IpoptSettings, X: np.ndarray, k: int) -
 
     The bound holds for a polish that stays in its start's class. IPOPT's iterates are not
     confined to it, so this is a heuristic, measured: on the 24 scenes of
-    ``tests/benchmarks/bench_scenes.py`` (4 graph routes and 2 VPSO results each) 119 of 123
-    certified polishes ended in their start's class, and 3 ended shorter than its bound: all
-    three moved into the optimum's class (two splines fitted to routes that loop round a
-    disk, 0.2 inside it, and a swarm result with a loop), which the start of the shortest
-    class, polished first, reaches anyway. ``-inf`` for every start when ``settings.prune``
-    is off, when the polish may leave the map (``keep_inside`` off: the graph's routes keep
-    to it) or when no route exists.
+    ``tests/benchmarks/bench_scenes.py`` (4 graph routes and 2 VPSO results each) 131 of 136
+    certified polishes (retries on 10 splines included) ended in their start's class, and 4
+    ended shorter than its bound: splines fitted to routes that loop round a disk (0.2
+    inside it) or a swarm's loop, moved into a shorter class (two into the optimum's), whose
+    own start is polished before them. ``-inf`` for every start when ``settings.prune`` is
+    off, when the polish may leave the map (``keep_inside`` off: the graph's routes keep to
+    it) or when no route exists.
     """
     X = np.atleast_2d(np.asarray(X, dtype=float))
     routes = problem_routes(problem, k)
@@ -85,8 +85,12 @@ def retry_finer(
     """The failed polish from ``x0`` tried again on ``k`` times the splines
     (``IpoptSettings.retry_finer``): from the graph's shortest path of ``x0``'s class (one of
     its ``classes`` shortest), fitted, or ``x0``'s own curve split when the graph does not
-    list that class. A success is a point of the finer problem (``Polish.problem``, and
-    ``extra["segments"]``); the evaluations and iterations of both attempts are counted."""
+    list that class, with as many samples per segment (a refinement halves them; on
+    ``hard-17``, whose gap the retry is for, 6 per segment failed where 12 certify). A success
+    is a point of the finer problem (``Polish.problem``, and ``extra["segments"]``); the
+    evaluations and iterations of both attempts are counted. Not tried when ``max_iter`` is
+    below its default (:func:`SplinePathProblem.polish`: a budget capped it, and a retry
+    would spend it twice)."""
     fine = problem.for_path(np.zeros(4 * k * problem.n_splines))
     routes = {r.signature: r for r in problem_routes(problem, classes)}
     route = routes.get(problem.route(x0))

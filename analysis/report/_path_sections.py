@@ -150,9 +150,10 @@ def _summary(ok: pd.DataFrame) -> pd.DataFrame:
 
 
 def _swarm_won(extra: Any) -> float:
-    """1 when a polish with global starts kept a swarm start's path, 0 when another start's
-    (or none), NaN when the solver names no starts (``polish_start`` absent)."""
-    if not isinstance(extra, dict) or "polish_start" not in extra:
+    """1 when a polish to which the problem added starts of its own kept a swarm start's
+    path, 0 when another start's (or none), NaN when the problem added none (``graph+ipopt``,
+    an OMPL planner: ``polish_offered`` 0 or absent)."""
+    if not isinstance(extra, dict) or not extra.get("polish_offered"):
         return float("nan")
     return float(extra["polish_start"] == "swarm")
 

@@ -50,12 +50,12 @@ def plan(problem: SplinePathProblem, g: int, seed: int) -> dict:
     t0 = time.process_time()
     run = solver.solve(problem, rng=seed)
     cpu = time.process_time() - t0
-    m = problem.metrics(run.x)
+    m = problem.for_path(run.x).metrics(run.x)
     return {
         "certified": bool(run.extra["polish_accepted"] and m["feasible"]),
         "feasible": m["feasible"],
         "gap": m["optimality_gap"],
-        "optimal_class": problem.route(run.x) in optimal_routes(problem),
+        "optimal_class": problem.for_path(run.x).route(run.x) in optimal_routes(problem),
         "swarm_optimal": run.extra.get("swarm_route_optimal"),
         "start": run.extra.get("polish_start"),
         "cpu": cpu,

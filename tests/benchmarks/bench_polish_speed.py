@@ -86,7 +86,7 @@ def measure(name: str) -> dict:
 
                 m = polyline_metrics(problem.scenario, run.solution)
             else:
-                m = problem.metrics(run.x)
+                m = problem.for_path(run.x).metrics(run.x)
             rows.append({
                 "cpu": cpu, "wall": wall, "build_cpu": max(bc, 0.0), "build_wall": max(bw, 0.0),
                 "polish_wall": run.extra.get("polish_time_s", 0.0),

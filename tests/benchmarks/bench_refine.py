@@ -57,7 +57,7 @@ def run_scenario(scn, seeds: list[int], solver) -> dict:
     rows = []
     bases = solver.base.solve_many(problem, seeds)  # the same swarm runs as inside the solver
     for base, run in zip(bases, solver.solve_many(problem, seeds), strict=True):
-        mb, mr, e = problem.metrics(base.x), problem.metrics(run.x), run.extra
+        mb, mr, e = problem.metrics(base.x), problem.for_path(run.x).metrics(run.x), run.extra
         rows.append(
             {
                 "seed_feasible": mb["feasible"],

@@ -96,7 +96,7 @@ class Row:
 
 
 def spline_row(problem: SplinePathProblem, result: Any, certified: bool | None = None) -> Row:
-    m = problem.metrics(result.x)
+    m = problem.for_path(result.x).metrics(result.x)
     cert = m["feasible"] if certified is None else bool(certified and m["feasible"])
     return Row(m["feasible"], cert, m["optimality_gap"], result.wall_time_s)
 

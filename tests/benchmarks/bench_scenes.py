@@ -17,14 +17,18 @@ the paper's fitness and ``feasible-first``.
 
 The machine is shared: read the medians, and the CPU time beside the wall time.
 
-Measured (5 seeds, 24 scenes, load 2-4 on 2 cores; CPU per plan, median): ``vpso+ipopt``
-96.7% certified (hard-17, gaps 0.031-0.087: 1 of 5; IPOPT from the swarm's starts ends
-0.002-0.004 inside d_safe or at its iteration limit), gap median 0.119%, worst 1.145%
-(hard-17), 0.76-0.83 s; with ``init_routes = 0.25`` 97.5%, 0.119%, 1.145%, 0.27 s (mean
-0.40 s); ``graph+ipopt`` 100%, 0.137%, 1.145%, 0.55 s; VPSO alone 61.7% (hybrid 95.8%), gap
-5.7% (0.80%), 0.13 s; BIT* 0.1 s 84-93%, median 1.2-1.5%, worst 41-51%, 0.055 s CPU (0.12 s
-wall: under load BIT*'s wall-clock limit buys less CPU); BIT* 1 s 95.8%, 0.48%, 4.3%.
-Cluttered, 20 seeds: VPSO feasible 15/20 (feasible-first 13/20), hybrid 20/20 (20/20).
+Measured (5 seeds, 24 scenes, the test suite running on the other core for part of the run;
+CPU per plan, median, and its ratio to BIT* 0.1 s in the same run): ``vpso+ipopt`` 100%
+certified, gap median 0.119%, worst 0.522% (hard-14), 0.219 s (2.0x; mean 0.40 s); with
+pruning off (``vpso+ipopt-all``) the same gaps at 1.33 s; with adaptive segments 100%,
+0.016%, worst 0.168% (hard-17), 0.284 s (1.30x the 5-segment time); ``graph+ipopt`` 100%,
+0.137%, 0.522%, 0.114 s (1.05x), adaptive 0.016% at 0.190 s; VPSO alone 61.7% feasible
+(hybrid ``init_routes = 0.25``: 95.8%), 0.11 s; BIT* 0.1 s 95.0%, 0.725%, worst 37%, 0.109
+s; BIT* at 0.3 CPU-s 95.8%, 0.484%; BIT* 1 s 95.8%, 0.321%, worst 1.31%, 1.03 s: it beats
+the 5-spline planners' median on one scene (hard-14: 0.42% against 0.52%), the adaptive ones
+on none; on hard-17 no BIT* run was feasible. Cluttered, 20 seeds: VPSO feasible 15/20
+(feasible-first 13/20), hybrid 20/20 (20/20). Polishes that keep their start's class:
+see ``classes_kept`` (the pruning bound's premise).
 
 Run: ``PYTHONPATH=. .venv/bin/python tests/benchmarks/bench_scenes.py [--seeds 5] [--scenes 24]``
 """
@@ -110,9 +114,10 @@ def classes_kept(scenes: list[SplinePathProblem], seeds: int) -> None:
         for x0, bound in zip(X, bounds, strict=True):
             pol = p.polish(x0, settings)
             if pol.success:
+                q = p if pol.problem is None else pol.problem  # retried on more splines
                 certified += 1
-                kept += p.route(pol.x) == p.route(x0)
-                below += p.metrics(pol.x)["length"] < bound
+                kept += q.route(pol.x) == p.route(x0)
+                below += q.metrics(pol.x)["length"] < bound
     print(
         f"polish keeps its start's class: {kept} of {certified} certified polishes "
         f"({len(scenes)} scenes, 4 graph routes and {seeds} VPSO results each); "

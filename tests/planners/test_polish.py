@@ -121,3 +121,46 @@ def test_one_start_asked_polishes_the_best_only():
     problem = ToyMulti()
     run = Polished(Fixed(population=((-0.8, 0.0),)), Settings(starts=1)).solve(problem, rng=0)
     assert run.extra["polish_starts"] == 1 and len(problem.polished_from) == 1
+
+
+class ToyBounded(ToyMulti):
+    """Bounds per kind (the sign of ``x[0]``): ``bounds[kind]``; the polish halves ``x``."""
+
+    def __init__(self, bounds):
+        super().__init__()
+        self.bounds = bounds
+
+    def start_bounds(self, settings, X):
+        return np.array([self.bounds[bool(x[0] >= 0)] for x in X], dtype=float)
+
+
+POP = ((0.8, 0.0), (-0.9, 0.0))  # two kinds; the base's best (0.6, 0) is of the first
+
+
+def test_starts_go_best_bound_first_and_those_that_cannot_win_are_skipped():
+    # The negative kind bounded lowest goes first (0.2025 once polished); the positive
+    # kind's bound 0.5 is not below it: skipped, counted as pruned.
+    problem = ToyBounded({True: 0.5, False: 0.0})
+    run = Polished(Fixed(population=POP), Settings(starts=2)).solve(problem, rng=0)
+    assert [float(x[0]) for x in problem.polished_from] == [-0.9]
+    assert run.extra["polish_starts"] == 1 and run.extra["polish_pruned"] == 1
+    assert run.fun == pytest.approx(0.2025)
+    # Bounds that do not separate them: both polished, in the base's order.
+    low = ToyBounded({True: 0.0, False: 0.0})
+    run = Polished(Fixed(population=POP), Settings(starts=2)).solve(low, rng=0)
+    assert [float(x[0]) for x in low.polished_from] == [0.6, -0.9]
+    assert run.extra["polish_pruned"] == 0 and run.fun == pytest.approx(0.09)
+
+
+@pytest.mark.parametrize("bound", [1.0, np.nan], ids=["above-the-base", "nan"])
+def test_every_start_pruned_or_nan_bounds(bound):
+    """Bounds not below the base's value prune every start: the base is kept, with the
+    reason, no crash; NaN means unknown (as ``-inf``): nothing is pruned."""
+    problem = ToyBounded({True: bound, False: bound})
+    run = Polished(Fixed(population=POP), Settings(starts=2)).solve(problem, rng=0)
+    if np.isnan(bound):
+        assert run.extra["polish_pruned"] == 0 and len(problem.polished_from) == 2
+        return
+    assert problem.polished_from == [] and run.extra["polish_pruned"] == 2
+    assert not run.extra["polish_accepted"] and run.fun == pytest.approx(0.36)
+    assert "no start's bound is below the base's value" in run.extra["polish_reason"]

@@ -188,3 +188,19 @@ def test_a_polish_that_fails_is_retried_on_more_splines():
     np.testing.assert_allclose(run.fun, m["length"], rtol=1e-12)
     plain = make_solver("graph+ipopt", retry_finer=1).solve(problem, rng=0)
     assert plain.x.shape == (20,) and problem.metrics(plain.x)["optimality_gap"] > 0.01
+
+
+def test_a_retried_path_is_refined_from_its_own_splines():
+    """After a retry on 10 splines the ``segments`` setting reads the retried path: 15 (a
+    multiple of 5, not of 10) leaves it as it is, ``adaptive`` refines it; a budget-capped
+    ``max_iter`` (below the default) tries no retry."""
+    problem = _hard("hard-17")
+    start = problem.route_starts(1)[0]
+    kept = make_solver("graph+ipopt", k=1, segments=15).solve(problem, rng=0)
+    assert kept.x.shape == (40,) and kept.extra["polish_segments"] == 10
+    finer = make_solver("graph+ipopt", k=1, segments="adaptive").solve(problem, rng=0)
+    path = problem.for_path(finer.x)
+    assert path.n_splines >= 10 and path.metrics(finer.x)["feasible"]
+    assert finer.extra["polish_segments"] == path.n_splines
+    capped = problem.polish(start, IpoptSettings(max_iter=150))
+    assert not capped.success and "splines" not in capped.message

@@ -204,7 +204,7 @@ def test_single_disk_reaches_the_closed_form_optimum(disk, disk_runs):
     for run in disk_runs:
         e = run.extra
         assert e["polish_accepted"], e["polish_reason"]
-        m = disk.metrics(run.x)
+        m = disk.for_path(run.x).metrics(run.x)
         assert m["clearance"] > scn.d_safe  # certified exactly
         assert m["feasible"]
         assert 0 <= m["length"] / closed - 1 <= 0.005
@@ -217,7 +217,7 @@ def test_paper_polish_is_certified(paper):
     assert any(run.extra["polish_accepted"] for run in runs)
     for run in runs:
         if run.extra["polish_accepted"]:
-            assert paper.metrics(run.x)["clearance"] > paper.scenario.d_safe
+            assert paper.for_path(run.x).metrics(run.x)["clearance"] > paper.scenario.d_safe
         assert run.fun <= run.extra["base_fun"]
 
 
@@ -261,7 +261,7 @@ def test_never_worse_than_a_feasible_seed(disk, disk_runs):
 def test_property_kept_path_is_no_worse_and_certified(seed, name):
     problem = SplinePathProblem(load_scenario(name))
     run = make_solver("vpso+ipopt", particles=12, iterations=20).solve(problem, rng=seed)
-    e, m = run.extra, problem.metrics(run.x)
+    e, m = run.extra, problem.for_path(run.x).metrics(run.x)
     assert run.fun == m["fitness"] and run.fun <= e["base_fun"]
     if e["polish_accepted"]:
         assert m["clearance"] > problem.scenario.d_safe and m["map_clearance"] >= 0
@@ -279,7 +279,7 @@ def test_hard_scenarios_certified_where_the_route_is_feasible(name):
     ):
         if problem.metrics(base.x)["feasible"]:
             assert run.extra["polish_accepted"], run.extra["polish_reason"]
-            assert problem.metrics(run.x)["clearance"] > problem.scenario.d_safe
+            assert problem.for_path(run.x).metrics(run.x)["clearance"] > problem.scenario.d_safe
 
 
 def test_infeasible_seed_is_repaired(disk):

@@ -139,7 +139,7 @@ def test_optimum_never_above_planned_paths_on_random_scenes():
     for seed in range(6):
         p = SplinePathProblem(generate_scenario(8, seed))
         for res in [VPSO(iterations=40).solve(p, rng=seed), refine.solve(p, rng=seed)]:
-            m = p.metrics(res.x)
+            m = p.for_path(res.x).metrics(res.x)
             if m["feasible"]:
                 checked += 1
                 assert m["length"] >= p.optimal_length * (1 - 1e-9), (seed, m)
