@@ -32,8 +32,8 @@ start won (``"swarm"``: one of the base's; a problem's label; None: none kept), 
 how many the problem added, beside its figures about the base (``swarm_route_optimal``).
 
 The polish's own evaluations (for IPOPT, its evaluations of the model's objective) are
-counted: the result's ``nfev`` is the base's, plus the polish's, plus one evaluation of each
-polished point, and the history gains one point at the end (the best after the polish, at ``nfev``).
+counted: ``nfev`` is the base's, the polish's (with the value of a point of a finer problem)
+and one evaluation of each polished point; the history gains the best after it, at ``nfev``.
 
 A base solver with an evaluation budget (``max_nfev``) leaves the polish what it did not
 spend: the polish is skipped when fewer than 2 evaluations are left, is handed its settings
@@ -281,9 +281,9 @@ class Polished:
     def _labelled_starts(
         self, problem: Any, run: OptimizeResult
     ) -> tuple[list[tuple[str, np.ndarray, int | None]], str, dict[str, Any]]:
-        """The base's starts (labelled ``"swarm"``), then a :class:`GlobalStarts` problem's
-        own (after a base that returned a population only: a path planner's path is
-        polished as it is), the note, and the problem's figures about the base."""
+        """The base's starts (``"swarm"``), then a :class:`GlobalStarts` problem's own (after
+        a base with a population only: a planner's path is polished as it is), the note, and
+        the problem's figures about the base."""
         starts, note = self._starts(problem, run)
         labelled = [("swarm", x, None) for x in starts]
         if not isinstance(problem, GlobalStarts):
@@ -390,9 +390,9 @@ class Polished:
                 continue
             certified.add(k)
             x = np.asarray(pol.x, dtype=float)
-            owner = problem if pol.problem is None else pol.problem  # a finer one: its value
-            fun = last = float(owner.evaluate(x[None, :])[0])
-            evaluated += 1
+            owner = problem if pol.problem is None else pol.problem  # a finer one: its value,
+            fun = last = float(owner.evaluate(x[None, :])[0])  # then the polish's own evaluation
+            evaluated, nfev = (evaluated + 1, nfev) if owner is problem else (evaluated, nfev + 1)
             lo, hi = (lower, upper) if owner is problem else check_problem(owner)
             if not np.all((x >= lo) & (x <= hi)):
                 reasons.append("polished point outside the bounds")

@@ -204,3 +204,14 @@ def test_a_retried_path_is_refined_from_its_own_splines():
     assert finer.extra["polish_segments"] == path.n_splines
     capped = problem.polish(start, IpoptSettings(max_iter=150))
     assert not capped.success and "splines" not in capped.message
+
+
+def test_a_retried_path_is_counted_as_the_harness_counts():
+    """The value of a path retried on more splines is an evaluation of the finer problem,
+    counted as the polish's own (``polish_nfev``): the problem seen counts the rest."""
+    from planners import Counted
+
+    counted = Counted(_hard("hard-17"))
+    run = make_solver("graph+ipopt", k=2).solve_many(counted, [0])[0]
+    assert run.extra["polish_segments"] == 10
+    assert run.nfev - run.extra["polish_nfev"] == counted.seen
