@@ -21,7 +21,7 @@ from ._inputs import ReportInputs, StudyRun, plural
 from ._measures import wilson
 from ._sections import Rendered
 
-__all__ = ["ScenesSection", "scenes_table", "quick_scenes", "QUICK_SCENES"]
+__all__ = ["ScenesSection", "longest_planner_wins", "scenes_table", "quick_scenes", "QUICK_SCENES"]
 
 #: Scenes of the ``paper-scenes`` study that ``--quick`` keeps (the first ones in the file).
 QUICK_SCENES = 2
@@ -39,6 +39,8 @@ def _runs(runs: pd.DataFrame) -> pd.DataFrame:
     out = runs.copy()
     out["feasible"] = out["feasible"].fillna(False).astype(bool) & out["status"].eq("ok")
     out["gap_pct"] = 100 * out["optimality_gap"].astype(float).where(out["feasible"])
+    extra = out["extra"] if "extra" in out else pd.Series([None] * len(out), index=out.index)
+    out["cpu_s"] = extra.map(lambda e: (e or {}).get("cpu_time_s", float("nan"))).astype(float)
     return out
 
 
@@ -62,6 +64,7 @@ def scenes_table(runs: pd.DataFrame, solvers: list[str]) -> pd.DataFrame:
                 "wilson_high": hi,
                 "gap_median_pct": sel["gap_pct"].median(),
                 "gap_worst_pct": sel["gap_pct"].max(),
+                "cpu_median_s": sel["cpu_s"].median(),
                 "scenes_missed": int((~missed).sum()),
             }
         )
@@ -76,8 +79,34 @@ def _by_scene(runs: pd.DataFrame) -> pd.DataFrame:
             "feasible_rate": g["feasible"].mean(),
             "gap_median_pct": g["gap_pct"].median(),
             "gap_worst_pct": g["gap_pct"].max(),
+            "cpu_median_s": g["cpu_s"].median(),
         }
     ).reset_index()
+
+
+def longest_planner_wins(by_scene: pd.DataFrame, config: StudyConfig) -> str:
+    """Where the OMPL planner with the largest ``time_limit`` still has a lower median gap
+    than another planner: per planner, the scenes (``by_scene`` from :func:`_by_scene`),
+    one sentence; empty without an OMPL planner."""
+    ompl = [s for s in config.solvers if s.name.startswith("ompl-")]
+    if not ompl:
+        return ""
+    top = max(ompl, key=lambda s: float(dict(s.params).get("time_limit", 0.0)))
+    gaps = by_scene.pivot(index="problem", columns="solver", values="gap_median_pct")
+    if top.label not in gaps:
+        return ""
+    parts = []
+    for s in config.solvers:
+        if s.label == top.label or s.label not in gaps:
+            continue
+        wins = gaps.index[(gaps[top.label] < gaps[s.label]).to_numpy()].tolist()
+        named = f": {', '.join(wins)}" if 0 < len(wins) <= 5 else ""
+        parts.append(f"`{s.label}` on {len(wins)} of {len(gaps)} scenes{named}")
+    return (
+        f"Where `{top.label}` (the longest OMPL budget) still has the lower median gap: "
+        + "; ".join(parts)
+        + " (a scene where a planner found no feasible path is not counted)."
+    )
 
 
 @dataclass(frozen=True)
@@ -94,10 +123,14 @@ class ScenesSection:
             return Rendered("")
         labels = [s.label for s in run.config.solvers]
         table = scenes_table(run.data.runs, labels)
+        by_scene = _by_scene(run.data.runs)
         to_csv(table, inputs.out / "scenes_summary.csv")
-        to_csv(_by_scene(run.data.runs), inputs.out / "scenes_by_scene.csv")
+        to_csv(by_scene, inputs.out / "scenes_by_scene.csv")
         lines = ["## A path is found: many scenes", "", self._text(run, inputs), ""]
         lines += [to_markdown(table), ""]
+        wins = longest_planner_wins(by_scene, run.config)
+        if wins:
+            lines += [wins + " `cpu_median_s`: each run's own process time.", ""]
         files = (inputs.out / "scenes_summary.csv", inputs.out / "scenes_by_scene.csv")
         return Rendered("\n".join(lines), files)
 

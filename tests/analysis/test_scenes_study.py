@@ -16,9 +16,14 @@ from analysis.report import (
     scenes_table,
     study_claims,
 )
-from analysis.report._scenes_section import QUICK_SCENES, quick_scenes
+from analysis.report._scenes_section import (
+    QUICK_SCENES,
+    _by_scene,
+    longest_planner_wins,
+    quick_scenes,
+)
 
-LABELS = ["pso", "vpso", "vpso-routes", "vpso+ipopt", "graph+ipopt", "bitstar-0.1s"]
+LABELS = ["pso", "vpso", "vpso-routes", "vpso+ipopt", "graph+ipopt", "bitstar-0.1s", "bitstar-1s"]
 
 
 @pytest.fixture(scope="module")
@@ -39,9 +44,10 @@ def test_the_study_file(config):
     assert quick.problem_names == config.problem_names[:QUICK_SCENES]
 
 
-def _store(config, feasible: dict[str, int], n_runs: int = 20):
+def _store(config, feasible: dict[str, int], n_runs: int = 20, scale: dict | None = None):
     """Synthetic frames: on the study's first two scenes, ``n_runs`` runs each of every
-    planner, the first ``feasible[label]`` runs (over both scenes) feasible with gap 1% * i."""
+    planner, the first ``feasible[label]`` runs (over both scenes) feasible with gap 1% * i
+    (times ``scale[label]``), each run 0.1 CPU-s."""
     problems = list(config.problem_names[:2])
     rows, cells = [], []
     for label in LABELS:
@@ -49,7 +55,7 @@ def _store(config, feasible: dict[str, int], n_runs: int = 20):
         for p in problems:
             for r in range(n_runs):
                 ok = i < feasible.get(label, 2 * n_runs)
-                gap = 0.01 * i
+                gap = 0.01 * i * (scale or {}).get(label, 1.0)
                 rows.append(
                     {
                         "problem": p,
@@ -58,6 +64,7 @@ def _store(config, feasible: dict[str, int], n_runs: int = 20):
                         "status": "ok",
                         "feasible": ok,
                         "optimality_gap": gap,
+                        "extra": {"cpu_time_s": 0.1},
                     }  # fmt: skip
                 )
                 i += 1
@@ -93,3 +100,18 @@ def test_section_table_and_text(config, tmp_path):
     assert "`vpso-routes` has 0.25 of its initial particles" in out.markdown
     assert "`pso` contradicted" in out.markdown and "above 90%" in out.markdown
     assert (tmp_path / "scenes_summary.csv").is_file()
+
+
+def test_where_the_longest_ompl_budget_still_wins(config, tmp_path):
+    """bitstar-1s with half the gaps of every planner but bitstar-0.1s (a quarter) wins on
+    both scenes against all but bitstar-0.1s; against pso only on the scene pso solved."""
+    data = _store(config, {"pso": 20}, scale={"bitstar-1s": 0.5, "bitstar-0.1s": 0.25})
+    by_scene = _by_scene(data.runs)
+    text = longest_planner_wins(by_scene, config)
+    first, second = config.problem_names[:2]
+    assert text.startswith("Where `bitstar-1s` (the longest OMPL budget) still has")
+    assert f"`vpso` on 2 of 2 scenes: {first}, {second}" in text
+    assert f"`pso` on 1 of 2 scenes: {first};" in text
+    assert "`bitstar-0.1s` on 0 of 2 scenes (" in text
+    assert by_scene["cpu_median_s"].eq(0.1).all()
+    assert scenes_table(data.runs, LABELS)["cpu_median_s"].eq(0.1).all()
