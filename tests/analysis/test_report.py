@@ -49,7 +49,7 @@ def test_quick_report_then_resume(tmp_path, capsys, monkeypatch):
     claims = text.split("## Claims")[1].split("\n## ")[0]
     rows = [ln for ln in claims.splitlines() if ln.startswith("| ") and "---" not in ln][1:]
     # the calibration's claim, functions 2, paths 1, tracking 2, paper-scenes one per planner
-    assert len(rows) == 1 + 2 + 1 + 2 + 6
+    assert len(rows) == 1 + 2 + 1 + 2 + 7
     assert "calibration.csv" in text and "claim_faster_functions.csv" in text
     for row in rows:
         assert re.search(rf"\*\*({VERDICT})\*\*", row), row
