@@ -171,12 +171,13 @@ class IpoptSettings:
     graph_routes : int, default 0
         The visibility graph's shortest routes of distinct classes, fitted to splines, that
         join the polish's starts (``planners.Polished`` with the problem's
-        ``global_starts``): the ``graph_routes`` shortest classes, less those a start from
-        the base already covers, polished after the base's starts. Only after a base that
-        returned a population (a swarm): an OMPL planner's path is polished as it is. 0:
-        the base's starts only (the plain polish). ``pso+ipopt`` and ``vpso+ipopt`` are
-        registered with 1: on 12 scenes 1 and 2 gave the same figures, 2 cost 0.04-0.15 s
-        more per plan (``tests/benchmarks/bench_global_polish.py``).
+        ``global_starts``): the ``graph_routes`` shortest classes (a class a base's start
+        covers is polished twice only when its first polish failed; with ``prune``, of one
+        class the graph's route goes first). Only after a base that returned a population
+        (a swarm): an OMPL planner's path is polished as it is. 0: the base's starts only
+        (the plain polish). ``pso+ipopt`` and ``vpso+ipopt`` are registered with 4: with
+        pruning the routes after the first certified one cost nothing, and one that IPOPT
+        cannot certify is not the last tried (``tests/benchmarks/bench_scenes.py``).
     segments : int or "adaptive", default 5
         Refine the polished result on more splines (:func:`scenarios.refine_polish`, after
         the starts: the best certified path only): an integer, a multiple of the problem's
