@@ -59,7 +59,10 @@ def start_bounds(problem: Any, settings: IpoptSettings, X: np.ndarray, k: int) -
     reach (:class:`planners.StartBounds`): the exact shortest length of the start's route
     class, from the graph's ``k`` shortest classes (cached per problem); a class not among
     them gets the longest of theirs (the search lists classes shortest first, so every other
-    class is at least as long).
+    class is at least as long), or ``inf`` when the graph lists fewer than ``k``: it then
+    lists every class with a feasible path, and the start (which crosses a disk as no
+    feasible path does) is not polished (on ``corridor`` such swarm starts cost 0.3-2.7
+    CPU-s a plan, failing or retried, for no shorter path).
 
     The bound holds for a polish that stays in its start's class. IPOPT's iterates are not
     confined to it, so this is a heuristic, measured: on the 24 scenes of
@@ -75,8 +78,11 @@ def start_bounds(problem: Any, settings: IpoptSettings, X: np.ndarray, k: int) -
     routes = problem_routes(problem, k)
     if not routes or not settings.prune or not settings.keep_inside:
         return np.full(X.shape[0], -np.inf)
+    # A class not listed: at least as long as the last listed, or, when the graph lists
+    # fewer classes than asked (then every feasible one), no feasible path at all.
+    other = routes[-1].length if len(routes) == k else np.inf
     length = {r.signature: r.length for r in routes}
-    return np.array([length.get(c, routes[-1].length) for c in spline_route(problem, X)])
+    return np.array([length.get(c, other) for c in spline_route(problem, X)])
 
 
 def retry_finer(
@@ -85,15 +91,20 @@ def retry_finer(
     """The failed polish from ``x0`` tried again on ``k`` times the splines
     (``IpoptSettings.retry_finer``): from the graph's shortest path of ``x0``'s class (one of
     its ``classes`` shortest), fitted, or ``x0``'s own curve split when the graph does not
-    list that class, with as many samples per segment (a refinement halves them; on
+    list that class (not tried when the graph lists fewer than ``classes``: it then lists
+    every feasible class, and ``x0``'s has no feasible path), with as many samples per
+    segment (a refinement halves them; on
     ``hard-17``, whose gap the retry is for, 6 per segment failed where 12 certify). A success
     is a point of the finer problem (``Polish.problem``, and ``extra["segments"]``); the
     evaluations and iterations of both attempts are counted. Not tried when ``max_iter`` is
     below its default (:func:`SplinePathProblem.polish`: a budget capped it, and a retry
     would spend it twice)."""
     fine = problem.for_path(np.zeros(4 * k * problem.n_splines))
-    routes = {r.signature: r for r in problem_routes(problem, classes)}
-    route = routes.get(problem.route(x0))
+    listed = problem_routes(problem, classes)
+    route = {r.signature: r for r in listed}.get(problem.route(x0))
+    if route is None and len(listed) < classes:  # the graph lists every feasible class
+        why = f"; not retried: its class has no feasible path (the graph has {len(listed)})"
+        return replace(failed, message=failed.message + why)
     if route is not None:
         start, origin = fit_spline(fine, route.points), "its class's shortest path"
     else:

@@ -215,3 +215,20 @@ def test_a_retried_path_is_counted_as_the_harness_counts():
     run = make_solver("graph+ipopt", k=2).solve_many(counted, [0])[0]
     assert run.extra["polish_segments"] == 10
     assert run.nfev - run.extra["polish_nfev"] == counted.seen
+
+
+def test_a_start_in_a_class_without_a_feasible_path_is_not_polished():
+    """``corridor``: the graph lists 1 class of the 4 asked, so it lists every class with a
+    feasible path; a swarm start of another class crosses a wall as no feasible path does,
+    its bound is inf and it is skipped (it cost 0.3-2.7 CPU-s a plan, failed or retried)."""
+    problem = SplinePathProblem(load_scenario("corridor"))
+    assert len(problem_routes(problem, 4)) == 1
+    run = make_solver("vpso+ipopt").solve(problem, rng=1)
+    assert run.extra["polish_starts"] == 1 and run.extra["polish_pruned"] >= 1
+    assert run.x.shape == (20,) and run.extra["polish_start"] == "graph route 1"
+    X = np.asarray(run.population)
+    bounds = problem.start_bounds(IpoptSettings(), X)
+    listed = problem_routes(problem, 4)[0]
+    mine = np.array([problem.route(x) == listed.signature for x in X])
+    assert (~mine).any()
+    np.testing.assert_array_equal(bounds, np.where(mine, listed.length, np.inf))
