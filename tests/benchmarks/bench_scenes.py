@@ -19,16 +19,16 @@ The machine is shared: read the medians, and the CPU time beside the wall time.
 
 Measured (5 seeds, 24 scenes, the test suite running on the other core for part of the run;
 CPU per plan, median, and its ratio to BIT* 0.1 s in the same run): ``vpso+ipopt`` 100%
-certified, gap median 0.119%, worst 0.522% (hard-14), 0.219 s (2.0x; mean 0.40 s); with
-pruning off (``vpso+ipopt-all``) the same gaps at 1.33 s; with adaptive segments 100%,
-0.016%, worst 0.168% (hard-17), 0.284 s (1.30x the 5-segment time); ``graph+ipopt`` 100%,
-0.137%, 0.522%, 0.114 s (1.05x), adaptive 0.016% at 0.190 s; VPSO alone 61.7% feasible
-(hybrid ``init_routes = 0.25``: 95.8%), 0.11 s; BIT* 0.1 s 95.0%, 0.725%, worst 37%, 0.109
-s; BIT* at 0.3 CPU-s 95.8%, 0.484%; BIT* 1 s 95.8%, 0.321%, worst 1.31%, 1.03 s: it beats
+certified, gap median 0.137%, worst 0.522% (hard-14), 0.207 s (1.90x; mean 0.284 s); with
+pruning off (``vpso+ipopt-all``) median 0.119%, same worst, at 1.37 s; with adaptive segments
+100%, 0.016%, worst 0.168% (hard-17), 0.309 s (1.49x the 5-segment time); ``graph+ipopt``
+100%, 0.137%, 0.522%, 0.120 s (1.10x), adaptive 0.016% at 0.199 s; VPSO alone 61.7% feasible
+(hybrid ``init_routes = 0.25``: 95.8%), 0.11 s; BIT* 0.1 s 93.3%, 0.687%, worst 37%, 0.109
+s; BIT* at 0.3 CPU-s 95.8%, 0.489%; BIT* 1 s 95.8%, 0.335%, worst 1.30%, 1.02 s: it beats
 the 5-spline planners' median on one scene (hard-14: 0.42% against 0.52%), the adaptive ones
 on none; on hard-17 no BIT* run was feasible. Cluttered, 20 seeds: VPSO feasible 15/20
-(feasible-first 13/20), hybrid 20/20 (20/20). Polishes that keep their start's class:
-see ``classes_kept`` (the pruning bound's premise).
+(feasible-first 13/20), hybrid 20/20 (20/20). ``classes_kept`` (the pruning bound's
+premise): 131 of 136 certified polishes end in their start's class, 4 shorter than its bound.
 
 Run: ``PYTHONPATH=. .venv/bin/python tests/benchmarks/bench_scenes.py [--seeds 5] [--scenes 24]``
 """
