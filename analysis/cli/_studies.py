@@ -232,7 +232,7 @@ def _add_report(sub: Any) -> None:
     p.add_argument(
         "--quick",
         action="store_true",
-        help="few runs and iterations, no BBOB section (a smoke test: about 50 CPU-seconds)",
+        help="few runs and iterations, no BBOB section (a smoke test: about 70 CPU-seconds)",
     )
     p.add_argument(
         "--amend-claims",
