@@ -1,0 +1,84 @@
+"""Processes for the adversarial suite: start ``swarmpath`` as a user would, find its
+descendants in ``/proc``, and tell when they are gone (Linux)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def start(argv: list[str], cwd: Path, *, module: bool = True) -> subprocess.Popen:
+    """``python -m analysis.cli ARGV`` (or the installed ``swarmpath`` script) in ``cwd``,
+    in a session of its own, so that a test can clean up whatever it leaves."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
+    script = Path(sys.executable).with_name("swarmpath")
+    cmd = [sys.executable, "-m", "analysis.cli", *argv] if module else [str(script), *argv]
+    return subprocess.Popen(
+        cmd,
+        cwd=cwd,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+
+
+def _parents() -> dict[int, int]:
+    out = {}
+    for entry in os.scandir("/proc"):
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = Path(entry.path, "stat").read_text()
+        except OSError:
+            continue
+        fields = stat.rsplit(")", 1)[1].split()
+        if fields[0] != "Z":
+            out[int(entry.name)] = int(fields[1])
+    return out
+
+
+def descendants(pid: int) -> set[int]:
+    """The live (not zombie) descendants of ``pid``."""
+    parents = _parents()
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {p for p, pp in parents.items() if pp in frontier} - found
+        found |= frontier
+    return found
+
+
+def alive(pids: set[int]) -> set[int]:
+    """Those of ``pids`` that still run (zombies are dead)."""
+    live = _parents()
+    return {p for p in pids if p in live}
+
+
+def wait_gone(pids: set[int], timeout: float) -> tuple[set[int], float]:
+    """Poll until ``pids`` are gone or ``timeout`` passes: the survivors and the seconds."""
+    t0 = time.monotonic()
+    left = alive(pids)
+    while left and time.monotonic() - t0 < timeout:
+        time.sleep(0.05)
+        left = alive(left)
+    return left, time.monotonic() - t0
+
+
+def cleanup(proc: subprocess.Popen, pids: set[int] = frozenset()) -> None:
+    """Kill what a test left: the process's session and any recorded pid."""
+    for p in {proc.pid, *pids}:
+        try:
+            os.kill(p, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+    proc.wait()
