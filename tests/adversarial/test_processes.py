@@ -8,14 +8,16 @@ printed (``pytest -s``) for the record.
 
 from __future__ import annotations
 
+import re
 import signal
 import sqlite3
 import time
 from contextlib import closing
+from pathlib import Path
 
 import pytest
 
-from tests.adversarial._procs import cleanup, descendants, start, wait_gone
+from tests.adversarial._procs import ROOT, cleanup, descendants, start, wait_gone
 
 #: A command that runs for a while in the swarm (and imports numpy, scipy, pandas, cma).
 LONG_OPTIMIZE = ["optimize", "--function", "sphere", "--dim", "2", "--solver", "cmaes"]
@@ -38,11 +40,25 @@ def _stop(proc, sig, wait: float = GONE_S) -> tuple[int | None, str, float]:
     return proc.returncode, proc.stderr.read().decode(), time.monotonic() - t0
 
 
-def _interrupted(status, err: str, seconds: float) -> None:
-    """Exit 130 with one line; or, for a signal that came before the interpreter ran any
-    code of ours, death by SIGINT itself (a shell shows 130 too) with nothing printed."""
-    print(f"SIGINT -> exit {status} in {seconds:.2f} s")
+def _before_our_code(status, err: str) -> bool:
+    """The signal came while the interpreter itself started (its ``site`` import, ``runpy``
+    locating the module), before a line of this repository ran: death by SIGINT, or the
+    interpreter's own report, whose frames are all outside the repository. Nothing of ours
+    can catch a signal there; anything later must give 130 and one line."""
     if status == -signal.SIGINT and not err:
+        return True
+    frames = re.findall(r'File "([^"]+)"', err)
+    return (
+        status in (1, -signal.SIGINT)
+        and bool(frames)
+        and not any(Path(f).resolve().is_relative_to(ROOT) for f in frames if not f.startswith("<"))
+    )
+
+
+def _interrupted(status, err: str, seconds: float) -> None:
+    """Exit 130 with one line (unless the signal came before any code of ours ran)."""
+    print(f"SIGINT -> exit {status} in {seconds:.2f} s")
+    if _before_our_code(status, err):
         return
     assert status == 130, err
     lines = err.strip().splitlines()
