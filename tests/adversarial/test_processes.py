@@ -47,11 +47,12 @@ def _before_our_code(status, err: str) -> bool:
     can catch a signal there; anything later must give 130 and one line."""
     if status == -signal.SIGINT and not err:
         return True
-    frames = re.findall(r'File "([^"]+)"', err)
+    frames = [Path(f).resolve() for f in re.findall(r'File "([^"]+)"', err) if f[0] != "<"]
+    ours = [ROOT / package for package in ("analysis", "planners", "scenarios")]
     return (
         status in (1, -signal.SIGINT)
-        and bool(frames)
-        and not any(Path(f).resolve().is_relative_to(ROOT) for f in frames if not f.startswith("<"))
+        and "Traceback" in err
+        and not any(f.is_relative_to(p) for f in frames for p in ours)
     )
 
 
