@@ -1,8 +1,9 @@
 """Reading study stores: runs with typed metrics, histories, cells and flights, from one
 store or several (matched by problem, solver label and run key).
 
-The schema is described in ``_store``; these functions only read (read-only connections),
-so ``table``, ``plot``, ``export`` and the report never change a store.
+The schema is described in ``_store``; these functions only read (read-only connections
+whose schema was checked first, ``_store_schema``), so ``table``, ``plot``, ``export`` and
+the report never change a store, and no SQL of a store's own runs.
 """
 
 from __future__ import annotations
@@ -20,8 +21,9 @@ import pandas as pd
 from planners.validation import InputError
 
 from ._claims_record import ClaimsRecord, read_claim_records
-from ._store import RUN_COLUMNS, _open_read
+from ._store import RUN_COLUMNS
 from ._store_errors import check_integrity, damaged, reading
+from ._store_schema import open_read
 from ._store_values import _bad, _check_values, _row
 
 __all__ = ["read_runs", "read_history", "read_meta", "read_cells", "read_tracking"]
@@ -61,7 +63,7 @@ def _version(path: Path) -> tuple[int, ...]:
 def _open(path: str | Path) -> Any:
     """A read-only connection to a store whose pages and values were checked (once per
     process and version of the file): a damaged page is refused as ``study`` refuses it."""
-    con = _open_read(path)
+    con = open_read(path)
     try:
         seen = (str(Path(path).resolve()), *_version(Path(path)))
         if seen not in _CHECKED:

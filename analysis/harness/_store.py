@@ -1,6 +1,7 @@
 """The study store: one SQLite file that grows cell by cell (stdlib ``sqlite3``).
 
-Schema (every table readable with ``sqlite3`` or pandas alone)
+Schema (every table readable with ``sqlite3`` or pandas alone; the SQL is
+``_store_schema.SCHEMA_SQL``, and a store must hold exactly it: see below)
 ------------------------------------------------------------
 ``meta(key, value)``
     ``schema`` (= ``swarmpath-store-2``), ``name`` (of the study that created it),
@@ -27,7 +28,10 @@ Schema (every table readable with ``sqlite3`` or pandas alone)
 ``history(run_id, point, nfev, best)``
     The convergence history of each run: evaluations spent and best value so far, one
     row per point at which the best improved (plus the first and the last point), so the
-    best-so-far at any evaluation count is the row at or before it.
+    best-so-far at any evaluation count is the row at or before it. Limits, refused on
+    write (naming the run) and on read (naming store, table, run): at most
+    ``MAX_HISTORY_ROWS`` (10**6) rows a run, ``point`` from 0 to rows - 1, ``nfev`` from
+    0, non-decreasing and never beyond the run's own ``nfev`` (``_store_values``).
 Views ``history_rows`` and ``metric_rows`` show the last two with ``problem``, ``solver``
 and ``run`` spelled out: ``SELECT * FROM history_rows`` is the long table.
 ``tracking(problem, solver, run, spawn, row)``
@@ -40,7 +44,14 @@ Writes come from one process (the study driver, which holds an exclusive lock on
 file while it runs); every finished batch of runs is one transaction, so a killed study
 loses at most the runs in flight. The file is in WAL mode while a study writes and is
 switched back to a plain rollback journal when the writer closes, so no ``-wal``/``-shm``
-files are left beside it and read-only copies can be read.
+files are left beside it and read-only copies can be read. A store on read-only media
+is opened read-only: ``study`` on it runs nothing, and says so, when every run is stored.
+
+A store is data for writers too: before anything is read or written, every entry of its
+``sqlite_master`` must be one ``SCHEMA_SQL`` creates, with the same SQL (no trigger, view,
+index, virtual or other table of its own; a store lacking the claims tables or the views
+is one an older writer made). Every connection denies, through SQLite's authorizer, what
+a trigger or a view would do, and bounds each statement's CPU time (``_store_connect``).
 """
 
 from __future__ import annotations
@@ -57,16 +68,17 @@ from typing import Any
 
 import numpy as np
 
-from planners.validation import InputError, json_scalar, shown, sql_value
+from planners.validation import InputError, json_scalar, sql_value
 
-from ._claims_record import CLAIMS_SQL, mark_first_run, record_claims
-from ._store_errors import check_integrity, store_errors
+from ._claims_record import mark_first_run, read_claim_records, record_claims
+from ._store_connect import connect
+from ._store_errors import check_integrity, damaged, store_errors
+from ._store_schema import SCHEMA, SCHEMA_SQL, check_store, connect_read
+from ._store_values import check_history
 
 __all__ = ["Store", "SCHEMA", "RUN_COLUMNS"]
 
 log = logging.getLogger(__name__)
-
-SCHEMA = "swarmpath-store-2"
 
 RUN_COLUMNS = [
     "problem",
@@ -87,50 +99,6 @@ RUN_COLUMNS = [
     "initial",
     "code",
 ]
-
-_SCHEMA_SQL = (
-    """
-CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS cells (
-    problem TEXT NOT NULL, solver TEXT NOT NULL, hash TEXT NOT NULL, kind TEXT NOT NULL,
-    config TEXT NOT NULL, metrics TEXT NOT NULL, PRIMARY KEY (problem, solver)
-);
-CREATE TABLE IF NOT EXISTS runs (
-    id INTEGER PRIMARY KEY,
-    problem TEXT NOT NULL, solver TEXT NOT NULL, run INTEGER NOT NULL, seed TEXT NOT NULL,
-    status TEXT NOT NULL, fun REAL, f_opt REAL, nfev INTEGER, nit INTEGER, budget INTEGER,
-    wall_time_s REAL, success INTEGER, message TEXT, x TEXT, extra TEXT, initial TEXT,
-    code TEXT, UNIQUE (problem, solver, run)
-);
-CREATE TABLE IF NOT EXISTS metrics (
-    run_id INTEGER NOT NULL, name TEXT NOT NULL, value REAL, PRIMARY KEY (run_id, name)
-) WITHOUT ROWID;
-CREATE TABLE IF NOT EXISTS history (
-    run_id INTEGER NOT NULL, point INTEGER NOT NULL, nfev INTEGER NOT NULL, best REAL,
-    PRIMARY KEY (run_id, point)
-) WITHOUT ROWID;
-CREATE VIEW IF NOT EXISTS history_rows AS
-    SELECT r.problem, r.solver, r.run, h.point, h.nfev, h.best
-    FROM history h JOIN runs r ON r.id = h.run_id;
-CREATE VIEW IF NOT EXISTS metric_rows AS
-    SELECT r.problem, r.solver, r.run, m.name, m.value
-    FROM metrics m JOIN runs r ON r.id = m.run_id;
-CREATE TABLE IF NOT EXISTS tracking (
-    problem TEXT NOT NULL, solver TEXT NOT NULL, run INTEGER NOT NULL, spawn INTEGER NOT NULL,
-    row TEXT NOT NULL, PRIMARY KEY (problem, solver, run, spawn)
-);
-"""
-    + CLAIMS_SQL
-)
-
-_TABLES = {
-    "meta": {"key", "value"},
-    "cells": {"problem", "solver", "hash", "kind", "config", "metrics"},
-    "runs": {"id", *RUN_COLUMNS},
-    "metrics": {"run_id", "name", "value"},
-    "history": {"run_id", "point", "nfev", "best"},
-    "tracking": {"problem", "solver", "run", "spawn", "row"},
-}
 
 
 def _json(value: Any) -> str | None:
@@ -155,6 +123,11 @@ def _metric_value(v: Any) -> Any:
     if v is None or isinstance(v, str):
         return v
     return sql_value(float(v))
+
+
+def _writable(path: Path) -> bool:
+    """Whether the file and its folder (where SQLite puts its journal) can be written."""
+    return os.access(path, os.W_OK) and os.access(path.parent, os.W_OK)
 
 
 def _describe(exc: BaseException) -> str:
@@ -184,34 +157,55 @@ class Store:
             raise InputError(f"--db {self.path}: not a regular file")
         existed = self.path.exists() and self.path.stat().st_size > 0
         self._study: str | None = None  # whose claims record the first run completes
+        #: A store on read-only media, or a read-only file or folder: read, never written
+        #: (a study on it runs only if every run is stored).
+        self.read_only = existed and not _writable(self.path)
+        self._con = None
+        self._lock = self._take_lock(wait)
         try:
-            self._lock = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            self._con = self._connect(existed)
+        except sqlite3.DatabaseError as exc:
+            self._release()
+            raise damaged(self.path, exc) from None
+        except BaseException:
+            self._release()
+            raise
+
+    def _take_lock(self, wait: bool) -> int:
+        """Open the file and lock it: exclusively to write; shared to read a read-only one
+        (no writer can hold it meanwhile)."""
+        flags = os.O_RDONLY if self.read_only else os.O_RDWR | os.O_CREAT
+        try:
+            fd = os.open(self.path, flags, 0o644)
         except OSError as exc:
             raise InputError(f"--db {self.path}: cannot open ({exc.strerror})") from None
+        kind = fcntl.LOCK_SH if self.read_only else fcntl.LOCK_EX
         try:
-            fcntl.flock(self._lock, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+            fcntl.flock(fd, kind | (0 if wait else fcntl.LOCK_NB))
         except BlockingIOError:
-            os.close(self._lock)
+            os.close(fd)
             raise InputError(
                 f"--db {self.path}: another swarmpath study is writing to this store; "
                 "wait for it to finish (its runs will be kept) or use another --db"
             ) from None
-        try:
-            self._con = sqlite3.connect(self.path, timeout=30.0)
-            if existed:
-                _check_store(self._con, self.path)
-                check_integrity(self._con, self.path)  # a damaged file: refused, not grown
-            self._con.execute("PRAGMA journal_mode=WAL")
-            self._con.execute("PRAGMA synchronous=NORMAL")  # WAL + NORMAL: durable at checkpoints
-            self._con.executescript(_SCHEMA_SQL)
-            if not existed:
-                self._set_meta({"schema": SCHEMA, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
-        except sqlite3.DatabaseError as exc:
-            self._release()
-            raise InputError(f"--db {self.path}: not a study store ({_describe(exc)})") from None
-        except InputError:
-            self._release()
-            raise
+        return fd
+
+    def _connect(self, existed: bool) -> Any:
+        """The store's connection, its schema and pages checked before anything else."""
+        if self.read_only:
+            con = connect_read(self.path)
+            check_integrity(con, self.path)
+            return con
+        con = self._con = connect(str(self.path))
+        if existed:
+            check_store(con, self.path)
+            check_integrity(con, self.path)  # a damaged file: refused, not grown
+        con.execute("PRAGMA journal_mode=WAL")
+        con.execute("PRAGMA synchronous=NORMAL")  # WAL + NORMAL: durable at checkpoints
+        con.executescript(SCHEMA_SQL)
+        if not existed:
+            self._set_meta({"schema": SCHEMA, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+        return con
 
     def _release(self) -> None:
         con = getattr(self, "_con", None)
@@ -224,13 +218,24 @@ class Store:
 
     def close(self) -> None:
         """Checkpoint, leave WAL mode (no ``-wal``/``-shm`` files remain) and unlock."""
-        if getattr(self, "_con", None) is not None:
+        if getattr(self, "_con", None) is not None and not self.read_only:
             try:
                 self._con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
                 self._con.execute("PRAGMA journal_mode=DELETE")
             except sqlite3.DatabaseError as exc:  # pragma: no cover - disk trouble at exit
                 log.warning("%s: could not leave WAL mode: %s", self.path, _describe(exc))
         self._release()
+
+    def _refuse_read_only(self, what: str) -> InputError:
+        return InputError(
+            f"--db {self.path}: the store is read-only, and {what} to be stored: copy it "
+            "where it can be written, or use another --db"
+        )
+
+    def expect_runs(self, n: int) -> None:
+        """Refuse, before anything runs, ``n > 0`` runs a read-only store cannot take."""
+        if n and self.read_only:
+            raise self._refuse_read_only(f"{n} runs of this study are left")
 
     def __enter__(self) -> Store:
         return self
@@ -282,6 +287,10 @@ class Store:
                     f"is stored with another configuration (hash {old}, now {cell.hash}); give "
                     "the changed solver a new label, or use another --db"
                 )
+        if self.read_only:
+            if new:
+                raise self._refuse_read_only(f"the study has {len(new)} new cells")
+            return 0
         meta = {"swarmpath_version": version}
         if not self._con.execute("SELECT 1 FROM meta WHERE key = 'name'").fetchone():
             meta["name"] = name
@@ -294,8 +303,14 @@ class Store:
     def record_claims(self, name: str, digest: str) -> None:
         """Record study ``name``'s claims digest (``""`` for none): kept once results
         exist, a later change recorded beside it as an amendment (``_claims_record``)."""
-        record_claims(self._con, name, digest)
         self._study = name
+        if not self.read_only:
+            record_claims(self._con, name, digest)
+            return
+        old = read_claim_records(self._con).get(name)
+        if old is None or old.current != digest:
+            log.warning("--db %s: read-only: the claims record of study %s is not updated",
+                        self.path, name)  # fmt: skip
 
     @store_errors
     def done(self, *, stale_codes: dict[tuple[str, str], str] | None = None) -> set:
@@ -315,12 +330,16 @@ class Store:
         """Store finished runs (one transaction), replacing earlier rows of the same key.
         Each record is a ``runs`` row plus ``metrics`` (dict) and ``history_nfev`` /
         ``history_best`` arrays."""
+        records = list(records)
+        if records and self.read_only:
+            raise self._refuse_read_only(f"{len(records)} runs are")
+        histories = [_history(self.path, rec) for rec in records]  # refused before writing
         marks = ", ".join("?" * len(RUN_COLUMNS))
         insert = f"INSERT INTO runs ({', '.join(RUN_COLUMNS)}) VALUES ({marks})"
         n = 0
         with self._con:
             con = self._con
-            for rec in records:
+            for rec, (nfev, best) in zip(records, histories, strict=True):
                 key = (rec["problem"], rec["solver"], int(rec["run"]))
                 old = con.execute(
                     "SELECT id FROM runs WHERE problem = ? AND solver = ? AND run = ?", key
@@ -340,8 +359,6 @@ class Store:
                     "INSERT INTO metrics VALUES (?, ?, ?)",
                     [(rid, k, _metric_value(v)) for k, v in metrics.items()],
                 )
-                nfev = np.asarray(rec.get("history_nfev", []), dtype=np.int64)
-                best = np.asarray(rec.get("history_best", []), dtype=float)
                 con.executemany(
                     "INSERT INTO history VALUES (?, ?, ?, ?)",
                     [
@@ -363,64 +380,23 @@ class Store:
     def write_tracking(self, rows: Iterable[tuple[str, str, int, int, dict]]) -> None:
         """Store tracking rows ``(problem, solver, run, spawn, metrics)`` (one transaction)."""
         data = [(*key, _json(_jsonable(row))) for *key, row in rows]
+        if not data:
+            return
+        if self.read_only:
+            raise self._refuse_read_only(f"{len(data)} tracking rows are")
         with self._con:
             self._con.executemany("INSERT OR REPLACE INTO tracking VALUES (?, ?, ?, ?, ?)", data)
 
 
-# ----------------------------------------------------------------------------- checks
-# (the readers are in ``_reading``)
-def _check_store(con: sqlite3.Connection, path: Path) -> None:
-    """Refuse an SQLite file that is not a swarmpath store, before writing anything."""
-    tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
-    if "meta" not in tables:
-        what = f"it has tables {', '.join(sorted(tables))}" if tables else "it is empty"
-        raise InputError(f"--db {path}: not a swarmpath study store ({what})")
-    meta = dict(con.execute("SELECT key, value FROM meta"))
-    schema = meta.get("schema")
-    ours = isinstance(schema, str) and schema.startswith("swarmpath-store-")
-    if schema is None and not {"config_hash", "swarmpath_version"} & set(meta):
+def _history(path: Path, rec: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """A record's history ``(nfev, best)``, refused (one line naming the run) beyond the
+    store's limits (``_store_values.check_history``)."""
+    nfev = np.asarray(rec.get("history_nfev", []), dtype=np.int64)
+    best = np.asarray(rec.get("history_best", []), dtype=float)
+    if nfev.shape != best.shape:
         raise InputError(
-            f"--db {path}: not a swarmpath study store (a foreign meta table, without a "
-            "swarmpath store format)"
+            f"--db {path}: run {rec['run']} of ({rec['problem']!r}, {rec['solver']!r}): "
+            f"{nfev.size} history nfev for {best.size} values"
         )
-    if schema != SCHEMA and not ours and schema is not None:
-        raise InputError(
-            f"--db {path}: not a swarmpath study store (a foreign meta table, store format "
-            f"{shown(schema)})"
-        )
-    if schema != SCHEMA:
-        raise InputError(
-            f"--db {path}: written by another swarmpath (store format {schema or '1'}, this "
-            f"is {SCHEMA}); run the study into a new --db"
-        )
-    for table, cols in _TABLES.items():
-        have = {row[1] for row in con.execute(f"PRAGMA table_info({table})")}
-        if not cols <= have:
-            missing = ", ".join(sorted(cols - have))
-            raise InputError(f"--db {path}: not a study store (table {table} lacks {missing})")
-
-
-def _open_read(path: str | Path) -> sqlite3.Connection:
-    path = Path(path)
-    if path.is_dir():
-        raise InputError(f"--db {path}: is a directory")
-    if path.exists() and not path.is_file():
-        raise InputError(f"--db {path}: not a regular file")
-    if not path.is_file():
-        raise InputError(f"--db {shown(str(path))}: no such study store")
-    try:
-        con = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=30.0)
-        try:
-            _check_store(con, path)
-        except sqlite3.OperationalError:
-            # A read-only file or folder that a writer left in WAL mode: read it as immutable.
-            con.close()
-            con = sqlite3.connect(f"file:{path}?mode=ro&immutable=1", uri=True)
-            _check_store(con, path)
-        con.execute("SELECT count(*) FROM runs").fetchone()
-    except sqlite3.DatabaseError as exc:
-        reason = _describe(exc)
-        if "locked" in reason:
-            raise InputError(f"--db {path}: the store is locked by a writer; retry") from None
-        raise InputError(f"--db {path}: not a readable study store ({reason})") from None
-    return con
+    check_history(path, (rec["problem"], rec["solver"], rec["run"]), nfev, rec.get("nfev"))
+    return nfev, best

@@ -1,4 +1,6 @@
-"""One-line errors for a damaged study store (an SQLite error while reading or writing)."""
+"""One-line errors for an SQLite error on a study store while reading or writing: a
+damaged file, a full disk, a statement stopped by its bound; a Ctrl-C that stopped a
+statement is raised again as ``KeyboardInterrupt``."""
 
 from __future__ import annotations
 
@@ -13,14 +15,32 @@ import pandas as pd
 
 from planners.validation import InputError
 
+from ._store_connect import take_tripped
+
 __all__ = ["damaged", "store_errors", "reading", "check_integrity"]
 
 
-def damaged(path: str | Path, exc: BaseException) -> InputError:
-    """The one-line error for an SQLite failure ``exc`` (sqlite3's or pandas' wrapper of it)
-    on the store ``path``."""
+def damaged(path: str | Path, exc: BaseException) -> BaseException:
+    """The exception to raise for an SQLite failure ``exc`` (sqlite3's or pandas' wrapper
+    of it) on the store ``path``: one line (:class:`InputError`) naming what happened, or
+    ``KeyboardInterrupt`` for a statement that Ctrl-C stopped."""
     cause = exc.__cause__ if isinstance(exc.__cause__, sqlite3.Error) else exc
+    code = getattr(cause, "sqlite_errorcode", None)
     reason = " ".join(str(cause).split()).rsplit("': ", 1)[-1] or type(cause).__name__
+    if code == sqlite3.SQLITE_INTERRUPT or reason == "interrupted":
+        bound = take_tripped()
+        if bound is None:
+            return KeyboardInterrupt()  # Ctrl-C landed in SQLite's progress handler
+        return InputError(
+            f"--db {path}: refused: a statement on this store ran over {bound:g} s of CPU, "
+            "which no store swarmpath writes needs (docs/security.md)"
+        )
+    if code == sqlite3.SQLITE_FULL or "disk is full" in reason:
+        folder = Path(path).resolve().parent
+        return InputError(
+            f"--db {path}: the disk is full (no room left in {folder}); free some space and "
+            "run again: the runs already stored are kept"
+        )
     return InputError(f"--db {path}: not a readable study store ({reason})")
 
 

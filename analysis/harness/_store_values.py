@@ -1,20 +1,31 @@
 """The kinds of value every column of a store may hold, checked by SQL before anything is
 read: a hand-edited store (text where a count belongs, two rows of one key) is refused in
-one line naming the store, the table, the column, the row and the value."""
+one line naming the store, the table, the column, the row and the value. A run's history
+is held to the store's limits (:data:`MAX_HISTORY_ROWS`, nfev from 0, non-decreasing, not
+beyond the run's own) on write and on read."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
 from planners.validation import InputError, shown
 
-__all__ = ["MAX_COUNT"]
+__all__ = ["MAX_COUNT", "MAX_HISTORY_ROWS", "check_history"]
 
 
 #: The largest count a store may hold (evaluations, iterations, run and point numbers):
 #: 2**53, the largest integer every float holds exactly.
 MAX_COUNT = 2**53
+
+#: The most history rows one run may have. A history is kept at the improvements of the
+#: best so far (plus its first and last point), so it has at most ``nfev + 1`` rows; the
+#: largest budget of a shipped study is 100,000 evaluations, and a million strict
+#: improvements in one run is beyond any study we know. Figures and tables read whole
+#: histories, so this bounds what one run can make them do.
+MAX_HISTORY_ROWS = 1_000_000
 
 #: A UTC time as the claims record writes it (YYYY-MM-DDTHH:MM:SSZ).
 _TIME = "[0-9][0-9][0-9][0-9]-[01][0-9]-[0-3][0-9]T[0-2][0-9]:[0-5][0-9]:[0-6][0-9]Z"
@@ -170,3 +181,71 @@ def _check_values(con: Any, path: Any) -> None:
         ).fetchone()
         if row is not None:
             raise _bad(path, table, key, _row(key, row), "two rows of one key", row)
+    _check_histories(con, path)
+
+
+def _history_problem(nfev: np.ndarray, run_nfev: Any) -> str | None:
+    """What is wrong with a history's evaluation counts, or None."""
+    if nfev.size > MAX_HISTORY_ROWS:
+        return f"{nfev.size:,} history rows, more than the store's limit of {MAX_HISTORY_ROWS:,}"
+    if not nfev.size:
+        return None
+    if nfev[0] < 0 or np.any(np.diff(nfev) < 0):
+        return "history nfev must be non-decreasing from 0"
+    if run_nfev is None:
+        return "a history without the run's nfev"
+    if nfev[-1] > run_nfev:
+        return f"the history reaches nfev = {int(nfev[-1])}, beyond the run's nfev = {run_nfev}"
+    return None
+
+
+def check_history(path: Any, key: tuple[str, str, int], nfev: np.ndarray, run_nfev: Any) -> None:
+    """Refuse to store a run ``key`` (problem, solver, run) whose history's evaluation
+    counts ``nfev`` are beyond the store's limits, in one line naming the run."""
+    problem = _history_problem(nfev, run_nfev)
+    if problem is not None:
+        p, s, r = key
+        raise InputError(f"--db {path}: run {r} of ({shown(p)}, {shown(s)}): {problem}; not stored")
+
+
+#: Histories beyond the store's limits, as SQL selecting the first bad one: its run_id,
+#: then the values the refusal shows.
+_HISTORY_CHECKS = (
+    (
+        "SELECT run_id, count(*) FROM history GROUP BY run_id HAVING count(*) > {max} LIMIT 1",
+        "{1:,} rows, more than the store's limit of {max:,}",
+    ),
+    (
+        "SELECT run_id, min(point), max(point), count(*) FROM history GROUP BY run_id "
+        "HAVING min(point) != 0 OR max(point) != count(*) - 1 LIMIT 1",
+        "points must be 0 to {3} - 1, got {1} to {2}",
+    ),
+    (  # points are 0 to n - 1 (checked above): each row beside the next, by the key
+        "SELECT a.run_id, b.point, b.nfev, a.nfev FROM history a JOIN history b "
+        "ON b.run_id = a.run_id AND b.point = a.point + 1 WHERE b.nfev < a.nfev LIMIT 1",
+        "nfev must be non-decreasing, got {3} then {2} at point {1}",
+    ),
+    (
+        "SELECT h.run_id, h.nfev, r.id, r.nfev FROM (SELECT run_id, max(nfev) AS nfev "
+        "FROM history GROUP BY run_id) h LEFT JOIN runs r ON r.id = h.run_id "
+        "WHERE r.id IS NULL OR r.nfev IS NULL OR h.nfev > r.nfev LIMIT 1",
+        "nfev reaches {1}, beyond the run's nfev ({3})",
+    ),
+)
+
+
+def _check_histories(con: Any, path: Any) -> None:
+    """Refuse a history beyond the store's limits (one line naming store, table, run)."""
+    for sql, words in _HISTORY_CHECKS:
+        row = con.execute(sql.format(max=MAX_HISTORY_ROWS)).fetchone()
+        if row is None:
+            continue
+        run = con.execute("SELECT problem, solver, run FROM runs WHERE id = ?", row[:1])
+        key = run.fetchone()
+        which = "no such run"
+        if key is not None:
+            which = f"run {key[2]} of ({shown(key[0])}, {shown(key[1])})"
+        raise InputError(
+            f"--db {path}: table history, run_id={row[0]} ({which}): "
+            + words.format(*row, max=MAX_HISTORY_ROWS)
+        )

@@ -347,6 +347,7 @@ def run_study(
         size = batch or default_batch(total, config.runs, executor.slots)
         tasks = plan_tasks(config, done, size)
         todo = sum(len(t.runs) for t in tasks)
+        store.expect_runs(todo)  # a read-only store: refused before anything runs
         skipped = total - todo
         ran, failed = _drive(store, executor.map(tasks, execute_task), total, skipped,
                              config.name, progress, on_task)  # fmt: skip

@@ -172,7 +172,8 @@ def test_a_hand_made_record_with_two_rows_of_one_study_is_refused(tmp_path):
         con.execute("CREATE TABLE claims AS SELECT * FROM old UNION ALL SELECT * FROM old")
         con.execute("DROP TABLE old")
     con.close()
-    with pytest.raises(InputError, match="table claims, column study.*two rows of one key"):
+    # Its table is not the one we create (no key): refused by the schema check first.
+    with pytest.raises(InputError, match="table .claims. is not the one swarmpath creates"):
         read_claims(db)
 
 

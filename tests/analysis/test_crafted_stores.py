@@ -249,8 +249,9 @@ def test_tracking_rows_are_checked(base, tmp_path):
             read_tracking(bad)
 
 
-def test_reading_runs_no_sql_the_store_brings(base, tmp_path, capsys):
-    # A view is SQL in the store: one that never ends would hang every reader.
+def test_a_store_bringing_its_own_views_is_refused(base, tmp_path, capsys):
+    # A view is SQL in the store: one that never ends would hang a reader that used it.
+    # Readers never use the views, and a view that is not ours is refused (issue 29).
     db = _edited(base, tmp_path, "DROP VIEW history_rows")
     with closing(sqlite3.connect(db)) as con, con:
         con.execute(
@@ -258,7 +259,7 @@ def test_reading_runs_no_sql_the_store_brings(base, tmp_path, capsys):
             "SELECT i + 1 FROM n) SELECT 'p' AS problem, 's' AS solver, i AS run, i AS point, "
             "i AS nfev, 1.0 AS best FROM n"
         )
-        con.execute("DROP VIEW metric_rows")
-        con.execute("CREATE VIEW metric_rows AS SELECT 1 / 0")
-    assert main(["table", "--db", str(db), "--format", "csv"]) == 0
-    assert len(capsys.readouterr().out.strip().splitlines()) == 3  # header, sphere-2d, paper
+    for reader in READERS:
+        assert _read(db, tmp_path, reader) == 2, reader
+        line = _one_line(capsys)
+        assert f"--db {db}: not a readable study store (view 'history_rows' is not" in line
