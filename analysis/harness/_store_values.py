@@ -208,44 +208,44 @@ def check_history(path: Any, key: tuple[str, str, int], nfev: np.ndarray, run_nf
         raise InputError(f"--db {path}: run {r} of ({shown(p)}, {shown(s)}): {problem}; not stored")
 
 
-#: Histories beyond the store's limits, as SQL selecting the first bad one: its run_id,
-#: then the values the refusal shows.
-_HISTORY_CHECKS = (
-    (
-        "SELECT run_id, count(*) FROM history GROUP BY run_id HAVING count(*) > {max} LIMIT 1",
-        "{1:,} rows, more than the store's limit of {max:,}",
-    ),
-    (
-        "SELECT run_id, min(point), max(point), count(*) FROM history GROUP BY run_id "
-        "HAVING min(point) != 0 OR max(point) != count(*) - 1 LIMIT 1",
-        "points must be 0 to {3} - 1, got {1} to {2}",
-    ),
-    (  # points are 0 to n - 1 (checked above): each row beside the next, by the key
-        "SELECT a.run_id, b.point, b.nfev, a.nfev FROM history a JOIN history b "
-        "ON b.run_id = a.run_id AND b.point = a.point + 1 WHERE b.nfev < a.nfev LIMIT 1",
-        "nfev must be non-decreasing, got {3} then {2} at point {1}",
-    ),
-    (
-        "SELECT h.run_id, h.nfev, r.id, r.nfev FROM (SELECT run_id, max(nfev) AS nfev "
-        "FROM history GROUP BY run_id) h LEFT JOIN runs r ON r.id = h.run_id "
-        "WHERE r.id IS NULL OR r.nfev IS NULL OR h.nfev > r.nfev LIMIT 1",
-        "nfev reaches {1}, beyond the run's nfev ({3})",
-    ),
+#: Per run: its history's rows, first and last point and largest nfev, beside the run's
+#: own nfev; the first run beyond the limits (one pass over the history).
+_HISTORY_RUNS = (
+    "SELECT h.run_id, h.n, h.lo, h.hi, h.top, r.id, r.nfev FROM (SELECT run_id, "
+    "count(*) AS n, min(point) AS lo, max(point) AS hi, max(nfev) AS top FROM history "
+    "GROUP BY run_id) h LEFT JOIN runs r ON r.id = h.run_id WHERE h.n > ? OR h.lo != 0 "
+    "OR h.hi != h.n - 1 OR r.id IS NULL OR r.nfev IS NULL OR h.top > r.nfev LIMIT 1"
+)
+
+#: A point whose nfev is below the one before it; points are 0 to n - 1 (checked by
+#: ``_HISTORY_RUNS`` first), so each row meets the next through the key.
+_HISTORY_ORDER = (
+    "SELECT a.run_id, b.point, b.nfev, a.nfev FROM history a JOIN history b "
+    "ON b.run_id = a.run_id AND b.point = a.point + 1 WHERE b.nfev < a.nfev LIMIT 1"
 )
 
 
 def _check_histories(con: Any, path: Any) -> None:
     """Refuse a history beyond the store's limits (one line naming store, table, run)."""
-    for sql, words in _HISTORY_CHECKS:
-        row = con.execute(sql.format(max=MAX_HISTORY_ROWS)).fetchone()
-        if row is None:
-            continue
-        run = con.execute("SELECT problem, solver, run FROM runs WHERE id = ?", row[:1])
-        key = run.fetchone()
-        which = "no such run"
-        if key is not None:
-            which = f"run {key[2]} of ({shown(key[0])}, {shown(key[1])})"
-        raise InputError(
-            f"--db {path}: table history, run_id={row[0]} ({which}): "
-            + words.format(*row, max=MAX_HISTORY_ROWS)
-        )
+    row = con.execute(_HISTORY_RUNS, (MAX_HISTORY_ROWS,)).fetchone()
+    if row is not None:
+        run_id, n, lo, hi, top, rid, nfev = row
+        if n > MAX_HISTORY_ROWS:
+            problem = f"{n:,} rows, more than the store's limit of {MAX_HISTORY_ROWS:,}"
+        elif lo != 0 or hi != n - 1:
+            problem = f"points must be 0 to {n} - 1, got {lo} to {hi}"
+        else:
+            problem = f"nfev reaches {top}, beyond the run's nfev ({nfev})"
+        raise _bad_history(con, path, run_id, problem)
+    row = con.execute(_HISTORY_ORDER).fetchone()
+    if row is not None:
+        run_id, point, nfev, before = row
+        problem = f"nfev must be non-decreasing, got {before} then {nfev} at point {point}"
+        raise _bad_history(con, path, run_id, problem)
+
+
+def _bad_history(con: Any, path: Any, run_id: int, problem: str) -> InputError:
+    """The one-line refusal of run ``run_id``'s history."""
+    key = con.execute("SELECT problem, solver, run FROM runs WHERE id = ?", (run_id,)).fetchone()
+    which = "no such run" if key is None else f"run {key[2]} of ({shown(key[0])}, {shown(key[1])})"
+    return InputError(f"--db {path}: table history, run_id={run_id} ({which}): {problem}")

@@ -8,6 +8,7 @@ from __future__ import annotations
 import _thread
 import hashlib
 import shutil
+import signal
 import sqlite3
 import subprocess
 import threading
@@ -142,14 +143,24 @@ COLUMNS = {
 }
 
 
+class Hang(Exception):
+    """Raised by the deadline below: the command did not return."""
+
+
 def _run_with_deadline(argv: list[str], seconds: float = 60.0) -> int:
-    """``main(argv)`` in a thread; a generous deadline only catches a hang."""
-    out: list[int] = []
-    thread = threading.Thread(target=lambda: out.append(main(argv)), daemon=True)
-    thread.start()
-    thread.join(seconds)
-    assert out, f"{argv[0]} still running after {seconds} s: a hang"
-    return out[0]
+    """``main(argv)``; a generous deadline (SIGALRM, in this main thread) only catches a
+    hang, it measures nothing."""
+
+    def hang(signum, frame):
+        raise Hang(f"{argv[0]} still running after {seconds} s")
+
+    old = signal.signal(signal.SIGALRM, hang)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        return main(argv)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
 
 
 @pytest.mark.parametrize("table", sorted(COLUMNS))
@@ -342,7 +353,11 @@ def test_a_history_beyond_the_limits_is_refused_on_write(base, tmp_path, nfev, t
     [
         (None, "rows, more than the store's limit of 2"),
         ("UPDATE history SET point = point + 100 WHERE run_id = 1", "points must be 0 to"),
-        ("UPDATE history SET nfev = 1000 - nfev WHERE run_id = 1", "nfev must be non-decreasing"),
+        (
+            "UPDATE history SET nfev = (SELECT nfev FROM runs WHERE id = 1) - nfev "
+            "WHERE run_id = 1",
+            "nfev must be non-decreasing",
+        ),
         ("UPDATE history SET nfev = nfev + 1 WHERE run_id = 1", "beyond the run's nfev"),
         ("UPDATE history SET run_id = 99 WHERE run_id = 1", "run_id=99 (no such run)"),
     ],
