@@ -222,7 +222,10 @@ class Store:
             try:
                 self._con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
                 self._con.execute("PRAGMA journal_mode=DELETE")
-            except sqlite3.DatabaseError as exc:  # pragma: no cover - disk trouble at exit
+            except sqlite3.DatabaseError as exc:  # disk trouble at exit, or Ctrl-C
+                if isinstance(damaged(self.path, exc), KeyboardInterrupt):
+                    self._release()
+                    raise KeyboardInterrupt from None
                 log.warning("%s: could not leave WAL mode: %s", self.path, _describe(exc))
         self._release()
 

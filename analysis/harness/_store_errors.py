@@ -35,6 +35,11 @@ def damaged(path: str | Path, exc: BaseException) -> BaseException:
             f"--db {path}: refused: a statement on this store ran over {bound:g} s of CPU, "
             "which no store swarmpath writes needs (docs/security.md)"
         )
+    if code == sqlite3.SQLITE_AUTH:  # the authorizer denied what a trigger or view does
+        return InputError(
+            f"--db {path}: refused: a statement would have run SQL the store brings along "
+            f"({reason}); a store's own SQL never runs"
+        )
     if code == sqlite3.SQLITE_FULL or "disk is full" in reason:
         folder = Path(path).resolve().parent
         return InputError(

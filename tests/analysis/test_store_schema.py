@@ -128,7 +128,7 @@ def test_a_trigger_added_after_the_check_still_never_runs(base, tmp_path):
             con.execute(TRIGGERS[0])
         record = {"problem": "sphere-2d", "solver": "vpso", "run": 9, "seed": 1}
         record |= {"status": "ok", "fun": 1.0, "nfev": 1}
-        with pytest.raises(InputError, match="not a readable study store"):
+        with pytest.raises(InputError, match="refused: a statement would have run SQL the st"):
             store.write([record])
     with closing(sqlite3.connect(db)) as con:
         assert con.execute("SELECT count(*) FROM runs WHERE run = 9").fetchone() == (0,)
