@@ -236,6 +236,10 @@ def test_sqlite_statistics_and_whitespace_are_not_foreign(base, tmp_path):
     assert len(read_runs(db)) == 2
     with Store(db):
         pass
+    reloaded = tmp_path / "reloaded.db"
+    with closing(sqlite3.connect(base)) as con, closing(sqlite3.connect(reloaded)) as new:
+        new.executescript("\n".join(con.iterdump()))
+    assert read_runs(reloaded)[["run", "fun"]].equals(read_runs(base)[["run", "fun"]])
 
 
 def test_a_store_of_an_older_writer_without_the_claims_tables_reads_and_grows(
