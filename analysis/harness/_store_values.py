@@ -1,20 +1,31 @@
 """The kinds of value every column of a store may hold, checked by SQL before anything is
 read: a hand-edited store (text where a count belongs, two rows of one key) is refused in
-one line naming the store, the table, the column, the row and the value."""
+one line naming the store, the table, the column, the row and the value. A run's history
+is held to the store's limits (:data:`MAX_HISTORY_ROWS`, nfev from 0, non-decreasing, not
+beyond the run's own) on write and on read."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
 from planners.validation import InputError, shown
 
-__all__ = ["MAX_COUNT"]
+__all__ = ["MAX_COUNT", "MAX_HISTORY_ROWS", "check_history"]
 
 
 #: The largest count a store may hold (evaluations, iterations, run and point numbers):
 #: 2**53, the largest integer every float holds exactly.
 MAX_COUNT = 2**53
+
+#: The most history rows one run may have. A history is kept at the improvements of the
+#: best so far (plus its first and last point), so it has at most ``nfev + 1`` rows; the
+#: largest budget of a shipped study is 100,000 evaluations, and a million strict
+#: improvements in one run is beyond any study we know. Figures and tables read whole
+#: histories, so this bounds what one run can make them do.
+MAX_HISTORY_ROWS = 1_000_000
 
 #: A UTC time as the claims record writes it (YYYY-MM-DDTHH:MM:SSZ).
 _TIME = "[0-9][0-9][0-9][0-9]-[01][0-9]-[0-3][0-9]T[0-2][0-9]:[0-5][0-9]:[0-6][0-9]Z"
@@ -170,3 +181,71 @@ def _check_values(con: Any, path: Any) -> None:
         ).fetchone()
         if row is not None:
             raise _bad(path, table, key, _row(key, row), "two rows of one key", row)
+    _check_histories(con, path)
+
+
+def _history_problem(nfev: np.ndarray, run_nfev: Any) -> str | None:
+    """What is wrong with a history's evaluation counts, or None."""
+    if nfev.size > MAX_HISTORY_ROWS:
+        return f"{nfev.size:,} history rows, more than the store's limit of {MAX_HISTORY_ROWS:,}"
+    if not nfev.size:
+        return None
+    if nfev[0] < 0 or np.any(np.diff(nfev) < 0):
+        return "history nfev must be non-decreasing from 0"
+    if run_nfev is None:
+        return "a history without the run's nfev"
+    if nfev[-1] > run_nfev:
+        return f"the history reaches nfev = {int(nfev[-1])}, beyond the run's nfev = {run_nfev}"
+    return None
+
+
+def check_history(path: Any, key: tuple[str, str, int], nfev: np.ndarray, run_nfev: Any) -> None:
+    """Refuse to store a run ``key`` (problem, solver, run) whose history's evaluation
+    counts ``nfev`` are beyond the store's limits, in one line naming the run."""
+    problem = _history_problem(nfev, run_nfev)
+    if problem is not None:
+        p, s, r = key
+        raise InputError(f"--db {path}: run {r} of ({shown(p)}, {shown(s)}): {problem}; not stored")
+
+
+#: Per run: its history's rows, first and last point and largest nfev, beside the run's
+#: own nfev; the first run beyond the limits (one pass over the history).
+_HISTORY_RUNS = (
+    "SELECT h.run_id, h.n, h.lo, h.hi, h.top, r.id, r.nfev FROM (SELECT run_id, "
+    "count(*) AS n, min(point) AS lo, max(point) AS hi, max(nfev) AS top FROM history "
+    "GROUP BY run_id) h LEFT JOIN runs r ON r.id = h.run_id WHERE h.n > ? OR h.lo != 0 "
+    "OR h.hi != h.n - 1 OR r.id IS NULL OR r.nfev IS NULL OR h.top > r.nfev LIMIT 1"
+)
+
+#: A point whose nfev is below the one before it; points are 0 to n - 1 (checked by
+#: ``_HISTORY_RUNS`` first), so each row meets the next through the key.
+_HISTORY_ORDER = (
+    "SELECT a.run_id, b.point, b.nfev, a.nfev FROM history a JOIN history b "
+    "ON b.run_id = a.run_id AND b.point = a.point + 1 WHERE b.nfev < a.nfev LIMIT 1"
+)
+
+
+def _check_histories(con: Any, path: Any) -> None:
+    """Refuse a history beyond the store's limits (one line naming store, table, run)."""
+    row = con.execute(_HISTORY_RUNS, (MAX_HISTORY_ROWS,)).fetchone()
+    if row is not None:
+        run_id, n, lo, hi, top, rid, nfev = row
+        if n > MAX_HISTORY_ROWS:
+            problem = f"{n:,} rows, more than the store's limit of {MAX_HISTORY_ROWS:,}"
+        elif lo != 0 or hi != n - 1:
+            problem = f"points must be 0 to {n} - 1, got {lo} to {hi}"
+        else:
+            problem = f"nfev reaches {top}, beyond the run's nfev ({nfev})"
+        raise _bad_history(con, path, run_id, problem)
+    row = con.execute(_HISTORY_ORDER).fetchone()
+    if row is not None:
+        run_id, point, nfev, before = row
+        problem = f"nfev must be non-decreasing, got {before} then {nfev} at point {point}"
+        raise _bad_history(con, path, run_id, problem)
+
+
+def _bad_history(con: Any, path: Any, run_id: int, problem: str) -> InputError:
+    """The one-line refusal of run ``run_id``'s history."""
+    key = con.execute("SELECT problem, solver, run FROM runs WHERE id = ?", (run_id,)).fetchone()
+    which = "no such run" if key is None else f"run {key[2]} of ({shown(key[0])}, {shown(key[1])})"
+    return InputError(f"--db {path}: table history, run_id={run_id} ({which}): {problem}")
