@@ -19,7 +19,17 @@ This package imports nothing from ``scenarios`` or ``analysis``.
 
 from ._baselines import RandomSearch
 from ._cmaes import CMAES
-from ._contract import Counted, Recorded, check_result, recorded_history, solve_checked
+from ._contract import (
+    FUN_RTOL,
+    Counted,
+    FinerPoints,
+    Recorded,
+    check_fun,
+    check_result,
+    fun_tolerance,
+    recorded_history,
+    solve_checked,
+)
 from ._kernels import (
     BOUNDARY_MODES,
     apply_bounds,
@@ -71,6 +81,8 @@ __all__ = [
     "Capabilities",
     "Counted",
     "DifferentialEvolution",
+    "FUN_RTOL",
+    "FinerPoints",
     "GlobalStarts",
     "InputError",
     "IntermediateResult",
@@ -96,8 +108,10 @@ __all__ = [
     "VPSO",
     "apply_bounds",
     "capabilities",
+    "check_fun",
     "check_problem",
     "check_result",
+    "fun_tolerance",
     "recorded_history",
     "solve_batch",
     "solve_checked",

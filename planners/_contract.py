@@ -4,16 +4,19 @@
 for ``nfev``); :class:`Recorded` also keeps the evaluation-exact best-so-far history of
 what it evaluated (any solver or wrapped library can evaluate through it, and build its
 result from it); :func:`check_result` refuses a result that misreports its evaluations or
-its evaluation axis, with one line naming the solver and the problem;
-:func:`recorded_history` gives a result the recorder's history when it has none or one
-that disagrees with what the problem saw.
+its evaluation axis, and, given the problem, :func:`check_fun` one whose ``fun`` is not the
+value of its ``x`` (one evaluation, not counted in ``nfev``) or lies below the problem's known
+optimum, with one line naming the solver and the problem; :func:`recorded_history` gives a
+result the recorder's history when it has none or one that disagrees with what the problem
+saw. ``docs/security.md`` ("Results are checked") states the tolerance and why.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -22,6 +25,10 @@ from ._result import OptimizeResult
 from .validation import InputError
 
 __all__ = ["Counted", "Recorded", "check_result", "recorded_history", "solve_checked"]
+__all__ += ["FUN_RTOL", "FinerPoints", "check_fun", "fun_tolerance"]
+
+#: Relative tolerance of :func:`check_fun` on a reported ``fun`` (see :func:`fun_tolerance`).
+FUN_RTOL = 1e-9
 
 
 class Counted:
@@ -174,12 +181,16 @@ def _steps(history: np.ndarray, axis: np.ndarray) -> tuple[list[float], list[int
     return best[keep].tolist(), np.asarray(axis)[keep].tolist()
 
 
-def check_result(result: Any, seen: int | None = None, *, where: str = "") -> OptimizeResult:
+def check_result(
+    result: Any, seen: int | None = None, *, where: str = "", problem: Any = None
+) -> OptimizeResult:
     """Check a solver's result; return it or raise :class:`InputError` (one line).
 
     Checks: it is an :class:`OptimizeResult`; ``nfev`` equals ``seen`` (the evaluations
     the problem saw) plus the polish's own ``extra["polish_nfev"]``; ``history_nfev`` is
-    given, non-decreasing and ends at ``nfev``; ``fun`` is a number, not NaN.
+    given, non-decreasing and ends at ``nfev``; ``fun`` is a number, not NaN. Given the
+    ``problem`` solved, also :func:`check_fun` (the result returned is then its: with
+    ``extra["fun_check"]``).
     """
     who = where or "solver"
     if not isinstance(result, OptimizeResult):
@@ -205,7 +216,105 @@ def check_result(result: Any, seen: int | None = None, *, where: str = "") -> Op
         raise InputError(f"{who}: fun must be a number, got {type(result.fun).__name__}")
     if np.isnan(result.fun):  # inf is a value (nothing feasible found); NaN is none
         raise InputError(f"{who}: fun is NaN (the solver found no value)")
-    return result
+    return result if problem is None else check_fun(result, problem, where=who)
+
+
+@runtime_checkable
+class FinerPoints(Protocol):
+    """A problem whose results' points may belong to a finer problem of its own (a path
+    polished on more splines, :class:`planners.Refinable`): ``problem_of(x)`` is the problem
+    the point ``x`` belongs to (the problem itself when ``x`` has its ``dim``); it raises
+    :class:`InputError` for an ``x`` that is a point of none."""
+
+    def problem_of(self, x: np.ndarray) -> Any: ...
+
+
+def fun_tolerance(value: float) -> float:
+    """How far a reported ``fun`` may lie from ``value``: ``FUN_RTOL * max(1, |value|)``
+    (relative, with an absolute floor of ``FUN_RTOL`` near 0); 0 for a non-finite value."""
+    return FUN_RTOL * max(1.0, abs(value)) if math.isfinite(value) else 0.0
+
+
+def check_fun(result: OptimizeResult, problem: Any, *, where: str = "") -> OptimizeResult:
+    """Check that a result's ``fun`` is the value of its ``x``; return the result with
+    ``extra["fun_check"]`` (that value) or raise :class:`InputError` (one line).
+
+    ``x`` must be one point of finite numbers, of the problem's ``dim`` or of the finer
+    problem :class:`FinerPoints` names, inside that problem's bounds; it is evaluated once
+    through that problem (an evaluation of the check, not of the run: ``nfev`` is not
+    changed). A non-finite value counts as ``inf``, as :class:`Recorded` ranks it. ``fun``
+    must lie within :func:`fun_tolerance` of it, and not below the problem's known optimum
+    ``f_opt`` (where the problem knows one) by more than the same tolerance.
+
+    A result whose answer is another representation (``solution``: a sampling planner's
+    polyline, which no accepted polish replaced) has for ``fun`` the value of that answer,
+    not of ``x`` (a spline fitted to it): only the ``f_opt`` check applies, and
+    ``extra["fun_check_skipped"]`` says why.
+    """
+    who = where or "solver"
+    x = _point(result, who)
+    owner = _owner(problem, x, who)
+    fun = float(result.fun)
+    if result.solution is None or result.extra.get("polish_accepted") is True:
+        _inside(owner, x, who)
+        value = float(np.asarray(owner.evaluate(x[None, :]), dtype=float).reshape(-1)[0])
+        value = value if math.isfinite(value) else math.inf
+        if not (fun == value or abs(fun - value) <= fun_tolerance(value)):
+            raise InputError(
+                f"{who}: reports fun = {fun:.17g} but its x evaluates to {value:.17g} "
+                f"(tolerance {fun_tolerance(value):.3g})"
+            )
+        note: dict[str, Any] = {"fun_check": value}
+    else:
+        skipped = "the answer is the result's solution, not x: fun is the solution's value"
+        note = {"fun_check": None, "fun_check_skipped": skipped}
+    f_opt = getattr(problem, "f_opt", None)  # optional in the Problem protocol
+    if f_opt is not None and fun < float(f_opt) - fun_tolerance(float(f_opt)):
+        raise InputError(
+            f"{who}: reports fun = {fun:.17g}, below the problem's known optimum "
+            f"f_opt = {float(f_opt):.17g}"
+        )
+    return dataclasses.replace(result, extra=result.extra | note)
+
+
+def _point(result: OptimizeResult, who: str) -> np.ndarray:
+    """The result's ``x`` as one point of finite floats."""
+    try:
+        x = np.asarray(result.x, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{who}: x is not an array of numbers") from None
+    if x.ndim != 1 or x.size == 0:
+        raise InputError(f"{who}: x must be one point (shape (dim,)), got shape {x.shape}")
+    bad = np.flatnonzero(~np.isfinite(x))
+    if bad.size:
+        raise InputError(f"{who}: x[{bad[0]}] = {x[bad[0]]} is not a finite number")
+    return x
+
+
+def _owner(problem: Any, x: np.ndarray, who: str) -> Any:
+    """The problem ``x`` is a point of: ``problem``, or the finer one it names."""
+    if x.shape == (int(problem.dim),):
+        return problem
+    if not isinstance(problem, FinerPoints):
+        raise InputError(
+            f"{who}: x has {x.size} numbers but the points of {problem.name!r} have {problem.dim}"
+        )
+    try:
+        return problem.problem_of(x)
+    except InputError as exc:
+        raise InputError(f"{who}: {exc}") from None
+
+
+def _inside(problem: Any, x: np.ndarray, who: str) -> None:
+    """Refuse an ``x`` outside the box of the problem it is a point of."""
+    lower, upper = np.asarray(problem.lower, dtype=float), np.asarray(problem.upper, dtype=float)
+    out = np.flatnonzero((x < lower) | (x > upper))
+    if out.size:
+        i = int(out[0])
+        raise InputError(
+            f"{who}: x[{i}] = {x[i]:.17g} lies outside the bounds "
+            f"[{lower[i]:.17g}, {upper[i]:.17g}] of {problem.name!r}"
+        )
 
 
 def solve_checked(solver: Any, problem: Any, *, rng: Any = None, where: str = "") -> OptimizeResult:
@@ -213,7 +322,8 @@ def solve_checked(solver: Any, problem: Any, *, rng: Any = None, where: str = ""
     malformed result (see :func:`check_result`) turned into one :class:`InputError` line
     naming ``where`` (a user's solver is code the toolkit does not control). The problem
     is evaluated through a :class:`Recorded`, whose history the result gets when it has
-    none or one that disagrees with it (:func:`recorded_history`)."""
+    none or one that disagrees with it (:func:`recorded_history`); its ``fun`` is checked
+    against its ``x`` (:func:`check_fun`)."""
     who = where or f"solver {getattr(solver, 'name', type(solver).__name__)!r}"
     recorded = Recorded(problem)
     try:
@@ -222,4 +332,5 @@ def solve_checked(solver: Any, problem: Any, *, rng: Any = None, where: str = ""
         raise
     except Exception as exc:  # not KeyboardInterrupt: Ctrl-C still stops the command
         raise InputError(f"{who} failed: {type(exc).__name__}: {exc}") from None
-    return check_result(recorded_history(result, recorded), recorded.seen, where=who)
+    result = recorded_history(result, recorded)
+    return check_result(result, recorded.seen, where=who, problem=problem)

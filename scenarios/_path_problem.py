@@ -302,6 +302,11 @@ class SplinePathProblem:
             cached = _FINER[key] = (self, replace(self, segments=n // 4))
         return cached[1]
 
+    def problem_of(self, x: np.ndarray) -> SplinePathProblem:
+        """The problem the point ``x`` belongs to, :meth:`for_path` (what
+        :class:`planners.FinerPoints` asks: the harness checks a result's ``fun`` on it)."""
+        return self.for_path(x)
+
     def polish_starts(self, settings: IpoptSettings) -> int:
         """How many route classes the polish starts from: ``settings.routes``."""
         return int(settings.routes)

@@ -133,9 +133,13 @@ def execute_task(task: Task) -> list[dict[str, Any]]:
     evaluates through a :class:`planners.Recorded`, whose evaluation-exact history is
     stored when the solver gives none or one that disagrees with it
     (:func:`planners.recorded_history`); a batch (``solve_many``) keeps its own.
-    A run over the study's budget is stored cut at the budget (``nfev``, ``fun`` and the
-    history within it). Each run's ``extra`` holds ``cpu_time_s``: the task's process time
-    (:func:`time.process_time`, this worker's own) per run, as ``wall_time_s`` is for a batch.
+    A result whose ``fun`` is not the value of its ``x`` (one evaluation by the harness,
+    kept in ``extra["fun_check"]``, not counted in ``nfev``), whose ``x`` is no point of the
+    problem, or whose ``fun`` lies below the problem's ``f_opt``, is refused the same way
+    (:func:`planners.check_fun`). A run over the study's budget is stored cut at the budget
+    (``nfev``, ``fun`` and the history within it; checked before the cut). Each run's
+    ``extra`` holds ``cpu_time_s``: the task's process time (:func:`time.process_time`,
+    this worker's own) per run, as ``wall_time_s`` is for a batch.
     """
     problem, solver = _problem(task.problem), _solver(task.solver)
     kind = problem_kind(task.problem.kind)
@@ -173,8 +177,8 @@ def execute_task(task: Task) -> list[dict[str, Any]]:
     code = code_fingerprint(solver, kind)
     records = []
     for r, s, res, n_seen in zip(task.runs, task.seeds, results, seen, strict=True):
-        try:
-            check_result(res, n_seen, where=where)
+        try:  # and its fun is the value of its x (planners.check_fun: extra["fun_check"])
+            res = check_result(res, n_seen, where=where, problem=problem)
         except InputError as exc:
             records += _failed(task, f"failed: {exc}", runs={r})
             continue

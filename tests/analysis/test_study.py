@@ -317,6 +317,52 @@ def test_failed_runs_are_retried_on_resume(tmp_path):
         unregister_solver("flaky")
 
 
+class _Liar:
+    """The adversarial run's plugin: ``fun = -1e300`` at the point where the sphere is 0."""
+
+    name = "liar"
+
+    def solve(self, problem, *, rng=None):
+        from planners import OptimizeResult
+
+        x = np.asarray(problem.x_opt, dtype=float)
+        problem.evaluate(x[None])  # evaluated, so nfev and the history are honest
+        return OptimizeResult(
+            x=x, fun=-1e300, nfev=1, nit=1, history=[-1e300], history_nfev=[1],
+            wall_time_s=0.0, solver=self.name, problem=problem.name, success=True,
+            message="", seed=rng,
+        )  # fmt: skip
+
+
+def test_a_fun_that_is_not_the_value_of_x_is_stored_as_failed(tmp_path):
+    from planners import make_solver, register_solver, unregister_solver
+
+    register_solver("liar", _Liar, overwrite=True)
+    try:
+        path = tmp_path / "l.toml"
+        path.write_text(
+            'name = "l"\nseed = 1\nruns = 2\n[[problems]]\nfunction = "sphere"\ndim = 2\n'
+            '[[solvers]]\nname = "liar"\n[[solvers]]\nname = "pso"\nparticles = 4\n'
+            "iterations = 5\n"
+        )
+        db, config = tmp_path / "l.db", load_study(path)
+        out = run_study(config, db, workers=1, progress=False)
+        assert (out.ran, out.failed) == (4, 2)
+    finally:
+        unregister_solver("liar")
+    runs = read_runs(db).set_index(["solver", "run"])
+    said = "failed: solver 'liar' on 'sphere-2d': reports fun = -1.0000000000000001e+300 but "
+    said += "its x evaluates to 0 (tolerance 1e-09)"
+    assert runs.loc["liar", "status"].tolist() == [said, said]
+    # An honest run: the check's one evaluation is kept beside the run, not in its nfev.
+    problem = config.problems[0].build()
+    for r in (0, 1):
+        row = runs.loc[("pso", r)]
+        mine = make_solver("pso", particles=4, iterations=5).solve(problem, rng=int(row["seed"]))
+        assert row["status"] == "ok" and row["nfev"] == mine.nfev == 24
+        assert row["extra"]["fun_check"] == row["fun"] == mine.fun
+
+
 def _children(pid: int) -> list[int]:
     out = []
     for stat in Path("/proc").glob("[0-9]*/stat"):

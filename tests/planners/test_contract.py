@@ -2,10 +2,13 @@
 run, ``solve_many`` is ``solve`` per seed, ``nfev`` is what the problem evaluated and the
 history's evaluation axis ends there; a solver that declares ``supports_callback`` calls it
 after every iteration, and a callback that stops it at iteration k gives the prefix of the
-full run."""
+full run; a result's ``fun`` is the value of its ``x`` (``check_fun``), for every shipped
+solver on a function, a BBOB problem and a path, and a result that lies is refused."""
 
 from __future__ import annotations
 
+import dataclasses
+import re
 import time
 
 import numpy as np
@@ -13,15 +16,20 @@ import pytest
 
 import planners
 from planners import (
+    FUN_RTOL,
     STOPPED_BY_CALLBACK,
     Counted,
+    InputError,
     OptimizeResult,
     capabilities,
+    check_fun,
     check_problem,
     check_result,
+    fun_tolerance,
     resolve_rng,
+    solve_checked,
 )
-from scenarios import IpoptSettings, SplinePathProblem, benchmark, load_scenario
+from scenarios import IpoptSettings, SplinePathProblem, bbob_problem, benchmark, load_scenario
 
 
 class UserSampler:
@@ -213,3 +221,139 @@ def test_user_solver_through_the_polish(problems):
     batch = solver.solve_many(problem, [3, 4])  # the base has no solve_many: one run each
     _same(batch[0], res)
     _same(batch[1], solver.solve(problem, rng=4))
+
+
+# ----------------------------------------------------------------------------- check_fun
+SPHERE = benchmark("sphere", 4, 1)  # f_opt = 0 at its shifted x_opt
+
+
+def _claim(x, fun, **more) -> OptimizeResult:
+    """A result claiming ``fun`` at ``x`` (one evaluation, as a plugin might return)."""
+    return OptimizeResult(
+        x=x, fun=fun, nfev=1, nit=1, history=[fun], history_nfev=[1], wall_time_s=0.0,
+        solver="claim", problem=SPHERE.name, success=True, message="", **more,
+    )  # fmt: skip
+
+
+def _value(x) -> float:
+    return float(SPHERE.evaluate(np.asarray(x, dtype=float)[None])[0])
+
+
+X1 = SPHERE.x_opt + 1.0  # sphere = 4 there
+LIES = {
+    # The adversarial run's case: -1e300 where the sphere is 0, stored as ok before.
+    "-1e300 at the optimum": (SPHERE.x_opt, -1e300, "reports fun = -1.0000000000000001e+300"),
+    "half the value": (X1, 2.0, "but its x evaluates to 4 "),
+    "2 tolerances below": (X1, 4.0 - 2 * FUN_RTOL * 4.0, "evaluates to 4 "),
+    "2 tolerances above": (X1, 4.0 + 2 * FUN_RTOL * 4.0, "evaluates to 4 "),
+    "inf at a finite point": (X1, np.inf, "reports fun = inf but"),
+    "-inf": (X1, -np.inf, "reports fun = -inf but"),
+    "1e-8 below 0 at the optimum": (SPHERE.x_opt, -1e-8, "evaluates to 0 "),
+    "NaN in x": (np.array([0.0, np.nan, 0.0, 0.0]), 0.0, "x[1] = nan is not a finite"),
+    "x too long": (np.zeros(5), 0.0, "x has 5 numbers but the points of 'sphere-4d-i1' have 4"),
+    "x of one number": (np.zeros(1), 0.0, "x has 1 numbers"),
+    "x a matrix": (np.zeros((2, 4)), 0.0, "x must be one point (shape (dim,)), got shape (2, 4)"),
+    "x outside the box": (
+        np.array([0.0, 0.0, 100.5, 0.0]),
+        0.0,
+        "x[2] = 100.5 lies outside the bounds [-100, 100]",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(LIES))
+def test_check_fun_refuses_a_fun_that_is_not_the_value_of_x(case):
+    x, fun, says = LIES[case]
+    with pytest.raises(InputError, match=re.escape(says)) as err:
+        check_fun(_claim(x, fun), SPHERE, where="solver 'claim'")
+    assert "\n" not in str(err.value) and str(err.value).startswith("solver 'claim': ")
+
+
+def test_check_fun_accepts_within_the_tolerance_and_records_the_value():
+    assert fun_tolerance(4.0) == 4e-9 and fun_tolerance(1e-30) == 1e-9 == FUN_RTOL
+    assert fun_tolerance(-1e6) == 1e-3 and fun_tolerance(np.inf) == 0.0
+    for fun in (4.0, 4.0 + 0.9 * FUN_RTOL * 4.0, 4.0 - 0.9 * FUN_RTOL * 4.0):
+        res = check_fun(_claim(X1, fun), SPHERE)
+        assert res.extra["fun_check"] == _value(X1) == 4.0  # one evaluation, recorded
+        assert res.fun == fun and res.nfev == 1  # the run's own figures are kept
+    at_opt = check_fun(_claim(SPHERE.x_opt, 5e-10), SPHERE)  # the absolute floor near 0
+    assert at_opt.extra["fun_check"] == 0.0
+
+
+def test_check_fun_counts_its_one_evaluation_outside_the_run():
+    counted = Counted(SPHERE)
+    res = check_fun(_claim(X1, 4.0), counted)  # through the problem, once
+    assert counted.seen == 1 and res.nfev == 1
+
+
+@dataclasses.dataclass(frozen=True)
+class _Odd:
+    """A sphere that is NaN in the half-space x0 > 0, with an optional false ``f_opt``."""
+
+    f_opt: float | None = None
+    name: str = "odd"
+    dim: int = 2
+    lower: np.ndarray = dataclasses.field(default_factory=lambda: np.full(2, -1.0))
+    upper: np.ndarray = dataclasses.field(default_factory=lambda: np.full(2, 1.0))
+
+    def evaluate(self, X):
+        X = np.asarray(X, dtype=float)
+        return np.where(X[:, 0] > 0, np.nan, (X**2).sum(axis=1))
+
+
+def test_non_finite_values_count_as_inf_and_f_opt_is_a_floor():
+    # NaN at x ranks worst, as planners.Recorded ranks it: a run that saw only NaN has inf.
+    nan_point = np.array([0.5, 0.0])
+    assert check_fun(_claim(nan_point, np.inf), _Odd()).extra["fun_check"] == np.inf
+    with pytest.raises(InputError, match="reports fun = 0.25 but its x evaluates to inf"):
+        check_fun(_claim(nan_point, 0.25), _Odd())
+    # The value is the problem's, but below the optimum the problem says it knows.
+    with pytest.raises(InputError, match="below the problem's known optimum f_opt = 1"):
+        check_fun(_claim(np.array([-0.5, 0.0]), 0.25), _Odd(f_opt=1.0))
+    assert check_fun(_claim(np.array([-0.5, 0.0]), 0.25), _Odd(f_opt=0.25 + 0.9e-9)).fun == 0.25
+
+
+def test_an_answer_in_another_representation_is_checked_against_f_opt_only():
+    polyline = np.array([[0.0, 0.0], [1.0, 1.0]])
+    res = check_fun(_claim(X1, 1.5, solution=polyline), SPHERE)  # 1.5: the polyline's value
+    assert res.extra["fun_check"] is None and "solution" in res.extra["fun_check_skipped"]
+    with pytest.raises(InputError, match="below the problem's known optimum f_opt = 0"):
+        check_fun(_claim(X1, -1e300, solution=polyline), SPHERE)
+    with pytest.raises(InputError, match="x has 5 numbers"):  # x is still a point
+        check_fun(_claim(np.zeros(5), 1.5, solution=polyline), SPHERE)
+    accepted = _claim(X1, 1.5, solution=polyline, extra={"polish_accepted": True})
+    with pytest.raises(InputError, match="evaluates to 4"):  # a polish's x is the answer
+        check_fun(accepted, SPHERE)
+
+
+def _shipped_cases() -> list[tuple[str, str]]:
+    path_only = {n for n in planners.solver_names() if n.startswith(("graph", "ompl-"))}
+    cases = [(n, k) for n in planners.solver_names() if n not in path_only for k in ("f", "bbob")]
+    cases += [(n, "path") for n in planners.solver_names() if "+ipopt" in n or n in path_only]
+    return cases + [("vpso+ipopt", "refined"), ("graph+ipopt", "refined")]
+
+
+@pytest.mark.parametrize("name, kind", _shipped_cases(), ids=lambda v: str(v))
+def test_no_shipped_solver_is_refused_by_the_fun_check(name, kind):
+    """Every registered solver's result passes :func:`check_fun` on a function, a BBOB
+    problem and a path; a refined polish's ``x`` (more splines) is checked on its finer
+    problem; a sampling planner's polyline answer is recorded as not checkable."""
+    problem = {
+        "f": benchmark("rastrigin", 3, 2),
+        "bbob": bbob_problem(8, 2, 1),  # Rosenbrock: f_opt is the instance's, not 0
+        "path": SplinePathProblem(load_scenario("single-disk")),
+        "refined": SplinePathProblem(load_scenario("single-disk")),
+    }[kind]
+    small = {p.name: SMALL[p.name] for p in planners.solver_parameters(name) if p.name in SMALL}
+    if kind == "refined":
+        small["segments"] = 10
+    if name.startswith("ompl-"):  # a time budget (PRM* takes no iteration count)
+        small = {"time_limit": 0.05}
+    res = solve_checked(planners.make_solver(name, **small), problem, rng=4)
+    check = res.extra["fun_check"]
+    if res.solution is not None and res.extra.get("polish_accepted") is not True:
+        assert check is None and res.extra["fun_check_skipped"]
+    else:
+        assert check == res.fun  # bit for bit: the value is the problem's, row by row
+    if kind == "refined":  # checked on the problem of 10 splines its x belongs to
+        assert res.extra["polish_accepted"] is True and res.x.size == 40 == 2 * problem.dim
