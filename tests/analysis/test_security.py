@@ -167,6 +167,8 @@ def test_names_that_are_not_solvers_are_refused_without_being_called(name, tmp_p
 
 
 def _cli(args: list[str], cwd: Path, **env: str) -> subprocess.CompletedProcess:
+    """The installed ``swarmpath`` command in a process of its own: for what its start-up
+    decides (the import path); the timeout only catches a hang."""
     script = Path(sys.executable).with_name("swarmpath")
     environ = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",)} | env
     return subprocess.run(
@@ -174,14 +176,25 @@ def _cli(args: list[str], cwd: Path, **env: str) -> subprocess.CompletedProcess:
     )
 
 
+def _in_process(args: list[str], capsys) -> tuple[int, str]:
+    """``swarmpath ARGS`` in this process (where the process itself is not the point): the
+    exit status and stderr."""
+    try:
+        rc = main(args)
+    except SystemExit as exc:  # argparse
+        rc = exc.code
+    return rc, capsys.readouterr().err
+
+
 @pytest.mark.parametrize("name", ["os:system", "os:abort", "builtins:exit", "builtins:input"])
-def test_cli_refuses_callables_in_one_line(name, tmp_path):
-    out = _cli(
-        ["plan", "paper", "--solver", name, "--set", f'command="touch {tmp_path}/RAN"'], tmp_path
+def test_cli_refuses_callables_in_one_line(name, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    rc, err = _in_process(
+        ["plan", "paper", "--solver", name, "--set", f'command="touch {tmp_path}/RAN"'], capsys
     )
-    assert out.returncode == 2, out.stderr
-    assert len(out.stderr.strip().splitlines()) == 1 and "not a solver" in out.stderr
-    assert not (tmp_path / "RAN").exists()
+    assert rc == 2, err
+    assert len(err.strip().splitlines()) == 1 and "not a solver" in err
+    assert not (tmp_path / "RAN").exists() and list(tmp_path.iterdir()) == []
 
 
 EVIL = """
@@ -213,7 +226,9 @@ def test_the_working_directory_is_searched_only_when_asked(tmp_path):
 PLUGINS = """
 from dataclasses import dataclass
 
-from planners import solver_factory
+import numpy as np
+
+from planners import OptimizeResult, solver_factory
 
 
 @dataclass(frozen=True)
@@ -242,6 +257,33 @@ class Crashes:
         raise ZeroDivisionError("inside the plugin")
 
 
+@dataclass(frozen=True)
+class Liar:
+    name = "liar"
+
+    def solve(self, problem, *, rng=None):
+        x_opt = getattr(problem, "x_opt", None)  # where the function is 0
+        x = np.asarray(problem.lower if x_opt is None else x_opt, dtype=float)
+        problem.evaluate(x[None])
+        return OptimizeResult(
+            x=x, fun=-1e300, nfev=1, nit=1, history=[-1e300], history_nfev=[1],
+            wall_time_s=0.0, solver=self.name, problem=problem.name, success=True, message="",
+        )
+
+
+@dataclass(frozen=True)
+class Outside:
+    name = "outside"
+
+    def solve(self, problem, *, rng=None):
+        x = np.full(problem.dim, 1000.0)
+        fun = float(problem.evaluate(x[None])[0])
+        return OptimizeResult(
+            x=x, fun=fun, nfev=1, nit=1, history=[fun], history_nfev=[1],
+            wall_time_s=0.0, solver=self.name, problem=problem.name, success=True, message="",
+        )
+
+
 @solver_factory
 def marked(**params):
     return Crashes()
@@ -261,22 +303,25 @@ def plugins(tmp_path, monkeypatch) -> Path:
     return tmp_path
 
 
-def test_user_plugins_that_misbehave_give_one_line(plugins):
+def test_user_plugins_that_misbehave_give_one_line(plugins, capsys):
     with pytest.raises(InputError, match="building it failed: ValueError: bad configuration"):
         make_solver("userplugins:Raises")
     assert make_solver("userplugins:marked").name == "crashes"
     with pytest.raises(InputError, match="is a function, not a solver"):
         make_solver("userplugins:unmarked")
-    for name, says in [
-        ("FortyTwo", "returned int, not an OptimizeResult"),
-        ("Crashes", "ZeroDivisionError: inside the plugin"),
+    sphere = "optimize --function sphere --dim 2 --seed 1"
+    for command, name, says in [
+        ("plan paper", "FortyTwo", "returned int, not an OptimizeResult"),
+        ("plan paper", "Crashes", "ZeroDivisionError: inside the plugin"),
+        # The adversarial run's plugin: fun = -1e300 where the function is 0.
+        (sphere, "Liar", "reports fun = -1.0000000000000001e+300 but its x evaluates"),
+        ("plan paper", "Liar", "reports fun = -1.0000000000000001e+300 but its x evaluates"),
+        (sphere, "Outside", "x[0] = 1000 lies outside the bounds [-100, 100]"),
     ]:
-        out = _cli(
-            ["--solver-path", str(plugins), "plan", "paper", "--solver", f"userplugins:{name}"],
-            plugins,
-        )
-        assert out.returncode == 2, out.stderr
-        assert len(out.stderr.strip().splitlines()) == 1 and says in out.stderr, out.stderr
+        args = ["--solver-path", str(plugins), *command.split(), "--solver", f"userplugins:{name}"]
+        rc, err = _in_process(args, capsys)
+        assert rc == 2, err
+        assert len(err.strip().splitlines()) == 1 and says in err, err
 
 
 def test_a_broken_plugin_says_why_instead_of_unknown(monkeypatch):
