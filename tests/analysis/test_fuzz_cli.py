@@ -2,16 +2,18 @@
 generate and study, and the three file formats (study TOML, scenario TOML, plan JSON).
 
 The contract under test: a command exits 0, or 2 with exactly one line on stderr, never a
-traceback, and each case ends within a time bound. Valid values are kept small (few
-iterations and particles), so that what hypothesis finds valid also runs fast; the
-invalid ones are huge integers, non-finite and subnormal floats, junk text.
+traceback, and each case ends within a bound on its CPU time (this process's and its
+children's: a wall-clock bound fails on a loaded machine, where the other core is busy).
+Valid values are kept small (few iterations and particles), so that what hypothesis finds
+valid also runs fast; the invalid ones are huge integers, non-finite and subnormal floats,
+junk text.
 """
 
 from __future__ import annotations
 
 import itertools
 import json
-import time
+import os
 from pathlib import Path
 
 import pytest
@@ -20,8 +22,9 @@ from hypothesis import strategies as st
 
 from analysis.cli import main
 
-#: Seconds one command may take (the valid cases take well under one).
-TIME_LIMIT = 10.0
+#: CPU seconds one command may take, its worker processes included (the valid cases take
+#: well under one; the bound catches a runaway, not a slow machine).
+CPU_LIMIT = 10.0
 
 OPTIONS = settings(
     max_examples=40,
@@ -60,16 +63,22 @@ TOML_VALUES = st.one_of(
 )
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and of its children that have ended (a study's workers)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
 def _run(argv: list[str], capsys) -> tuple[int, str]:
     """Exit status and stderr of ``swarmpath ARGV`` run in this process, checked."""
-    t0 = time.monotonic()
+    cpu0 = _cpu()
     try:
         rc = main(argv)
     except SystemExit as exc:  # argparse
         rc = 0 if exc.code is None else exc.code
-    took = time.monotonic() - t0
+    took = _cpu() - cpu0
     err = capsys.readouterr().err
-    assert took < TIME_LIMIT, f"{argv} took {took:.1f} s"
+    assert took < CPU_LIMIT, f"{argv} took {took:.1f} CPU-s"
     assert "Traceback" not in err, (argv, err)
     assert rc in (0, 2), (argv, rc, err)
     if rc == 2:

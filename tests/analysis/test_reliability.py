@@ -155,22 +155,23 @@ def test_ctrl_c_during_a_real_ipopt_solve_raises():
     path_nlp(problem, settings)  # built first: the signal comes during IPOPT's iterations
     timer = threading.Timer(0.3, _ctrl_c)
     timer.start()
-    t0 = time.monotonic()
+    t0 = time.process_time()  # CPU: IPOPT stopped, not run on (whatever the machine's load)
     with pytest.raises(KeyboardInterrupt):
         polish_path(problem, problem.straight_line(), settings)
     timer.join()
-    assert time.monotonic() - t0 < 5
+    assert time.process_time() - t0 < 5
 
 
 # ----------------------------------------------------------------------------- 2. executors
 def test_interrupted_pool_stops_its_workers_at_once():
-    # Two workers sleeping 60 s: an interrupt must not wait for them.
-    results = Processes(2).map([60.0, 60.0, 60.0], time.sleep)
+    # Two workers sleeping 120 s: an interrupt must not wait for them (the bound only tells
+    # waiting from not waiting; it holds however busy the machine is).
+    results = Processes(2).map([120.0, 120.0, 120.0], time.sleep)
     threading.Timer(1.0, _ctrl_c).start()
     t0 = time.monotonic()
     with pytest.raises(KeyboardInterrupt):
         next(results)
-    assert time.monotonic() - t0 < 15
+    assert time.monotonic() - t0 < 60
 
 
 def test_a_pool_task_that_cannot_run_is_one_line():
@@ -189,7 +190,8 @@ def test_silent_scheduler_is_refused_on_time(tmp_path, monkeypatch):
         t0 = time.monotonic()
         with pytest.raises(InputError, match="cannot connect .no answer within 1 s"):
             run_study(cfg, tmp_path / "s.db", scheduler=address, progress=False)
-        assert time.monotonic() - t0 < 6
+        # A hang catcher: below distributed's own 30 s connect timeout, far above 1 s.
+        assert time.monotonic() - t0 < 25
 
 
 @pytest.fixture

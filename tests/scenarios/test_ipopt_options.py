@@ -146,9 +146,9 @@ def test_output_file_in_a_study_file_leaves_the_file_alone(tmp_path, monkeypatch
 
 def test_print_level_12_is_refused_quickly(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    start = time.perf_counter()
+    start = time.process_time()  # CPU: refused before any solve, however busy the machine
     assert _rc([*PLAN, "--set", "ipopt_options={print_level=12}"]) == 2
-    took = time.perf_counter() - start
+    took = time.process_time() - start
     assert "print_level: must be <= 5" in _one_line(capsys)
     assert took < 5
     assert list(tmp_path.iterdir()) == []

@@ -323,10 +323,10 @@ def test_cluttered_is_fast():
     scn = load_scenario("cluttered")
     assert 15 <= scn.n_obstacles <= 25 and len(set(scn.radii.tolist())) > 5
     times = []
-    for _ in range(3):
-        t0 = time.perf_counter()
+    for _ in range(3):  # CPU seconds: the bound holds with the other core busy
+        t0 = time.process_time()
         scenario_optimum(scn)
-        times.append(time.perf_counter() - t0)
+        times.append(time.process_time() - t0)
     assert min(times) < 0.5
 
 
