@@ -209,17 +209,24 @@ class Solver:
 """
 
 
-def test_the_working_directory_is_searched_only_when_asked(tmp_path):
+def test_the_working_directory_is_searched_only_when_asked(tmp_path, monkeypatch, capsys):
     mark = tmp_path / "IMPORTED"
     (tmp_path / "evil.py").write_text(EVIL.format(mark=str(mark)))
-    for args in (["solvers", "evil:Solver"], ["table", "--db", "x.db"]):
-        out = _cli(args, tmp_path)
-        assert not mark.exists(), args
-    assert out.returncode == 2
+    # The installed command's own start-up decides its import path: a process of its own.
     refused = _cli(["solvers", "evil:Solver"], tmp_path)
+    assert not mark.exists()
     assert refused.returncode == 2 and "--solver-path ." in refused.stderr
-    asked = _cli(["--solver-path", ".", "solvers", "evil:Solver"], tmp_path)
-    assert asked.returncode == 0, asked.stderr
+    assert _cli(["table", "--db", "x.db"], tmp_path).returncode == 2
+    assert not mark.exists()
+    # Asked for, the directory is searched (in this process: the option is the point).
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "path", list(sys.path))  # restored: --solver-path appends
+    monkeypatch.delitem(sys.modules, "evil", raising=False)
+    _registry._resolve.cache_clear()
+    rc, err = _in_process(["--solver-path", ".", "solvers", "evil:Solver"], capsys)
+    sys.modules.pop("evil", None)
+    _registry._resolve.cache_clear()
+    assert rc == 0, err
     assert mark.read_text() == "imported"
 
 
