@@ -254,11 +254,12 @@ def check_fun(result: OptimizeResult, problem: Any, *, where: str = "") -> Optim
     who = where or "solver"
     x = _point(result, who)
     owner = _owner(problem, x, who)
+    if isinstance(result.fun, bool) or not isinstance(result.fun, int | float | np.number):
+        raise InputError(f"{who}: fun must be a number, got {type(result.fun).__name__}")
     fun = float(result.fun)
     if result.solution is None or result.extra.get("polish_accepted") is True:
         _inside(owner, x, who)
-        value = float(np.asarray(owner.evaluate(x[None, :]), dtype=float).reshape(-1)[0])
-        value = value if math.isfinite(value) else math.inf
+        value = _value(owner, x, who)
         if not (fun == value or abs(fun - value) <= fun_tolerance(value)):
             raise InputError(
                 f"{who}: reports fun = {fun:.17g} but its x evaluates to {value:.17g} "
@@ -275,6 +276,17 @@ def check_fun(result: OptimizeResult, problem: Any, *, where: str = "") -> Optim
             f"f_opt = {float(f_opt):.17g}"
         )
     return dataclasses.replace(result, extra=result.extra | note)
+
+
+def _value(problem: Any, x: np.ndarray, who: str) -> float:
+    """The value of ``x`` on ``problem`` (one evaluation); a non-finite one counts as inf."""
+    try:
+        value = float(np.asarray(problem.evaluate(x[None, :]), dtype=float).reshape(-1)[0])
+    except InputError as exc:
+        raise InputError(f"{who}: evaluating its x: {exc}") from None
+    except Exception as exc:  # a user's problem kind is code too; not KeyboardInterrupt
+        raise InputError(f"{who}: evaluating its x failed: {type(exc).__name__}: {exc}") from None
+    return value if math.isfinite(value) else math.inf
 
 
 def _point(result: OptimizeResult, who: str) -> np.ndarray:

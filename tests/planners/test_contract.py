@@ -313,6 +313,18 @@ def test_non_finite_values_count_as_inf_and_f_opt_is_a_floor():
     assert check_fun(_claim(np.array([-0.5, 0.0]), 0.25), _Odd(f_opt=0.25 + 0.9e-9)).fun == 0.25
 
 
+class _Broken(_Odd):
+    def evaluate(self, X):
+        raise ZeroDivisionError("inside the problem")
+
+
+def test_a_problem_that_fails_at_the_check_and_a_fun_that_is_no_number_are_one_line():
+    with pytest.raises(InputError, match="^c: evaluating its x failed: ZeroDivisionError: inside"):
+        check_fun(_claim(np.zeros(2), 0.0), _Broken(), where="c")
+    with pytest.raises(InputError, match="^c: fun must be a number, got str"):
+        check_fun(_claim(X1, "4"), SPHERE, where="c")
+
+
 def test_an_answer_in_another_representation_is_checked_against_f_opt_only():
     polyline = np.array([[0.0, 0.0], [1.0, 1.0]])
     res = check_fun(_claim(X1, 1.5, solution=polyline), SPHERE)  # 1.5: the polyline's value
