@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import random
 import signal
@@ -334,26 +335,41 @@ class _Liar:
         )  # fmt: skip
 
 
-def test_a_fun_that_is_not_the_value_of_x_is_stored_as_failed(tmp_path):
+class _BatchLiar(_Liar):
+    """The same lie from ``solve_many`` (the batched path of the harness), on run 1 only."""
+
+    def solve_many(self, problem, seeds):
+        honest = dataclasses.replace(self.solve(problem, rng=seeds[0]), fun=0.0, history=[0.0])
+        return [honest, *(self.solve(problem, rng=s) for s in seeds[1:])]
+
+
+@pytest.mark.parametrize("liar", [_Liar, _BatchLiar])
+def test_a_fun_that_is_not_the_value_of_x_is_stored_as_failed(tmp_path, liar):
     from planners import make_solver, register_solver, unregister_solver
 
-    register_solver("liar", _Liar, overwrite=True)
+    name = f"liar-{liar.__name__.strip('_').lower()}"  # one name each: the harness caches
+    register_solver(name, liar, overwrite=True)
     try:
         path = tmp_path / "l.toml"
         path.write_text(
             'name = "l"\nseed = 1\nruns = 2\n[[problems]]\nfunction = "sphere"\ndim = 2\n'
-            '[[solvers]]\nname = "liar"\n[[solvers]]\nname = "pso"\nparticles = 4\n'
-            "iterations = 5\n"
+            f'[[solvers]]\nname = "{name}"\nlabel = "liar"\n[[solvers]]\nname = "pso"\n'
+            "particles = 4\niterations = 5\n"
         )
         db, config = tmp_path / "l.db", load_study(path)
-        out = run_study(config, db, workers=1, progress=False)
-        assert (out.ran, out.failed) == (4, 2)
+        out = run_study(config, db, workers=1, batch=2, progress=False)
+        assert (out.ran, out.failed) == (4, 2 if liar is _Liar else 1)
     finally:
-        unregister_solver("liar")
+        unregister_solver(name)
     runs = read_runs(db).set_index(["solver", "run"])
     said = "failed: solver 'liar' on 'sphere-2d': reports fun = -1.0000000000000001e+300 but "
     said += "its x evaluates to 0 (tolerance 1e-09)"
-    assert runs.loc["liar", "status"].tolist() == [said, said]
+    if liar is _BatchLiar:  # the honest run of the batch is kept
+        assert runs.loc[("liar", 0), "status"] == "ok"
+        assert runs.loc[("liar", 0), "extra"]["fun_check"] == runs.loc[("liar", 0), "fun"]
+        assert runs.loc[("liar", 1), "status"] == said
+    else:
+        assert runs.loc["liar", "status"].tolist() == [said, said]
     # An honest run: the check's one evaluation is kept beside the run, not in its nfev.
     problem = config.problems[0].build()
     for r in (0, 1):
