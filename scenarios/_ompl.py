@@ -33,8 +33,9 @@ planner given 0.1 s gets less of the processor, and its paths are worse (the com
 report's BIT* at 0.1 s: median gap 0.97 % idle, 2.9 % under load). ``clock="cpu"`` stops the
 planner when this process's CPU time (:func:`time.process_time`) has grown by
 ``time_limit``: a termination condition polled once per planner iteration, so the budget
-is the processor time the planner had, whatever else runs (PRM*'s second thread counts
-too). Either way :class:`OMPLPath` records both the wall and the CPU seconds of the solve.
+is the processor time the planner had, whatever else runs (not for PRM*, which plans in
+two threads: with this condition a 0.2 s plan had not ended after 11 minutes). Either way
+:class:`OMPLPath` records both the wall and the CPU seconds of the solve.
 """
 
 from __future__ import annotations
@@ -294,6 +295,8 @@ def ompl_plan(
     """
     limit, seed, simplify, iterations = _options(planner, time_limit, seed, simplify, iterations)
     clock = choice(clock, CLOCKS, "ompl_plan", "clock")
+    if clock == "cpu" and planner == "prmstar":  # it never ended (module docstring)
+        raise InputError("ompl_plan: clock: 'cpu' is not for prmstar (it plans in two threads)")
     base, geometric, util = _import_ompl()
     C, R, lower, upper, start, goal = _scene_arrays(scenario)
     tol = FEASIBILITY_TOL

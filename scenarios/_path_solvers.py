@@ -114,8 +114,8 @@ class OMPLPlanner:
         Also stop after this many planner iterations (with a long enough ``time_limit``
         the run is then reproducible from its seed; not for PRM*).
     clock : {"wall", "cpu"}, default "wall"
-        What ``time_limit`` measures (``scenarios._ompl``); ``extra`` holds both the wall
-        (``ompl_time_s``) and the CPU seconds (``ompl_cpu_s``) of the plan.
+        What ``time_limit`` measures (``scenarios._ompl``; ``"cpu"`` not for PRM*); ``extra``
+        holds both the wall (``ompl_time_s``) and the CPU seconds (``ompl_cpu_s``) of the plan.
     """
 
     planner: str = "bitstar"
@@ -130,6 +130,8 @@ class OMPLPlanner:
         real(self.time_limit, n, "time_limit", minimum=0.0, strict=True, maximum=MAX_TIME)
         boolean(self.simplify, n, "simplify")
         choice(self.clock, CLOCKS, n, "clock")
+        if self.clock == "cpu" and self.planner == "prmstar":  # it hung (scenarios._ompl)
+            raise InputError(f"{n}: clock: 'cpu' is not for PRM* (it plans in two threads)")
         if self.iterations is not None:
             integer(self.iterations, n, "iterations", minimum=1, maximum=10**9)
 

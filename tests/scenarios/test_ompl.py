@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from planners import make_solver
 from planners.validation import InputError
 from scenarios import load_scenario, scenario_optimum
 from scenarios._ompl import PLANNERS, OMPLPath, ompl_plan, polyline_metrics
@@ -16,10 +17,11 @@ pytest.importorskip("ompl")
 @pytest.mark.parametrize("name", ["single-disk", "paper"])
 def test_bitstar_finds_a_near_optimal_feasible_path(name):
     scn = load_scenario(name)
-    res = ompl_plan(scn, "bitstar", time_limit=0.5, seed=0)
+    # A CPU budget (here and below): a wall-clock one gives a loaded machine worse paths.
+    res = ompl_plan(scn, "bitstar", time_limit=0.5, seed=0, clock="cpu")
     assert isinstance(res, OMPLPath)
     assert res.solved and res.exact and res.planner == "bitstar"
-    assert 0.4 <= res.time_s <= 5.0
+    assert 0.5 <= res.cpu_time_s <= 1.0 and res.time_s >= res.cpu_time_s / 1.05 - 0.01
     m = polyline_metrics(scn, res.points)
     assert m["feasible"] and m["reaches"]
     assert m["clearance"] >= scn.d_safe - 1e-9
@@ -30,7 +32,8 @@ def test_bitstar_finds_a_near_optimal_feasible_path(name):
 @pytest.mark.parametrize("planner", sorted(PLANNERS))
 def test_every_planner_runs(planner):
     scn = load_scenario("single-disk")
-    res = ompl_plan(scn, planner, time_limit=0.2, seed=1)
+    clock = "wall" if planner == "prmstar" else "cpu"  # PRM* takes no CPU clock
+    res = ompl_plan(scn, planner, time_limit=0.2, seed=1, clock=clock)
     assert res.solved
     m = polyline_metrics(scn, res.points)
     assert m["feasible"] and m["optimality_gap"] < 0.25
@@ -38,8 +41,8 @@ def test_every_planner_runs(planner):
 
 def test_simplify_shortens_or_keeps():
     scn = load_scenario("paper")
-    raw = ompl_plan(scn, "bitstar", time_limit=0.3, seed=2)
-    simple = ompl_plan(scn, "bitstar", time_limit=0.3, seed=2, simplify=True)
+    raw = ompl_plan(scn, "bitstar", time_limit=0.3, seed=2, clock="cpu")
+    simple = ompl_plan(scn, "bitstar", time_limit=0.3, seed=2, simplify=True, clock="cpu")
     m = polyline_metrics(scn, simple.points)
     assert m["feasible"]
     assert len(simple.points) <= len(raw.points) + 2
@@ -60,7 +63,7 @@ def test_time_budget_runs_are_feasible_whatever_the_seed():
     # only feasibility is checked.
     scn = load_scenario("paper")
     for seed in (0, 0, 1):
-        m = polyline_metrics(scn, ompl_plan(scn, time_limit=0.2, seed=seed).points)
+        m = polyline_metrics(scn, ompl_plan(scn, time_limit=0.2, seed=seed, clock="cpu").points)
         assert m["feasible"]
 
 
@@ -90,6 +93,7 @@ def test_bad_input_is_one_line():
         {"simplify": 1},
         {"iterations": 0},
         {"planner": "prmstar", "iterations": 10},
+        {"planner": "prmstar", "clock": "cpu"},  # it hung: a 0.2 s plan ran 11 minutes
         {"clock": "gpu"},
     ):
         with pytest.raises(InputError) as err:
@@ -97,6 +101,8 @@ def test_bad_input_is_one_line():
         assert "\n" not in str(err.value)
     with pytest.raises(InputError):
         polyline_metrics(scn, [[0.0, 1.0, 2.0]])
+    with pytest.raises(InputError, match="^ompl-prmstar: clock: 'cpu' is not for PRM"):
+        make_solver("ompl-prmstar", clock="cpu")  # refused when built: a study file, --set
 
 
 @pytest.mark.parametrize("clock", ["wall", "cpu"])
