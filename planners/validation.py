@@ -6,12 +6,15 @@ value is cut to a readable length. The command line prints such an error alone a
 with status 2; library callers can catch it as a :class:`ValueError`.
 
 The scalar helpers turn numpy values into what JSON (:func:`json_scalar`) and SQLite
-(:func:`sql_value`) hold.
+(:func:`sql_value`) hold. Every file a user names (a plan, a scenario, a study file) is
+read through :func:`read_limited`: a regular file, at most its documented size.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import stat
 import unicodedata
 from collections.abc import Iterable
 from typing import Any
@@ -31,6 +34,7 @@ __all__ = [
     "real_pair",
     "json_scalar",
     "sql_value",
+    "read_limited",
 ]
 
 #: Longest echo of a bad value in an error message (characters).
@@ -195,3 +199,96 @@ def sql_value(v: Any) -> Any:
     if isinstance(v, float) and math.isnan(v):
         return None
     return v
+
+
+#: What a path that is not a regular file is, by its ``stat`` mode.
+_KINDS = (
+    (stat.S_ISDIR, "a directory"),
+    (stat.S_ISFIFO, "a FIFO"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def _size(n: int) -> str:
+    """``n`` bytes in the unit that states it exactly (``16 MiB``, ``1 KiB``, ``300 bytes``)."""
+    for unit, shift in (("GiB", 30), ("MiB", 20), ("KiB", 10)):
+        if n >= 1 << shift and n % (1 << shift) == 0:
+            return f"{n >> shift} {unit}"
+    return f"{n} bytes"
+
+
+def _not_regular(mode: int) -> str | None:
+    """Why a file of ``mode`` is not read (None: it is a regular file)."""
+    if stat.S_ISREG(mode):
+        return None
+    kind = next((kind for test, kind in _KINDS if test(mode)), "")
+    return f"not a regular file but {kind}" if kind else "not a regular file"
+
+
+def read_limited(
+    path: str | os.PathLike[str], limit: int, what: str, *, where: str | None = None
+) -> bytes:
+    """The bytes of the regular file ``path``, at most ``limit`` of them.
+
+    A symbolic link is followed to what it names. A FIFO, a device (``/dev/zero``), a
+    socket or a directory is refused before it is opened (opening a FIFO for reading
+    blocks until a writer comes); the file is then opened non-blocking and its descriptor
+    checked again, so a path swapped between the two checks is refused too. At most
+    ``limit + 1`` bytes are read, whatever size the file claims (``/dev/zero`` claims 0;
+    a file may grow while it is read), and more than ``limit`` is refused.
+
+    Parameters
+    ----------
+    path : path-like
+        The file a user named.
+    limit : int
+        Most bytes accepted (the limit ``docs/files.md`` states for this kind of file).
+    what : str
+        What the file should be (``"plan file"``, ``"scenario file"``), for the message.
+    where : str, optional
+        How the message names the file (``"--path plan.json"``); by default its path.
+
+    Raises
+    ------
+    InputError
+        One line naming the file, what it should be and the limit.
+    """
+    name = where if where is not None else shown(os.fspath(path), 200)[1:-1]
+    rule = f"a {what} is a regular file of at most {_size(limit)}"
+    try:
+        why = _not_regular(os.stat(path).st_mode)
+        if why is None:
+            fd = os.open(path, _READ_FLAGS)
+            try:
+                why = _not_regular(os.fstat(fd).st_mode)
+                data = b"" if why else _read_at_most(fd, limit + 1)
+            finally:
+                os.close(fd)
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+    except ValueError:  # a NUL byte in the name
+        why = "a name the file system refuses"
+    if why is None and len(data) > limit:
+        why = "too large"
+    if why is not None:
+        raise InputError(f"{name}: cannot read as a {what}: {why} ({rule})")
+    return data
+
+
+#: Opening never blocks (a FIFO swapped in after the check) nor takes a terminal.
+_READ_FLAGS = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+_READ_FLAGS |= getattr(os, "O_CLOEXEC", 0)
+
+
+def _read_at_most(fd: int, count: int) -> bytes:
+    """Up to ``count`` bytes from ``fd`` (fewer only at its end)."""
+    parts, left = [], count
+    while left > 0:
+        part = os.read(fd, min(left, 1 << 20))
+        if not part:
+            break
+        parts.append(part)
+        left -= len(part)
+    return b"".join(parts)

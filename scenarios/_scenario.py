@@ -28,12 +28,11 @@ import os
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from planners.validation import InputError, integer, printable, real, shown
+from planners.validation import InputError, integer, printable, read_limited, real, shown
 from planners.validation import check_keys as _check_keys
 from planners.validation import fail as _fail
 
@@ -330,16 +329,11 @@ def read_scenario_text(source: str) -> str:
                 f"unknown scenario {name!r}; the library has {', '.join(list_scenarios())}"
             )
         return _library().joinpath(f"{name}.toml").read_text(encoding="utf-8")
-    path, reason = Path(source), "bad file name"
-    try:  # not a folder, /dev/zero or a pipe; not a huge file
-        if path.exists() and (not path.is_file() or path.stat().st_size > MAX_SCENARIO_BYTES):
-            reason = f"not a regular file of at most {MAX_SCENARIO_BYTES} bytes"
-        else:
-            return path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError, ValueError) as exc:  # ValueError: a NUL in the name
-        reason = "not UTF-8 text" if isinstance(exc, UnicodeDecodeError) else reason
-        reason = exc.strerror if isinstance(exc, OSError) else reason
-    raise InputError(f"{source}: cannot read scenario file: {reason}")
+    data = read_limited(source, MAX_SCENARIO_BYTES, "scenario file")  # no pipe, no device
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise InputError(f"{source}: cannot read scenario file: not UTF-8 text") from None
 
 
 def load_scenario(name_or_path: str | os.PathLike[str]) -> Scenario:

@@ -21,10 +21,14 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from planners.validation import InputError, read_limited
+
 __all__ = ["code_fingerprint", "current_fingerprint", "swarmpath_version"]
 
 # A fingerprint names a few packages; anything longer is not one of ours.
 _MAX_PARTS = 8
+#: Largest source file hashed (bytes); a package with a larger one has no fingerprint.
+MAX_SOURCE_BYTES = 1 << 24
 
 
 def swarmpath_version() -> str:
@@ -63,7 +67,10 @@ def _package_digest(top: str) -> str | None:
         return None
     h = hashlib.sha256(top.encode())
     for f in files:
-        h.update(f.read_bytes())
+        try:  # a FIFO or a device named ``x.py`` is not source: no fingerprint, no hang
+            h.update(read_limited(f, MAX_SOURCE_BYTES, "Python source file"))
+        except InputError:
+            return None
     return h.hexdigest()[:12]
 
 

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from planners import InputError
-from planners.validation import shown
+from planners.validation import read_limited, shown
 
 __all__ = ["LoadedPlan", "read_plan", "load_plan", "scenario_digest"]
 __all__ += ["PATH_TYPES", "MAX_WAYPOINTS", "MAX_PLAN_BYTES"]
@@ -38,12 +38,9 @@ def scenario_digest(scenario: Any) -> str:
 
 def _read_plan(path: Path, where: str) -> dict[str, Any]:
     """The JSON object of a plan file, or one line saying why not."""
+    raw = read_limited(path, MAX_PLAN_BYTES, "plan file", where=where)
     try:
-        if path.stat().st_size > MAX_PLAN_BYTES:
-            raise InputError(f"{where}: larger than {MAX_PLAN_BYTES} bytes: not a plan")
-        data = json.loads(path.read_bytes().decode("utf-8-sig"))
-    except OSError as exc:
-        raise InputError(f"{where}: cannot read ({exc.strerror})") from None
+        data = json.loads(raw.decode("utf-8-sig"))
     except UnicodeDecodeError:
         raise InputError(f"{where}: not a text file") from None
     except json.JSONDecodeError as exc:

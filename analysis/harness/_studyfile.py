@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import tomllib
 from dataclasses import dataclass, replace
 from importlib import resources
@@ -61,7 +62,7 @@ from planners import (
     problem_kinds,
     solver_parameters,
 )
-from planners.validation import InputError, check_keys, fail, integer, shown, string
+from planners.validation import InputError, check_keys, fail, integer, read_limited, shown, string
 
 from ._trackingfile import TrackingStage, parse_tracking
 
@@ -371,11 +372,7 @@ def list_studies() -> list[str]:
 
 def _read_text(path: Path) -> str:
     try:
-        if path.stat().st_size > MAX_STUDY_BYTES:
-            raise InputError(f"{path}: larger than {MAX_STUDY_BYTES} bytes: not a study file")
-        return path.read_text(encoding="utf-8-sig")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
+        return read_limited(path, MAX_STUDY_BYTES, "study file").decode("utf-8-sig")
     except UnicodeDecodeError:
         raise InputError(f"{path}: not UTF-8 text: not a study file") from None
 
@@ -384,12 +381,13 @@ def load_study(name_or_path: str | Path) -> StudyConfig:
     """Load and validate a study by shipped name or file path."""
     text_name = str(name_or_path)
     path = Path(text_name)
-    shipped = not path.is_file() and not text_name.endswith(".toml")
+    named = os.path.lexists(path)  # a FIFO or /dev/zero too: read_limited says what it is
+    shipped = not named and not text_name.endswith(".toml")
     if shipped and text_name in list_studies():
         res = _studies().joinpath(f"{text_name}.toml")
         where, text, base = f"study:{text_name}", res.read_text(encoding="utf-8"), Path(".")
     else:
-        if not path.is_file():
+        if not named:
             raise InputError(
                 f"{shown(text_name)}: no such study file or shipped study "
                 f"(shipped: {', '.join(list_studies())})"
