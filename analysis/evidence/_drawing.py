@@ -19,6 +19,8 @@ from matplotlib.transforms import ScaledTranslation
 
 from planners.validation import InputError
 
+from ._thinning import column_points
+
 __all__ = ["new_axes", "outside_legend", "ecdf_step", "ecdf_axes", "solver_colors"]
 __all__ += ["color_of", "log_values", "gap_values", "LOG_SPAN"]
 
@@ -239,13 +241,15 @@ def ecdf_step(
 ) -> None:
     """Draw one ECDF: the share of ``evals`` (evaluations to reach a target; ``inf`` for
     never) at or below each evaluation count, as a step line from ``start`` to ``budget``,
-    in ``color`` (None: the next colour of the axes)."""
+    in ``color`` (None: the next colour of the axes); beyond what a log axis can show,
+    only the points its pixel columns need (:func:`~._thinning.column_points`)."""
     evals = np.asarray(evals, dtype=float)
     reached = np.sort(evals[np.isfinite(evals)])
     share = np.arange(1, reached.size + 1) / max(evals.size, 1)
     xs = np.concatenate([[start], reached, [budget]])
     ys = np.concatenate([[0.0], share, share[-1:] if share.size else [0.0]])
-    ax.step(xs, ys, where="post", label=label, color=color)
+    keep = column_points(xs, ys, lo=start, hi=budget, log=True)  # what the picture shows
+    ax.step(xs[keep], ys[keep], where="post", label=label, color=color)
 
 
 def ecdf_axes(ax: Axes, ylabel: str, title: str) -> Axes:

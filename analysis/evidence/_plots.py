@@ -33,6 +33,7 @@ from ._output_paths import inside, unique_slugs
 from ._ranking import critical_difference_plot, ranking_table
 from ._runtime import aggregated_ecdf, ecdf_coverage
 from ._stats import RUN_KEYS
+from ._thinning import best_so_far
 
 __all__ = [
     "box_plot",
@@ -57,16 +58,6 @@ def _select(frame: pd.DataFrame, problem: str, where: str) -> pd.DataFrame:
         known = sorted(map(str, pd.unique(frame["problem"])))
         raise InputError(f"{where}: no data for problem {problem!r} (have {known})")
     return rows
-
-
-def _best_so_far(hist: pd.DataFrame, x: str) -> pd.DataFrame:
-    """Best-so-far of every run on the union of their ``x`` values (rows: x, columns: run).
-
-    A run's value at ``x`` is its last recorded best at or before ``x``; it is NaN before
-    the run's first record and keeps its final best after its last one (the run stopped).
-    """
-    wide = hist.pivot_table(index=x, columns="run", values="best", aggfunc="min")
-    return wide.sort_index().ffill()
 
 
 def convergence_plot(
@@ -126,8 +117,9 @@ def convergence_plot(
     colors = solver_colors(pd.unique(history["solver"])) if colors is None else colors
     ax = new_axes(ax)
     curves, flat = {}, []
+    lo, hi = float(hist[x].min()), float(hist[x].max())  # the x axis
     for solver, rows in hist.groupby("solver", sort=False):
-        wide = _best_so_far(rows, x)
+        wide = best_so_far(rows, x, lo, hi)
         if len(wide.index) < 2:
             flat.append(str(solver))
             continue

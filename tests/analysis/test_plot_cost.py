@@ -1,0 +1,178 @@
+"""Figures cost what their picture holds, not what their data holds (issue 29, group 4):
+the reduction of a curve to the points its pixel columns show is exact at that
+resolution, and ``plot`` of a store with a history of 9,000 rows, 200,000 rows or one
+point at 10^6 evaluations costs about what the small store costs (CPU time, measured
+in the same test; never a wall time)."""
+
+from __future__ import annotations
+
+import shutil
+import sqlite3
+import time
+from contextlib import closing
+
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from analysis.cli import main
+from analysis.evidence._thinning import COLUMNS, best_so_far, column_points
+
+STUDY = """
+name = "small"
+seed = 1
+runs = 6
+max_nfev = 2000
+
+[[problems]]
+function = "sphere"
+dim = 5
+instance = 1
+
+[[solvers]]
+name = "pso"
+[[solvers]]
+name = "vpso"
+"""
+
+
+def _columns_of(x: np.ndarray, lo: float, hi: float, columns: int) -> np.ndarray:
+    """A slow reference: each point's pixel column on a linear axis."""
+    return np.array([min(int((v - lo) / (hi - lo) * columns), columns - 1) for v in x])
+
+
+def _by_column(x, y, columns):
+    """Per column: (first y, last y, min y, max y) of the points in it."""
+    col = _columns_of(x, x.min(), x.max(), columns)
+    return {c: (y[col == c][0], y[col == c][-1], y[col == c].min(), y[col == c].max())
+            for c in np.unique(col)}  # fmt: skip
+
+
+def test_a_small_curve_is_kept_whole():
+    x = np.linspace(0, 1, 4 * 8)
+    np.testing.assert_array_equal(column_points(x, np.sin(x), columns=8), np.arange(x.size))
+
+
+def test_a_constant_run_keeps_its_ends_per_column():
+    x = np.arange(1000.0)
+    np.testing.assert_array_equal(column_points(x, np.zeros(1000), columns=2), [0, 499, 500, 999])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(st.integers(0, 50), min_size=1, max_size=400),
+    st.integers(1, 20),
+    st.integers(0, 2**32 - 1),
+)
+def test_each_column_keeps_its_first_last_lowest_and_highest_point(steps, columns, seed):
+    x = np.cumsum(steps).astype(float)  # non-decreasing, with repeated values
+    if x.size <= 4 * columns or x[-1] == x[0]:
+        return
+    y = np.random.default_rng(seed).normal(size=x.size)
+    keep = column_points(x, y, columns=columns)
+    assert (np.diff(keep) > 0).all()
+    assert _by_column(x[keep], y[keep], columns) == _by_column(x, y, columns)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 40), st.integers(0, 2**32 - 1))
+def test_a_step_function_has_the_same_value_at_the_end_of_every_column(columns, seed):
+    rng = np.random.default_rng(seed)
+    x = np.sort(rng.integers(0, 10_000, 5000)).astype(float)
+    y = np.minimum.accumulate(rng.exponential(size=x.size))  # a best-so-far
+    keep = column_points(x, y, columns=columns)
+    assert keep.size <= 4 * columns
+    # The value a column ends with (it starts with the previous column's); within the
+    # column both curves fall from one to the other.
+    edges = np.linspace(x[0], x[-1], columns + 1)
+    ends = np.append(np.nextafter(edges[1:-1], -np.inf), x[-1])
+    full = y[np.searchsorted(x, ends, side="right") - 1]
+    reduced = y[keep][np.searchsorted(x[keep], ends, side="right") - 1]
+    np.testing.assert_array_equal(reduced, full)
+
+
+def test_log_columns_split_decades_evenly():
+    x = np.geomspace(1.0, 1e6, 6001)  # 1000 points per decade
+    keep = column_points(x, columns=6, log=True)
+    assert keep.size == 12  # first and last of each decade
+    np.testing.assert_allclose(x[keep][::2], [1, 10, 100, 1e3, 1e4, 1e5], rtol=1e-2)
+
+
+def _history(rng, runs: int, points: int) -> pd.DataFrame:
+    rows = []
+    for run in range(runs):
+        nfev = np.unique(rng.integers(1, 100_000, points))
+        best = np.minimum.accumulate(rng.exponential(size=nfev.size) * 1e3)
+        rows.append(pd.DataFrame({"run": run, "nfev": nfev, "best": best}))
+    return pd.concat(rows, ignore_index=True)
+
+
+def _reference(hist: pd.DataFrame) -> pd.DataFrame:
+    """The former kernel, unreduced: every run on the union of the runs' points."""
+    wide = hist.pivot_table(index="nfev", columns="run", values="best", aggfunc="min")
+    return wide.sort_index().ffill()
+
+
+def test_best_so_far_is_the_unreduced_pivot_for_small_histories():
+    hist = _history(np.random.default_rng(1), runs=5, points=200)
+    lo, hi = hist["nfev"].min(), hist["nfev"].max()
+    got = best_so_far(hist, "nfev", lo, hi)
+    ref = _reference(hist)
+    np.testing.assert_array_equal(got.index.to_numpy(float), ref.index.to_numpy(float))
+    np.testing.assert_array_equal(got.to_numpy(float), ref.to_numpy(float))
+
+
+def test_best_so_far_median_has_the_same_span_in_every_column():
+    hist = _history(np.random.default_rng(2), runs=9, points=4000)
+    lo, hi = float(hist["nfev"].min()), float(hist["nfev"].max())
+    got, ref = best_so_far(hist, "nfev", lo, hi), _reference(hist)
+    assert len(got) <= 2 * COLUMNS + 2 * 9 < len(ref)  # two a column, two a run
+    med = {k: np.nanmedian(w.to_numpy(float), axis=1) for k, w in (("got", got), ("ref", ref))}
+    x = {"got": got.index.to_numpy(float), "ref": ref.index.to_numpy(float)}
+    spans = {}
+    for k in med:
+        col = _columns_of(x[k], lo, hi, COLUMNS)
+        spans[k] = {c: (med[k][col == c].min(), med[k][col == c].max()) for c in np.unique(col)}
+    assert spans["got"] == spans["ref"]
+
+
+def _cpu_plot(db, out) -> float:
+    start = time.process_time()
+    assert main(["plot", "--db", str(db), "--out", str(out)]) == 0
+    return time.process_time() - start
+
+
+@pytest.fixture(scope="module")
+def stores(tmp_path_factory):
+    """The small store (12 runs), and copies with 9,000 and 200,000 history rows added to
+    one run, and with one history row at 10^6 evaluations."""
+    where = tmp_path_factory.mktemp("plot-cost")
+    (where / "small.toml").write_text(STUDY)
+    small = where / "small.db"
+    argv = ["study", str(where / "small.toml"), "--db", str(small), "--workers", "1"]
+    assert main([*argv, "--quiet"]) == 0
+    out = {"small": small}
+    for name, rows, step in (("9000", 9000, 1), ("200000", 200_000, 1), ("1e6", 1, 998_000)):
+        db = out[name] = where / f"{name}.db"
+        shutil.copy(small, db)
+        with closing(sqlite3.connect(db)) as con, con:
+            p, f, b = con.execute(
+                "SELECT max(point), max(nfev), min(best) FROM history WHERE run_id = 1"
+            ).fetchone()
+            con.executemany(
+                "INSERT INTO history (run_id, point, nfev, best) VALUES (1, ?, ?, ?)",
+                [(p + 1 + k, f + step * (k + 1), b * (1 - 0.5 * (k + 1) / rows))
+                 for k in range(rows)],
+            )  # fmt: skip
+    return out
+
+
+def test_plot_cost_is_bounded_by_the_picture(stores, tmp_path, capsys):
+    _cpu_plot(stores["small"], tmp_path / "warm")  # fonts and imports, once
+    small = _cpu_plot(stores["small"], tmp_path / "small")
+    for name in ("9000", "200000", "1e6"):
+        cost = _cpu_plot(stores[name], tmp_path / name)
+        assert cost < 3.0 * small + 0.5, (name, cost, small)  # before: 7 x at 200,000 rows
+    capsys.readouterr()
