@@ -18,9 +18,9 @@ import pandas as pd
 
 __all__ = ["COLUMNS", "column_points", "best_so_far"]
 
-#: Pixel columns a reduced curve keeps points for: more than any figure here is wide
-#: (6 inches at 300 dpi is 1800 pixels).
-COLUMNS = 2048
+#: Pixel columns a reduced curve keeps points for: four times as many as the widest figure
+#: here has (6 inches at 300 dpi is 1800), so that antialiased lines render as before.
+COLUMNS = 8192
 
 
 def _columns(x: np.ndarray, lo: float, hi: float, columns: int, log: bool) -> np.ndarray:

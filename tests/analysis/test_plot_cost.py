@@ -16,7 +16,9 @@ import pandas as pd
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from matplotlib.figure import Figure
 
+import analysis.evidence  # noqa: F401  (imported before measuring, not by the first plot)
 from analysis.cli import main
 from analysis.evidence._thinning import COLUMNS, best_so_far, column_points
 
@@ -125,7 +127,7 @@ def test_best_so_far_is_the_unreduced_pivot_for_small_histories():
 
 
 def test_best_so_far_median_has_the_same_span_in_every_column():
-    hist = _history(np.random.default_rng(2), runs=9, points=4000)
+    hist = _history(np.random.default_rng(2), runs=9, points=8000)
     lo, hi = float(hist["nfev"].min()), float(hist["nfev"].max())
     got, ref = best_so_far(hist, "nfev", lo, hi), _reference(hist)
     assert len(got) <= 2 * COLUMNS + 2 * 9 < len(ref)  # two a column, two a run
@@ -170,7 +172,10 @@ def stores(tmp_path_factory):
 
 
 def test_plot_cost_is_bounded_by_the_picture(stores, tmp_path, capsys):
-    _cpu_plot(stores["small"], tmp_path / "warm")  # fonts and imports, once
+    warm = Figure(layout="constrained")  # fonts and imports, once, before measuring
+    warm.subplots().plot([1, 2], [1, 2], label="x")
+    warm.legend()
+    warm.savefig(tmp_path / "warm.png")
     small = _cpu_plot(stores["small"], tmp_path / "small")
     for name in ("9000", "200000", "1e6"):
         cost = _cpu_plot(stores[name], tmp_path / name)
