@@ -382,7 +382,8 @@ def load_study(name_or_path: str | Path) -> StudyConfig:
     text_name = str(name_or_path)
     path = Path(text_name)
     named = os.path.lexists(path)  # a FIFO or /dev/zero too: read_limited says what it is
-    shipped = not named and not text_name.endswith(".toml")
+    # A folder named like a shipped study (a report's output, say) does not hide it.
+    shipped = not text_name.endswith(".toml") and (not named or path.is_dir())
     if shipped and text_name in list_studies():
         res = _studies().joinpath(f"{text_name}.toml")
         where, text, base = f"study:{text_name}", res.read_text(encoding="utf-8"), Path(".")

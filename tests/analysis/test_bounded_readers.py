@@ -177,3 +177,11 @@ def test_cli_refuses_hostile_files_in_one_line(tmp_path, kind, capsys):
         "(a study file is a regular file of at most 1 MiB)"
     )
     assert not (tmp_path / "s.db").exists()
+
+
+def test_a_folder_named_like_a_shipped_study_does_not_hide_it(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "paper-tuning").mkdir()  # e.g. a report's output folder
+    assert load_study("paper-tuning").name == "paper-tuning"
+    with pytest.raises(InputError, match="not a regular file but a directory"):
+        load_study(tmp_path / "paper-tuning")  # an absolute path is a file name
