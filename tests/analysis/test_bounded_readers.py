@@ -7,10 +7,13 @@ from __future__ import annotations
 
 import os
 import sys
+import tempfile
 import threading
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from analysis.cli import main
 from analysis.harness import MAX_PLAN_BYTES, current_fingerprint, load_study, read_plan
@@ -123,6 +126,19 @@ def test_read_limited_reads_up_to_its_limit_and_through_links(tmp_path):
         read_limited(tmp_path / "missing", 10, "data file")
     with pytest.raises(InputError, match="a name the file system refuses"):
         read_limited("a\0b", 10, "data file")
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.binary(max_size=3000), st.integers(0, 3000))
+def test_read_limited_returns_the_bytes_exactly_when_within_the_limit(data, limit):
+    with tempfile.TemporaryDirectory() as where:
+        path = Path(where) / "f"
+        path.write_bytes(data)
+        if len(data) <= limit:
+            assert read_limited(path, limit, "data file") == data
+        else:
+            with pytest.raises(InputError, match="too large"):
+                read_limited(path, limit, "data file")
 
 
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="no procfs")
