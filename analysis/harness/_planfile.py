@@ -71,8 +71,8 @@ def _plan_scenario(data: dict[str, Any], path: Path, where: str) -> Any:
         name = source
     try:
         scn = load_scenario(name)
-    except InputError:
-        raise
+    except InputError as exc:  # said with the plan that names it
+        raise InputError(f"{where}: scenario_source: {exc}") from None
     except (OSError, ValueError) as exc:  # a name the file system refuses (a NUL byte)
         raise InputError(f"{where}: scenario_source: cannot load {shown(source)} ({exc})") from None
     named = data.get("scenario", scn.name)

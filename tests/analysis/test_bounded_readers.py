@@ -201,3 +201,14 @@ def test_a_folder_named_like_a_shipped_study_does_not_hide_it(tmp_path, monkeypa
     assert load_study("paper-tuning").name == "paper-tuning"
     with pytest.raises(InputError, match="not a regular file but a directory"):
         load_study(tmp_path / "paper-tuning")  # an absolute path is a file name
+
+
+def test_a_plan_naming_a_fifo_as_its_scenario_says_so_with_the_plan(tmp_path):
+    os.mkfifo(tmp_path / "scene.toml")
+    plan = tmp_path / "plan.json"
+    plan.write_text('{"scenario_source": "scene.toml", "knots": [], "tangents": []}')
+    error = _call(read_plan, plan).get("error")
+    assert str(error) == (
+        f"--path {plan}: scenario_source: {tmp_path / 'scene.toml'}: cannot read as a scenario "
+        "file: not a regular file but a FIFO (a scenario file is a regular file of at most 1 MiB)"
+    )
