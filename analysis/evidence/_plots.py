@@ -31,7 +31,7 @@ from ._drawing import (
 )
 from ._output_paths import inside, unique_slugs
 from ._ranking import critical_difference_plot, ranking_table
-from ._runtime import aggregated_ecdf, ecdf_coverage
+from ._runtime import aggregated_ecdf, ecdf_coverage, runtime_ecdf
 from ._stats import RUN_KEYS
 from ._thinning import best_so_far
 
@@ -180,16 +180,15 @@ def ecdf_plot(
         raise InputError(f"ecdf_plot: targets must be a non-empty list of numbers, got {targets}")
     hist = _select(history, problem, "ecdf_plot")
     ax = new_axes(ax)
-    best = hist["best"].to_numpy(float)
     nfev = hist["nfev"].to_numpy(float)
-    # First evaluations at which each (row, target) is reached, minimised per run.
-    hit = np.where(best[:, None] <= t[None, :], nfev[:, None], np.inf)
-    first = pd.DataFrame(hit, index=pd.MultiIndex.from_frame(hist[RUN_KEYS]))
-    first = first.groupby(level=RUN_KEYS, sort=False).min()
+    # First evaluations at which each (run, target) is reached: a binary search per run,
+    # not a (rows x targets) table.
+    first = runtime_ecdf(hist, {str(problem): t})
     start, budget = max(float(nfev.min()), 1.0), float(nfev.max())
     colors = solver_colors(pd.unique(history["solver"])) if colors is None else colors
-    for solver, runs in first.groupby(level="solver", sort=False):
-        ecdf_step(ax, runs.to_numpy().ravel(), start, budget, str(solver), color_of(colors, solver))
+    for solver in pd.unique(hist["solver"]):
+        evals = first.loc[first["solver"] == solver, "evaluations"].to_numpy(float)
+        ecdf_step(ax, evals, start, budget, str(solver), color_of(colors, solver))
     return ecdf_axes(ax, "share of (run, target) pairs reached", f"{problem}: {t.size} targets")
 
 

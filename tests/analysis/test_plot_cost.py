@@ -181,3 +181,48 @@ def test_plot_cost_is_bounded_by_the_picture(stores, tmp_path, capsys):
         cost = _cpu_plot(stores[name], tmp_path / name)
         assert cost < 3.0 * small + 0.5, (name, cost, small)  # before: 7 x at 200,000 rows
     capsys.readouterr()
+
+
+def test_figures_draw_at_most_what_their_columns_show():
+    from analysis.evidence import convergence_plot
+    from analysis.evidence._drawing import ecdf_step, new_axes
+
+    rng = np.random.default_rng(3)
+    hist = _history(rng, runs=3, points=60_000).assign(problem="p", solver="s", iteration=0)
+    start = time.process_time()
+    ax = convergence_plot(hist, "p")
+    (line,) = ax.lines
+    assert line.get_xdata().size <= 2 * COLUMNS + 2 * 3 < hist["nfev"].nunique()
+    final = np.median(hist.groupby("run")["best"].min())
+    assert np.min(line.get_ydata()) == pytest.approx(final)  # the final median is drawn
+    evals = np.where(rng.random(100_000) < 0.75, 10 ** rng.uniform(0, 6, 100_000), np.inf)
+    ax = new_axes(None)
+    ecdf_step(ax, evals, 1.0, 1e6, "s")
+    (step,) = ax.lines
+    assert step.get_xdata().size <= 4 * COLUMNS
+    assert step.get_ydata()[-1] == pytest.approx(np.isfinite(evals).mean())
+    assert time.process_time() - start < 20.0  # only catches a blow-up
+
+
+def test_ecdf_plot_is_the_former_rows_by_targets_table():
+    from analysis.evidence import ecdf_plot
+    from analysis.evidence._drawing import ecdf_step, new_axes
+
+    rng = np.random.default_rng(4)
+    hist = pd.concat(
+        [_history(rng, runs=4, points=300).assign(solver=s) for s in ("b", "a")]
+    ).assign(problem="p", iteration=0)
+    hist.loc[hist.sample(50, random_state=1).index, "best"] = np.nan
+    targets = np.geomspace(hist["best"].max(), hist["best"].min(), 40)
+    ax = ecdf_plot(hist, "p", targets)
+    nfev, best = hist["nfev"].to_numpy(float), hist["best"].to_numpy(float)
+    hit = np.where(best[:, None] <= targets[None, :], nfev[:, None], np.inf)  # the former
+    first = pd.DataFrame(hit).groupby([hist["solver"].to_numpy(), hist["run"].to_numpy()]).min()
+    ref = new_axes(None)
+    for solver in ("b", "a"):
+        evals = first.loc[solver].to_numpy().ravel()
+        ecdf_step(ref, evals, max(nfev.min(), 1.0), nfev.max(), solver)
+    assert [ln.get_label() for ln in ax.lines] == ["b", "a"]
+    for got, want in zip(ax.lines, ref.lines, strict=True):
+        np.testing.assert_array_equal(got.get_xdata(), want.get_xdata())
+        np.testing.assert_array_equal(got.get_ydata(), want.get_ydata())
