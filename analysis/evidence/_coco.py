@@ -66,8 +66,13 @@ __all__ = [
     "cell_rng",
 ]
 
-#: COCO's 51 error targets, 10^2 down to 10^-8 in steps of 10^0.2 (easiest first).
-TARGETS = 10.0 ** np.linspace(2.0, -8.0, 51)
+#: 10^(-k/5) for k = 0..4, each the double nearest the exact value.
+_FIFTHS = (1.0, 0.6309573444801932, 0.39810717055349726, 0.251188643150958, 0.15848931924611134)
+#: COCO's 51 error targets, 10^2 down to 10^-8 in steps of 10^0.2 (easiest first): a decade
+#: times a fifth, both exact doubles and one correctly rounded product, so the grid is the
+#: same on every machine. (``10.0 ** np.linspace(2, -8, 51)`` is not: numpy 2.4's power
+#: gives 10^-5 one ulp low, which dropped 1e-5 from the :data:`TABLE_TARGETS` lookups.)
+TARGETS = np.array([float(f"1e{2 - k // 5}") * _FIFTHS[k % 5] for k in range(51)])
 #: The targets a table shows.
 TABLE_TARGETS = (1e1, 1e-1, 1e-3, 1e-5, 1e-8)
 #: BBOB's five function groups (COCO's names) -> their function ids.

@@ -156,3 +156,13 @@ def test_log_target_share_closed_form():
     # b at 2 evaluations: errors 1 and 2 -> 1 - 8/10 and 1 - (8 + log10 2)/10.
     assert share[("b", 2)] == pytest.approx((0.2 + 0.2 - np.log10(2) / 10) / 2, abs=1e-15)
     assert share[("a", 100)] == 1.0  # both below 1e-8
+
+
+def test_the_table_targets_are_on_the_grid_on_every_numpy_build():
+    """The grid is the decimal 10^(2 - k/5), whatever ``10.0 ** x`` rounds to in this numpy
+    build (2.4's gives 10^-5 one ulp low, which dropped it from the tables)."""
+    from analysis.evidence import TABLE_TARGETS
+
+    assert np.isin(TABLE_TARGETS, TARGETS).all()
+    np.testing.assert_allclose(TARGETS, 10.0 ** np.linspace(2.0, -8.0, 51), rtol=1e-14)
+    assert TARGETS[::5].tolist() == [float(f"1e{e}") for e in range(2, -9, -1)]  # decades exact

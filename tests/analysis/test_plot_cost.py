@@ -168,6 +168,11 @@ def stores(tmp_path_factory):
                 [(p + 1 + k, f + step * (k + 1), b * (1 - 0.5 * (k + 1) / rows))
                  for k in range(rows)],
             )  # fmt: skip
+            # the run agrees with its history (the store refuses one beyond its nfev)
+            con.execute(
+                "UPDATE runs SET nfev = (SELECT max(nfev) FROM history WHERE run_id = 1), "
+                "fun = (SELECT min(best) FROM history WHERE run_id = 1) WHERE id = 1"
+            )
     return out
 
 
