@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 from planners import InputError, add_solver_path
 
 from . import _optimize, _paths, _results, _scenarios, _solvers, _studies
+from ._entry import INTERRUPTED_STATUS, Interrupts, interrupted_line
 from ._options import Parser, one_line
 
 __all__ = ["main", "build_parser"]
@@ -130,32 +131,44 @@ def _main(argv: Sequence[str] | None) -> int:
         status = run(args)
         sys.stdout.flush()
         return status
-    except InputError as exc:
+    except KeyboardInterrupt:
+        print(interrupted_line(prog), file=sys.stderr)
+        return INTERRUPTED_STATUS
+    except Exception as exc:
+        if Interrupts.any_tripped():  # an interrupt a library turned into another error
+            print(interrupted_line(prog), file=sys.stderr)
+            return INTERRUPTED_STATUS
+        status = _failure(prog, exc)
+        if status is None:
+            raise
+        return status
+    finally:
+        logging.captureWarnings(False)
+
+
+def _failure(prog: str, exc: Exception) -> int | None:
+    """The exit status of a command that failed with ``exc``, its one line printed; None
+    for an error that is not the user's to fix (raised again: a bug)."""
+    if isinstance(exc, InputError):
         print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
+    if isinstance(exc, BrokenPipeError):
         _silence_stdout()
         return BROKEN_PIPE_STATUS
-    except RecursionError:  # a file nested too deeply for the parser (TOML, JSON)
-        logging.getLogger(__name__).debug("%s failed", prog, exc_info=True)
+    if isinstance(exc, RecursionError):  # a file nested too deeply for the parser (TOML, JSON)
+        logging.getLogger(__name__).debug("%s failed", prog, exc_info=exc)
         print(f"{prog}: error: input nested too deeply to read", file=sys.stderr)
         return 2
-    except ValueError as exc:
-        if "integer string conversion" not in str(exc):
-            raise
+    if isinstance(exc, ValueError) and "integer string conversion" in str(exc):
         # An integer of more than 4300 digits in a file: Python refuses to convert it.
         print(f"{prog}: error: a number with too many digits ({one_line(exc)})", file=sys.stderr)
         return 2
-    except MemoryError as exc:  # a problem too big for this machine (particles x dimension)
+    if isinstance(exc, MemoryError):  # a problem too big for this machine (particles x dim)
         print(f"{prog}: error: out of memory: {one_line(exc) or 'MemoryError'}", file=sys.stderr)
         return 2
-    except OSError as exc:  # a file that could not be written (a full disk, a read-only folder)
-        logging.getLogger(__name__).debug("%s failed", prog, exc_info=True)
+    if isinstance(exc, OSError):  # a file that could not be written (a full disk, read-only)
+        logging.getLogger(__name__).debug("%s failed", prog, exc_info=exc)
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"{prog}: error: {one_line(f'{where}{exc.strerror or exc}')}", file=sys.stderr)
         return 2
-    finally:
-        logging.captureWarnings(False)
+    return None
