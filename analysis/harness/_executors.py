@@ -8,6 +8,10 @@ What happens when things go wrong:
   terminal reaches the whole process group; the driver alone decides), and the driver
   terminates them at once, without waiting for the tasks that run; Dask futures are
   cancelled. The tasks in flight are lost, the stored ones kept.
+- The driver killed (SIGKILL, no chance to clean up): on Linux the kernel kills every
+  pool worker with it (``PR_SET_PDEATHSIG``), and multiprocessing's resource tracker
+  leaves when the last of them is gone (its pipe closes); elsewhere a thread in each
+  worker watches for a new parent.
 - A worker process dies, the Dask scheduler goes away, or a Dask cluster has had no
   worker for :data:`NO_WORKER_TIMEOUT_S` seconds: :class:`WorkerLost`, one line.
 - A Dask address that does not answer within :data:`CONNECT_TIMEOUT_S` seconds (nothing
@@ -27,7 +31,6 @@ import contextlib
 import importlib.util
 import logging
 import os
-import signal
 import sysconfig
 import tempfile
 import threading
@@ -41,6 +44,8 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from planners.validation import InputError, shown
+
+from ._workers import terminate, worker_init
 
 __all__ = ["WorkerLost", "Executor", "Serial", "Processes", "Dask", "executor_for"]
 __all__ += ["MAX_WORKERS", "CONNECT_TIMEOUT_S", "NO_WORKER_TIMEOUT_S"]
@@ -141,7 +146,7 @@ def _execute_processes(tasks: Sequence[Any], run: Callable, workers: int) -> Ite
     pool = ProcessPoolExecutor(
         max_workers=min(workers, len(tasks)),
         mp_context=ctx,
-        initializer=_worker_init,
+        initializer=worker_init,
         initargs=(os.getpid(),),
     )
     done = False
@@ -156,7 +161,7 @@ def _execute_processes(tasks: Sequence[Any], run: Callable, workers: int) -> Ite
         if done:
             pool.shutdown(wait=True)
         else:  # interrupted, failed or closed early: stop the workers now, not after their tasks
-            _terminate(pool)
+            terminate(pool)
 
 
 def _pool_result(fut: Any) -> list[dict]:
@@ -168,36 +173,6 @@ def _pool_result(fut: Any) -> list[dict]:
     except Exception as exc:  # the task never ran (pickling, import): run() catches the rest
         log.debug("task failed in a worker process", exc_info=True)
         raise WorkerLost(f"a task failed in a worker process ({_failure(exc)})") from None
-
-
-def _terminate(pool: ProcessPoolExecutor) -> None:
-    """Stop a pool's workers at once (their running tasks are lost) and reap them."""
-    stop = getattr(pool, "terminate_workers", None)  # Python >= 3.14
-    if stop is not None:
-        stop()
-        return
-    processes = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for p in processes:
-        p.terminate()
-    for p in processes:
-        p.join(timeout=5)
-        if p.is_alive():  # pragma: no cover - SIGTERM is not ignored by the workers
-            p.kill()
-            p.join(timeout=5)
-
-
-def _worker_init(parent: int) -> None:
-    """Pool worker initializer: ignore SIGINT (the driver handles Ctrl-C and stops the
-    workers), and exit when the driver dies (even by SIGKILL), not linger orphaned."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(0.5)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True, name="swarmpath-parent-watch").start()
 
 
 # ----------------------------------------------------------------------------- Dask

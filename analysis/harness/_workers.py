@@ -1,0 +1,79 @@
+"""The processes of a local pool: each worker dies with the driver, and the driver stops
+them at once.
+
+A worker ignores SIGINT (the driver decides what Ctrl-C does) and, on Linux, asks the
+kernel to SIGKILL it when the driver dies (``PR_SET_PDEATHSIG``), even while a task holds
+the interpreter in C code; multiprocessing's resource tracker leaves when the driver and
+the last worker are gone (the write end of its pipe closes). Elsewhere a thread in each
+worker looks for a new parent twice a second.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+__all__ = ["terminate", "worker_init"]
+
+
+def terminate(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool's workers at once (their running tasks are lost) and reap them."""
+    stop = getattr(pool, "terminate_workers", None)  # Python >= 3.14
+    if stop is not None:
+        stop()
+        return
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        p.terminate()
+    for p in processes:
+        p.join(timeout=5)
+        if p.is_alive():  # pragma: no cover - SIGTERM is not ignored by the workers
+            p.kill()
+            p.join(timeout=5)
+
+
+def worker_init(parent: int) -> None:
+    """Pool worker initializer: ignore SIGINT (the driver handles Ctrl-C and stops the
+    workers), and die with the driver (even by SIGKILL), not linger orphaned."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if _die_with_parent():
+        if os.getppid() != parent:  # the driver died before the request was made
+            os._exit(1)
+        return
+
+    # Elsewhere: a thread that looks. It does not run while a task holds the GIL in C
+    # code (an IPOPT solve), so the worker may outlive the driver by that long.
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="swarmpath-parent-watch").start()
+
+
+#: ``prctl`` option: the signal the kernel sends this process when its parent dies.
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> bool:
+    """Ask the kernel to SIGKILL this process when its parent dies (Linux), whatever
+    this process is doing; False where it cannot be asked.
+
+    The signal comes when the parent *thread* that started this process ends; the
+    driver starts its pool's workers from its main thread, which lives as long as the
+    driver does.
+    """
+    if not sys.platform.startswith("linux"):
+        return False
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
+    except (OSError, AttributeError):  # no C library, or no prctl in it
+        return False
