@@ -8,8 +8,10 @@ CasADi checks for a pending signal in IPOPT's callbacks; on SIGINT it catches th
 and the program would go on. :func:`interruptible` installs, in the main thread and for
 the duration of a solve, a SIGINT handler that records the signal (and raises, so that
 CasADi stops IPOPT at its next check); after the solve the signal is delivered again to
-the handler that was there before (``KeyboardInterrupt`` by default). Where SIGINT is
-ignored (a pool worker) or outside the main thread nothing is installed.
+the handler that was there before (``KeyboardInterrupt`` by default), so the whole polish
+stops at the first interrupt: no next start, retry or re-solve. Every IPOPT solve runs
+inside it, the trial solve of :func:`check_ipopt_options` too. Where SIGINT is ignored (a
+pool worker) or outside the main thread nothing is installed.
 
 CasADi's messages
 -----------------
@@ -336,7 +338,7 @@ def _trial_solve(opts: tuple[tuple[str, Any], ...]) -> str | None:
     options = BASE_OPTIONS | {f"ipopt.{k}": v for k, v in opts}
     with _captured_stdout() as printed:
         try:
-            with _quiet_stderr():
+            with interruptible():  # CasADi would turn Ctrl-C into a failed trial
                 solver = ca.nlpsol("check_options", "ipopt", nlp, options)
                 solver(x0=0.0)
             status = str(solver.stats().get("return_status", "unknown"))

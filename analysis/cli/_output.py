@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import shutil
 import textwrap
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -17,11 +19,10 @@ __all__ = ["write_text", "write_json", "save_figure", "wrap"]
 
 
 def write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path``; a failure is one line (:class:`InputError`)."""
-    try:
-        path.write_text(text)
-    except OSError as exc:
-        raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
+    """Write ``text`` to ``path``, whole or not at all; a failure is one line
+    (:class:`InputError`)."""
+    with _whole(path) as target:
+        target.write_text(text)
 
 
 def write_json(path: Path, payload: dict[str, Any]) -> None:
@@ -31,14 +32,33 @@ def write_json(path: Path, payload: dict[str, Any]) -> None:
 
 def save_figure(ax: Any, path: Path, *, dpi: int = 130) -> None:
     """Save the figure of the axes ``ax`` to ``path`` (no GUI backend needed)."""
+    from matplotlib import rcParams
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     fig = ax.figure
     FigureCanvasAgg(fig)
+    with _whole(path) as target:  # the format from the name asked for, not the part file's
+        fig.savefig(target, dpi=dpi, format=Path(path).suffix[1:] or rcParams["savefig.format"])
+
+
+@contextlib.contextmanager
+def _whole(path: Path) -> Iterator[Path]:
+    """Where to write ``path`` so that it appears whole or not at all: a file beside it,
+    renamed onto it when the block ends (an interrupt, an error: removed, ``path``
+    untouched). A path that exists and is not a regular file (``/dev/stdout``) is
+    written directly. An OSError is one line (:class:`InputError`)."""
+    path = Path(path)
+    direct = path.exists() and not path.is_file()
+    target = path if direct else path.with_name(f".{path.name}.partial")
     try:
-        fig.savefig(path, dpi=dpi)
+        yield target
+        if not direct:
+            os.replace(target, path)
     except OSError as exc:
         raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
+    finally:
+        if not direct:
+            target.unlink(missing_ok=True)
 
 
 def wrap(rows: Iterable[tuple[str, str]], *, indent: int, width: int | None = None) -> list[str]:
