@@ -194,9 +194,10 @@ def interruptible() -> Iterator[None]:
     """Make Ctrl-C during the block interrupt the program, not just the IPOPT solve.
 
     In the main thread, with SIGINT handled (not ignored), a handler records the signal
-    and raises ``KeyboardInterrupt`` (CasADi turns that into a failed solve); when the
-    block ends the previous handler is restored and, if the signal came, the signal is
-    raised again for it, so the caller sees ``KeyboardInterrupt`` as usual. CasADi's
+    and raises ``KeyboardInterrupt`` (CasADi turns that into a failed solve, or into
+    another exception); when the block ends the previous handler is restored and, if the
+    signal came, the signal is raised again for it (instead of any exception the block
+    ended with), so the caller sees ``KeyboardInterrupt`` as usual. Blocks may nest. CasADi's
     messages to ``sys.stderr`` during the block go to the debug log.
     """
     if threading.current_thread() is not threading.main_thread():
@@ -217,6 +218,11 @@ def interruptible() -> Iterator[None]:
     try:
         with _quiet_stderr():
             yield
+    except Exception:
+        if not hit:
+            raise
+        # The interrupt, made another error by CasADi ("SystemError: ... returned a
+        # result with an exception set"): it is raised as the interrupt below.
     finally:
         signal.signal(signal.SIGINT, previous)
     if hit:

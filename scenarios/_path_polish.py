@@ -87,8 +87,11 @@ def polish_path(problem: Any, x0: np.ndarray, settings: IpoptSettings | None = N
     if x0.shape != (problem.dim,):
         raise InputError(f"ipopt polish: x0 must have shape ({problem.dim},), got {x0.shape}")
     paid = build_seconds()
-    nlp = path_nlp(problem, settings)
-    x, status, iters, nfev, solves, reason = _certified_solve(problem, nlp, x0, settings)
+    # Ctrl-C anywhere in the polish (a build's CasADi code checks for it too, and would
+    # swallow it) stops the polish and the program: no next solve, start or retry.
+    with interruptible():
+        nlp = path_nlp(problem, settings)
+        x, status, iters, nfev, solves, reason = _certified_solve(problem, nlp, x0, settings)
     extra = {"ipopt_status": status, "rounds": solves, "build_s": build_seconds() - paid}
     if x is None:
         return Polish(x=x0.copy(), success=False, nfev=nfev, nit=iters, message=reason, extra=extra)

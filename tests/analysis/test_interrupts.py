@@ -3,7 +3,10 @@ only correct runs; stored results do not depend on the executor.
 
 The interrupts are real signals to ``swarmpath`` subprocesses. To land a signal inside an
 IPOPT solve, IPOPT prints its iterations (``print_level = 5``) unbuffered (``stdbuf``)
-and the signal is sent when they appear.
+and the signal is sent when they appear; to land one inside the imports of start-up, it
+is sent when a package's extension module appears in the process's memory map
+(``/proc/PID/maps``). No test asserts how long anything took: the timeouts only catch a
+hang (the measured latencies are in docs/security.md).
 """
 
 from __future__ import annotations
@@ -158,12 +161,30 @@ def test_ctrl_c_during_ipopt_stops_plan(tmp_path):
     proc = _swarmpath(*argv, "--json", str(tmp_path / "p.json"), unbuffered=True)
     out = _Output(proc)
     assert out.wait_for(_in_ipopt_after(0)), out.text[-500:]
-    rc, err, took = _interrupt(proc)
+    rc, err, _ = _interrupt(proc)
     assert rc == 130, err
     assert err == "swarmpath plan: interrupted\n"
-    assert took < 10
     assert b"vpso+ipopt on cluttered" not in out.text  # no result printed as if normal
     assert not (tmp_path / "p.json").exists()
+
+
+@needs_stdbuf
+@pytest.mark.parametrize("solves", [0, 4, 8])
+def test_ctrl_c_in_the_polish_of_vpso_ipopt_stops_it(tmp_path, solves):
+    # Issue 29 group 5: `plan cluttered --solver vpso+ipopt --seed 1 --set prune=false`
+    # ran to the end after SIGINT, wrote its JSON and exited 0. Here the signal lands in
+    # the IPOPT solve after `solves` finished ones (the polish makes 11: 6 starts, re-solves).
+    argv = ["plan", "cluttered", "--solver", "vpso+ipopt", "--seed", "1", "--set", "prune=false"]
+    argv += ["--set", "ipopt_options={print_level=5}", "--json", str(tmp_path / "p.json")]
+    proc = _swarmpath(*argv, unbuffered=True)
+    out = _Output(proc)
+    assert out.wait_for(_in_ipopt_after(solves)), out.text[-500:]
+    rc, err, _ = _interrupt(proc)
+    assert rc == 130, err
+    assert err == "swarmpath plan: interrupted\n"
+    assert out.text.count(b"EXIT:") <= solves + 1  # no further start, retry or re-solve
+    assert b"vpso+ipopt on cluttered" not in out.text
+    assert not list(tmp_path.iterdir())  # no JSON, and no part of one
 
 
 @needs_stdbuf
@@ -206,10 +227,9 @@ def test_ctrl_c_in_a_parallel_study(tmp_path):
     while _stored(db) < 2 and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
     assert proc.poll() is None, "the study should still be running"
-    rc, err, took = _interrupt(proc, group=True)
+    rc, err, _ = _interrupt(proc, group=True)
     assert rc == 130, err
     assert len(err.splitlines()) == 1 and "interrupted" in err and "Traceback" not in err, err
-    assert took < 10  # the running tasks are not waited for
     whole = tmp_path / "whole.db"
     run_study(load_study(study), whole, workers=1, progress=False)
     kept = _assert_only_correct_runs(db, whole)
@@ -296,6 +316,51 @@ def test_path_study_is_the_same_on_every_executor(tmp_path):
     _executors_agree(tmp_path, DET_PATHS)
 
 
+def _mapped(pid: int, library: str) -> bool:
+    """Whether ``library`` (part of a file name) is in the memory map of process ``pid``."""
+    try:
+        return library in Path(f"/proc/{pid}/maps").read_text()
+    except OSError:  # the process has ended
+        return False
+
+
+#: Where start-up imports an extension module: a SIGINT sent when it appears lands in
+#: that package's import (numpy turned it into an ImportError: a traceback, exit 1).
+IMPORTS = {
+    "numpy": "_multiarray_umath",
+    "pandas": "hashtable.cpython",
+    "scipy": "_arpacklib",
+    "casadi": "_casadi.so",
+}
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc")
+@pytest.mark.parametrize("package", list(IMPORTS))
+@pytest.mark.parametrize("entry", ["module", "script"])
+def test_ctrl_c_inside_the_imports_of_start_up_is_one_line(tmp_path, package, entry):
+    # Issue 29 group 6: SIGINT 1 s or 4 s after start (inside the imports) printed a
+    # traceback and exited 1.
+    script = Path(sys.executable).with_name("swarmpath")
+    if entry == "script" and not script.exists():
+        pytest.skip("swarmpath is not installed beside this Python")
+    argv = ["plan", "cluttered", "--solver", "vpso+ipopt", "--seed", "1"]
+    argv += ["--json", str(tmp_path / "p.json")]
+    if entry == "module":
+        proc = _swarmpath(*argv)
+    else:
+        proc = subprocess.Popen([script, *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 60
+    while not _mapped(proc.pid, IMPORTS[package]) and proc.poll() is None:
+        assert time.monotonic() < deadline, f"{package} was never imported"
+        time.sleep(0.001)
+    assert proc.poll() is None, proc.stderr.read()
+    rc, err, _ = _interrupt(proc)
+    proc.stdout.close()
+    assert rc == 130, (rc, err)
+    assert err == "swarmpath: interrupted\n" or err == "swarmpath plan: interrupted\n", err
+    assert not list(tmp_path.iterdir())
+
+
 @pytest.mark.parametrize("delay", [0.15, 0.3, 0.45, 0.6])
 def test_ctrl_c_while_study_starts_is_one_line(tmp_path, delay):
     # Issue 19: SIGINT 0.3-0.6 s after `study` started (while it imported numpy, pandas
@@ -310,3 +375,45 @@ def test_ctrl_c_while_study_starts_is_one_line(tmp_path, delay):
         return
     assert rc == 130, (rc, err)
     assert len(err.strip().splitlines()) == 1 and "interrupted" in err, err
+
+
+# ----------------------------------------------------------------------------- the guard
+def _swallowed() -> None:
+    """What CasADi does with a KeyboardInterrupt raised in its C++ code: catch it."""
+    try:
+        signal.raise_signal(signal.SIGINT)
+    except KeyboardInterrupt:
+        pass
+
+
+def _converted() -> None:
+    """What CasADi's wrapper may do instead: return with the exception set, which Python
+    reports as a SystemError."""
+    try:
+        signal.raise_signal(signal.SIGINT)
+    except KeyboardInterrupt:
+        message = "<built-in function nlpsol> returned a result with an exception set"
+        raise SystemError(message) from None
+
+
+@pytest.mark.parametrize("casadi", [_swallowed, _converted])
+def test_the_ipopt_guard_gives_back_an_interrupt_casadi_took(casadi):
+    from scenarios._ipopt_guard import interruptible
+
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    after = []
+    with pytest.raises(KeyboardInterrupt):
+        with interruptible():
+            with interruptible():  # nested, as a polish's solves are in the polish
+                casadi()
+                after.append("the rest of the block runs: CasADi's call returned")
+    assert len(after) == (casadi is _swallowed)  # the interrupt comes when the block ends
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_the_ipopt_guard_keeps_other_errors():
+    from scenarios._ipopt_guard import interruptible
+
+    with pytest.raises(SystemError, match="not an interrupt"):
+        with interruptible():
+            raise SystemError("not an interrupt")
