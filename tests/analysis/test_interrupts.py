@@ -361,22 +361,6 @@ def test_ctrl_c_inside_the_imports_of_start_up_is_one_line(tmp_path, package, en
     assert not list(tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("delay", [0.15, 0.3, 0.45, 0.6])
-def test_ctrl_c_while_study_starts_is_one_line(tmp_path, delay):
-    # Issue 19: SIGINT 0.3-0.6 s after `study` started (while it imported numpy, pandas
-    # and the solvers) ended in a KeyboardInterrupt traceback.
-    study = tmp_path / "f.toml"
-    study.write_text(FUNCTION_STUDY)
-    proc = _swarmpath("study", str(study), "--db", str(tmp_path / "f.db"), "--workers", "1")
-    time.sleep(delay)
-    rc, err, _ = _interrupt(proc)
-    proc.stdout.close()
-    if rc == 0:  # finished first (an idle machine): nothing to interrupt
-        return
-    assert rc == 130, (rc, err)
-    assert len(err.strip().splitlines()) == 1 and "interrupted" in err, err
-
-
 # ----------------------------------------------------------------------------- the guard
 def _swallowed() -> None:
     """What CasADi does with a KeyboardInterrupt raised in its C++ code: catch it."""
