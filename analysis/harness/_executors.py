@@ -45,7 +45,7 @@ from typing import Any, Protocol
 
 from planners.validation import InputError, shown
 
-from ._workers import terminate, worker_init
+from ._workers import pool_initializer, terminate
 
 __all__ = ["WorkerLost", "Executor", "Serial", "Processes", "Dask", "executor_for"]
 __all__ += ["MAX_WORKERS", "CONNECT_TIMEOUT_S", "NO_WORKER_TIMEOUT_S"]
@@ -143,11 +143,12 @@ def _execute_processes(tasks: Sequence[Any], run: Callable, workers: int) -> Ite
 
     # spawn: no fork of a process holding threads (tqdm) or an open SQLite file.
     ctx = multiprocessing.get_context("spawn")
+    initializer, initargs = pool_initializer()
     pool = ProcessPoolExecutor(
         max_workers=min(workers, len(tasks)),
         mp_context=ctx,
-        initializer=worker_init,
-        initargs=(os.getpid(),),
+        initializer=initializer,
+        initargs=initargs,
     )
     done = False
     try:

@@ -5,7 +5,9 @@ A worker ignores SIGINT (the driver decides what Ctrl-C does) and, on Linux, ask
 kernel to SIGKILL it when the driver dies (``PR_SET_PDEATHSIG``), even while a task holds
 the interpreter in C code; multiprocessing's resource tracker leaves when the driver and
 the last worker are gone (the write end of its pipe closes). Elsewhere a thread in each
-worker looks for a new parent twice a second.
+worker looks for a new parent twice a second. The request is the worker's first act: this
+file is loaded on its own (it imports only the standard library), before the first task
+imports ``analysis.harness`` and the solvers (most of a second).
 """
 
 from __future__ import annotations
@@ -15,9 +17,29 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
+from typing import Any
 
-__all__ = ["terminate", "worker_init"]
+__all__ = ["terminate", "worker_init", "pool_initializer"]
+
+#: What a new worker runs first: this file, loaded by path, then :func:`worker_init`.
+#: (The pool pickles its initializer by name; a function of this package would import
+#: ``analysis.harness`` first, and a driver killed meanwhile would leave the worker
+#: running until its imports are done.)
+_BOOT = """
+import importlib.util
+spec = importlib.util.spec_from_file_location("swarmpath_pool_worker", path)
+module = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(module)
+module.worker_init(parent)
+"""
+
+
+def pool_initializer() -> tuple[Callable[..., None], tuple[Any, ...]]:
+    """``(initializer, initargs)`` for a pool started from this process: every worker
+    runs :func:`worker_init` before it imports anything of swarmpath."""
+    return exec, (_BOOT, {"path": os.path.abspath(__file__), "parent": os.getpid()})
 
 
 def terminate(pool: ProcessPoolExecutor) -> None:

@@ -182,3 +182,26 @@ def test_python_m_drops_the_current_directory_unless_it_holds_the_package(tmp_pa
         assert first == ""  # python -c puts "" (the current directory) first
     else:
         assert first == str(ROOT)  # the PYTHONPATH entry is first now
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_a_worker_asks_to_die_with_its_parent_before_it_imports_swarmpath():
+    # A worker killed with its driver while it still imports (most of a second) must not
+    # finish its imports first: the request is its first act.
+    from analysis.harness._workers import pool_initializer
+
+    initializer, (source, names) = pool_initializer()
+    check = (
+        "import ctypes, os, signal, sys\n"
+        f"names = {names!r}\n"
+        "names['parent'] = os.getppid()\n"
+        f"exec({source!r}, names)\n"
+        "got = ctypes.c_int()\n"
+        "ctypes.CDLL(None).prctl(2, ctypes.byref(got), 0, 0, 0)  # PR_GET_PDEATHSIG\n"
+        "print(got.value == signal.SIGKILL, signal.getsignal(signal.SIGINT) is signal.SIG_IGN,"
+        " sorted(m for m in sys.modules if m.split('.')[0] in ('analysis', 'numpy')))\n"
+    )
+    assert initializer is exec
+    out = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split(" ", 2) == ["True", "True", "[]\n"]
