@@ -401,3 +401,55 @@ def test_the_ipopt_guard_keeps_other_errors():
     with pytest.raises(SystemError, match="not an interrupt"):
         with interruptible():
             raise SystemError("not an interrupt")
+
+
+# ----------------------------------------------------------------------------- the command
+#: Solvers that do with Ctrl-C what libraries do: swallow it, or make another error of it.
+TAKERS = """
+import signal, time
+from dataclasses import dataclass
+
+@dataclass(frozen=True)
+class Swallow:
+    name = "swallow"
+
+    def solve(self, problem, *, rng=None):
+        print("solving", flush=True)
+        while True:  # a library loop that catches every KeyboardInterrupt
+            try:
+                time.sleep(0.01)
+            except KeyboardInterrupt:
+                pass
+
+@dataclass(frozen=True)
+class Convert:
+    name = "convert"
+
+    def solve(self, problem, *, rng=None):
+        try:
+            signal.raise_signal(signal.SIGINT)
+        except KeyboardInterrupt:
+            raise RuntimeError("returned a result with an exception set") from None
+"""
+
+
+def test_an_interrupt_a_library_made_another_error_is_an_interrupt(tmp_path, capsys):
+    from analysis.cli import main
+
+    (tmp_path / "takers.py").write_text(TAKERS)
+    argv = ["--solver-path", str(tmp_path), "optimize", "--function", "sphere", "--dim", "2"]
+    status = main([*argv, "--solver", "takers:Convert", "--seed", "1"])
+    assert status == 130
+    assert capsys.readouterr().err == "swarmpath optimize: interrupted\n"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # given back
+
+
+def test_an_interrupt_a_library_swallows_still_ends_the_command(tmp_path):
+    (tmp_path / "takers.py").write_text(TAKERS)
+    argv = ["--solver-path", str(tmp_path), "optimize", "--function", "sphere", "--dim", "2"]
+    proc = _swarmpath(*argv, "--solver", "takers:Swallow", "--seed", "1")
+    out = _Output(proc)
+    assert out.wait_for(lambda text: b"solving" in text), out.text[-500:]
+    rc, err, _ = _interrupt(proc)  # ended by the deadline after the first SIGINT
+    assert rc == 130, err
+    assert err == "swarmpath: interrupted\n"
