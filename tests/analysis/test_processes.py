@@ -100,10 +100,8 @@ def _kill_all(procs: set[tuple[int, str]]) -> None:
             pass
 
 
-@needs_proc
-def test_sigkill_of_a_two_worker_study_leaves_no_process(tmp_path):
-    # Issue 29 group 7: workers busy in C code (an IPOPT solve) outlived a SIGKILLed
-    # `report --quick` by 16 minutes; their parent-watching thread never ran.
+def _stuck_study(tmp_path: Path) -> tuple[subprocess.Popen, Path]:
+    """A 2-worker study whose two workers are stuck in C code, once they are."""
     (tmp_path / "stuckmod.py").write_text(STUCK_SOLVER)
     (tmp_path / "stuck.toml").write_text(STUCK_STUDY)
     busy = tmp_path / "busy"
@@ -115,24 +113,41 @@ def test_sigkill_of_a_two_worker_study_leaves_no_process(tmp_path):
         cwd=tmp_path,
         env=env,
         stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,  # its own process group, as a terminal's job
     )
+    deadline = time.monotonic() + 60
+    while len(list(busy.iterdir())) < 2 and proc.poll() is None:
+        if time.monotonic() > deadline:
+            proc.kill()
+            raise AssertionError("the workers never started their tasks")
+        time.sleep(0.02)
+    return proc, busy
+
+
+@needs_proc
+@pytest.mark.parametrize("how", ["SIGKILL", "Ctrl-C"])
+def test_no_process_outlives_a_two_worker_study(tmp_path, how):
+    # Issue 29 group 7: workers busy in C code (an IPOPT solve) outlived a SIGKILLed
+    # `report --quick` by 16 minutes; their parent-watching thread never ran.
+    proc, busy = _stuck_study(tmp_path)
     procs: set[tuple[int, str]] = set()
     try:
-        deadline = time.monotonic() + 60
-        while len(list(busy.iterdir())) < 2 and proc.poll() is None:
-            assert time.monotonic() < deadline, "the workers never started their tasks"
-            time.sleep(0.02)
         procs = _descendants(proc.pid)
         workers = {int(p.name) for p in busy.iterdir()}
         assert workers <= {pid for pid, _ in procs}
         assert len(procs) >= 2  # the two workers (and multiprocessing's resource tracker)
-        proc.kill()
-        proc.wait(timeout=30)
+        if how == "SIGKILL":
+            proc.kill()
+        else:  # Ctrl-C at a terminal: the whole process group gets SIGINT
+            os.killpg(proc.pid, signal.SIGINT)
+        assert proc.wait(timeout=30) == (-signal.SIGKILL if how == "SIGKILL" else 130)
         # A generous limit that only catches processes left for good; the measured time
         # (a few hundredths of a second) is in docs/security.md.
         left, _ = _wait_gone(procs, timeout=30)
-        assert not left, f"processes alive after the driver was killed: {sorted(left)}"
+        assert not left, f"processes alive after the driver ended: {sorted(left)}"
+        if how == "Ctrl-C":
+            assert len(proc.stderr.read().decode().splitlines()) == 1
     finally:
         proc.kill()
         _kill_all(procs)
