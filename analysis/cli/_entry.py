@@ -1,14 +1,15 @@
-"""Ctrl-C for the whole command: recorded from the first instruction of ours to the exit.
+"""Ctrl-C for the whole command: recorded from the start of ``console()`` to the exit.
 
 While a command runs, SIGINT is recorded and raises ``KeyboardInterrupt`` as Python's
 own handler does; once recorded, any error the command ends with (a library that turned
 the interrupt into an ``ImportError``, as numpy does when it lands in its import) is an
-interrupt: one line, status 130. Code that swallows the ``KeyboardInterrupt`` (a weakref
-callback, a C library that catches it) cannot keep the command going: :data:`GRACE_S`
-seconds after the first SIGINT the process exits with 130 (its stores are SQLite
-transactions and its files are written whole or not at all, so nothing is half-done). The
-first SIGINT also gives the signal back to the system: a second Ctrl-C ends the process
-at once. After the command is done, a SIGINT exits with 130 at once.
+interrupt: one line, status 130. Code that swallows the ``KeyboardInterrupt`` cannot keep
+the command going: where Python drops it ("Exception ignored in" a weakref callback) the
+process exits at once, and in any case (a C library that catches it) :data:`GRACE_S`
+seconds after the first SIGINT, with 130: stores are SQLite transactions and files are
+written whole or not at all, so nothing is half-done. The first SIGINT also gives the
+signal back to the system: a second Ctrl-C ends the process at once. After the command is
+done, a SIGINT exits with 130 at once.
 """
 
 from __future__ import annotations
@@ -72,10 +73,13 @@ class Interrupts:
         raise KeyboardInterrupt
 
     def _unraisable(self, info: object) -> None:
-        """An interrupt raised where Python can only print it ("Exception ignored in"): it
-        was recorded; the rest as before."""
+        """An interrupt raised where Python can only print it ("Exception ignored in", a
+        weakref callback during an import): lost, so the command exits now, or (called
+        in-process) it was recorded; the rest as before."""
         if not (self._tripped and isinstance(info.exc_value, KeyboardInterrupt)):
             self._hook(info)
+        elif self.late_exit:
+            _exit_now(signal.SIGINT, None)
 
     def __enter__(self) -> Interrupts:
         if Interrupts._armed is not None:
