@@ -81,6 +81,7 @@ def console() -> None:
             print(interrupted_line("swarmpath"), file=sys.stderr)
             status = INTERRUPTED_STATUS
     if status == INTERRUPTED_STATUS:
+        _release_pool_resources()
         for stream in (sys.stdout, sys.stderr):
             try:
                 stream.flush()
@@ -88,6 +89,19 @@ def console() -> None:
                 pass
         os._exit(status)
     sys.exit(status)
+
+
+def _release_pool_resources() -> None:
+    """What multiprocessing does at a normal exit (its stopped pool's semaphores
+    released), so that its resource tracker, which shares our stderr, has no leak to
+    report after the one line."""
+    util = sys.modules.get("multiprocessing.util")
+    if util is None:  # no process pool was started
+        return
+    try:
+        util._exit_function()
+    except Exception:  # nothing to add to the line already printed
+        pass
 
 
 def build_parser():  # noqa: ANN201 - argparse is not imported here (see above)
