@@ -8,8 +8,10 @@ CasADi checks for a pending signal in IPOPT's callbacks; on SIGINT it catches th
 and the program would go on. :func:`interruptible` installs, in the main thread and for
 the duration of a solve, a SIGINT handler that records the signal (and raises, so that
 CasADi stops IPOPT at its next check); after the solve the signal is delivered again to
-the handler that was there before (``KeyboardInterrupt`` by default). Where SIGINT is
-ignored (a pool worker) or outside the main thread nothing is installed.
+the handler that was there before (``KeyboardInterrupt`` by default), so the whole polish
+stops at the first interrupt: no next start, retry or re-solve. Every IPOPT solve runs
+inside it, the trial solve of :func:`check_ipopt_options` too. Where SIGINT is ignored (a
+pool worker) or outside the main thread nothing is installed.
 
 CasADi's messages
 -----------------
@@ -192,9 +194,10 @@ def interruptible() -> Iterator[None]:
     """Make Ctrl-C during the block interrupt the program, not just the IPOPT solve.
 
     In the main thread, with SIGINT handled (not ignored), a handler records the signal
-    and raises ``KeyboardInterrupt`` (CasADi turns that into a failed solve); when the
-    block ends the previous handler is restored and, if the signal came, the signal is
-    raised again for it, so the caller sees ``KeyboardInterrupt`` as usual. CasADi's
+    and raises ``KeyboardInterrupt`` (CasADi turns that into a failed solve, or into
+    another exception); when the block ends the previous handler is restored and, if the
+    signal came, the signal is raised again for it (instead of any exception the block
+    ended with), so the caller sees ``KeyboardInterrupt`` as usual. Blocks may nest. CasADi's
     messages to ``sys.stderr`` during the block go to the debug log.
     """
     if threading.current_thread() is not threading.main_thread():
@@ -215,6 +218,11 @@ def interruptible() -> Iterator[None]:
     try:
         with _quiet_stderr():
             yield
+    except Exception:
+        if not hit:
+            raise
+        # The interrupt, made another error by CasADi ("SystemError: ... returned a
+        # result with an exception set"): it is raised as the interrupt below.
     finally:
         signal.signal(signal.SIGINT, previous)
     if hit:
@@ -336,7 +344,7 @@ def _trial_solve(opts: tuple[tuple[str, Any], ...]) -> str | None:
     options = BASE_OPTIONS | {f"ipopt.{k}": v for k, v in opts}
     with _captured_stdout() as printed:
         try:
-            with _quiet_stderr():
+            with interruptible():  # CasADi would turn Ctrl-C into a failed trial
                 solver = ca.nlpsol("check_options", "ipopt", nlp, options)
                 solver(x0=0.0)
             status = str(solver.stats().get("return_status", "unknown"))
