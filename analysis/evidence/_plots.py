@@ -33,7 +33,7 @@ from ._output_paths import inside, unique_slugs
 from ._ranking import critical_difference_plot, ranking_table
 from ._runtime import aggregated_ecdf, ecdf_coverage, runtime_ecdf
 from ._stats import RUN_KEYS
-from ._thinning import best_so_far
+from ._thinning import best_so_far, row_quantiles
 
 __all__ = [
     "box_plot",
@@ -126,7 +126,7 @@ def convergence_plot(
         curves[solver] = (wide.index, wide.to_numpy(float))
     values, log, ylabel = gap_values([v for _, v in curves.values()], f_opt, floor)
     for (solver, (xs, _)), vals in zip(curves.items(), values, strict=True):
-        lo, med, hi = np.nanquantile(vals, [0.25, 0.5, 0.75], axis=1)
+        lo, med, hi = row_quantiles(vals, [0.25, 0.5, 0.75])
         ax.plot(xs, med, label=str(solver), color=color_of(colors, solver))
         if band:
             ax.fill_between(xs, lo, hi, color=color_of(colors, solver), alpha=0.25, lw=0)

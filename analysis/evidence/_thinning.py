@@ -13,10 +13,12 @@ most ``4 * columns`` points is kept whole, so small figures are drawn exactly as
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import pandas as pd
 
-__all__ = ["COLUMNS", "column_points", "best_so_far"]
+__all__ = ["COLUMNS", "column_points", "best_so_far", "row_quantiles"]
 
 #: Pixel columns a reduced curve keeps points for: four times as many as the widest figure
 #: here has (6 inches at 300 dpi is 1800), so that antialiased lines render as before.
@@ -120,3 +122,28 @@ def best_so_far(hist: pd.DataFrame, x: str, lo: float, hi: float) -> pd.DataFram
         i = np.searchsorted(xs, at, side="right") - 1
         wide[run] = np.where(i >= 0, best.to_numpy(float)[np.maximum(i, 0)], np.nan)
     return pd.DataFrame(wide, index=pd.Index(at, name=x))
+
+
+def row_quantiles(values: np.ndarray, qs: Sequence[float]) -> np.ndarray:
+    """``np.nanquantile(values, qs, axis=1)`` (linear interpolation, NaNs left out), for a
+    2-D array, without numpy's Python loop over the rows (``apply_along_axis``, which
+    made the quantiles of a long convergence curve cost more than drawing it).
+
+    Returns an array ``(len(qs), rows)``; a row of NaNs only gives NaN.
+    """
+    a = np.sort(np.asarray(values, dtype=float), axis=1)  # NaNs last
+    n = np.sum(~np.isnan(a), axis=1)
+    rows = np.arange(a.shape[0])
+    out = np.full((len(qs), a.shape[0]), np.nan)
+    has = n > 0
+    for i, q in enumerate(qs):
+        at = q * (np.maximum(n, 1) - 1)  # numpy's "linear" virtual index
+        below = np.floor(at).astype(int)
+        above = np.minimum(below + 1, np.maximum(n, 1) - 1)
+        t = at - below
+        lo, hi = a[rows, below], a[rows, above]
+        diff = hi - lo
+        # numpy's _lerp: from the nearer end, so that t = 1 gives hi exactly
+        value = np.where(t >= 0.5, hi - diff * (1 - t), lo + diff * t)
+        out[i, has] = value[has]
+    return out

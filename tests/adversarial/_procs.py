@@ -4,21 +4,33 @@ descendants in ``/proc``, and tell when they are gone (Linux)."""
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def start(argv: list[str], cwd: Path, *, module: bool = True) -> subprocess.Popen:
+#: ``stdbuf``, to see what IPOPT prints (C++ output) the moment it prints it.
+STDBUF = shutil.which("stdbuf")
+
+
+def start(
+    argv: list[str], cwd: Path, *, module: bool = True, unbuffered: bool = False
+) -> subprocess.Popen:
     """``python -m analysis.cli ARGV`` (or the installed ``swarmpath`` script) in ``cwd``,
-    in a session of its own, so that a test can clean up whatever it leaves."""
+    in a session of its own, so that a test can clean up whatever it leaves; with
+    ``unbuffered``, under ``stdbuf -o0``."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
     script = Path(sys.executable).with_name("swarmpath")
     cmd = [sys.executable, "-m", "analysis.cli", *argv] if module else [str(script), *argv]
+    if unbuffered:
+        cmd = [STDBUF, "-o0", *cmd]
     return subprocess.Popen(
         cmd,
         cwd=cwd,
@@ -82,3 +94,31 @@ def cleanup(proc: subprocess.Popen, pids: set[int] = frozenset()) -> None:
     except (ProcessLookupError, PermissionError):
         pass
     proc.wait()
+
+
+class Output:
+    """A process's stdout, read in a thread; :meth:`wait_for` a condition on what came."""
+
+    def __init__(self, proc: subprocess.Popen) -> None:
+        self.text = b""
+        self._changed = threading.Condition()
+        self._thread = threading.Thread(target=self._read, args=(proc,), daemon=True)
+        self._thread.start()
+
+    def _read(self, proc: subprocess.Popen) -> None:
+        while chunk := proc.stdout.read1(65536):
+            with self._changed:
+                self.text += chunk
+                self._changed.notify_all()
+        with self._changed:
+            self._changed.notify_all()
+
+    def wait_for(self, ready: Callable[[bytes], bool], timeout: float = 120.0) -> bool:
+        deadline = time.monotonic() + timeout
+        with self._changed:
+            while not ready(self.text):
+                left = deadline - time.monotonic()
+                if left <= 0 or not self._thread.is_alive():
+                    return ready(self.text)
+                self._changed.wait(left)
+        return True

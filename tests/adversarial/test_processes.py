@@ -17,7 +17,15 @@ from pathlib import Path
 
 import pytest
 
-from tests.adversarial._procs import ROOT, cleanup, descendants, start, wait_gone
+from tests.adversarial._procs import (
+    ROOT,
+    STDBUF,
+    Output,
+    cleanup,
+    descendants,
+    start,
+    wait_gone,
+)
 
 #: A command that runs for a while in the swarm (and imports numpy, scipy, pandas, cma).
 LONG_OPTIMIZE = ["optimize", "--function", "sphere", "--dim", "2", "--solver", "cmaes"]
@@ -104,18 +112,23 @@ def test_ctrl_c_start_up(delay, module, tmp_path):
     _interrupted(*_stop(proc, signal.SIGINT))
 
 
-@pytest.mark.parametrize("delay", [1.5, 3.0, 4.5, 6.0], ids=lambda d: f"{d}s")
-def test_ctrl_c_polish(delay, tmp_path):
-    """SIGINT wherever it lands in a ``vpso+ipopt`` plan (the swarm, an IPOPT solve, the
-    choice of the next start): 130, one line, no JSON written."""
+@pytest.mark.skipif(STDBUF is None, reason="needs stdbuf to see IPOPT's output")
+@pytest.mark.parametrize("solves", [1, 2, 3, 5])
+def test_ctrl_c_polish(solves, tmp_path):
+    """SIGINT in a ``vpso+ipopt`` plan the moment its IPOPT solve number ``solves`` ends
+    (the polish is then in Python: checking the path, choosing the next start or a
+    re-solve): 130, one line, no further solve, no JSON written."""
     out = tmp_path / "plan.json"
     argv = ["plan", "cluttered", "--solver", "vpso+ipopt", "--seed", "1", "--set", "prune=false"]
-    proc = start([*argv, "--json", str(out)], tmp_path)
-    time.sleep(delay)
-    if proc.poll() is not None:
-        pytest.skip(f"the plan finished within {delay} s")
-    _interrupted(*_stop(proc, signal.SIGINT))
-    assert not out.exists()
+    argv += ["--set", "ipopt_options={print_level=5}", "--json", str(out)]
+    proc = start(argv, tmp_path, unbuffered=True)
+    try:
+        output = Output(proc)
+        assert output.wait_for(lambda text: text.count(b"EXIT:") >= solves), output.text[-300:]
+        _interrupted(*_stop(proc, signal.SIGINT))
+    finally:
+        cleanup(proc)
+    assert output.text.count(b"EXIT:") <= solves + 1 and not out.exists()
 
 
 # ----------------------------------------------------------------------------- kills

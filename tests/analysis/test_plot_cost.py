@@ -9,6 +9,7 @@ from __future__ import annotations
 import shutil
 import sqlite3
 import time
+import warnings
 from contextlib import closing
 
 import numpy as np
@@ -16,11 +17,13 @@ import pandas as pd
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 from matplotlib.figure import Figure
 
 import analysis.evidence  # noqa: F401  (imported before measuring, not by the first plot)
 from analysis.cli import main
-from analysis.evidence._thinning import COLUMNS, best_so_far, column_points
+from analysis.evidence._thinning import COLUMNS, best_so_far, column_points, row_quantiles
+from analysis.harness import read_history, read_runs
 
 STUDY = """
 name = "small"
@@ -183,8 +186,12 @@ def test_plot_cost_is_bounded_by_the_picture(stores, tmp_path, capsys):
     warm.savefig(tmp_path / "warm.png")
     small = _cpu_plot(stores["small"], tmp_path / "small")
     for name in ("9000", "200000", "1e6"):
+        start = time.process_time()  # reading (and checking) the rows costs what they are
+        read_runs(stores[name]), read_history(stores[name])
+        read = time.process_time() - start
         cost = _cpu_plot(stores[name], tmp_path / name)
-        assert cost < 3.0 * small + 0.5, (name, cost, small)  # before: 7 x at 200,000 rows
+        # before: 7 x at 200,000 rows
+        assert cost < 3.0 * small + 0.5 + read, (name, cost, small, read)
     capsys.readouterr()
 
 
@@ -231,3 +238,20 @@ def test_ecdf_plot_is_the_former_rows_by_targets_table():
     for got, want in zip(ax.lines, ref.lines, strict=True):
         np.testing.assert_array_equal(got.get_xdata(), want.get_xdata())
         np.testing.assert_array_equal(got.get_ydata(), want.get_ydata())
+
+
+@settings(max_examples=200)
+@given(
+    data=hnp.arrays(
+        float,
+        hnp.array_shapes(min_dims=2, max_dims=2, max_side=12),
+        elements=st.one_of(st.floats(-1e6, 1e6), st.just(np.nan)),
+    ),
+    qs=st.lists(st.floats(0.0, 1.0), min_size=1, max_size=4),
+)
+def test_row_quantiles_are_numpys_nanquantile(data, qs):
+    """The vectorised quantiles of the convergence band equal numpy's, bit for bit."""
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows
+        expected = np.nanquantile(data, qs, axis=1)
+    np.testing.assert_array_equal(row_quantiles(data, qs), expected)
