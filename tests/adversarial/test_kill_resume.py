@@ -14,16 +14,14 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
-import sqlite3
 import time
-from contextlib import closing
 
 import numpy as np
 import pandas as pd
 import pytest
 
 from analysis.harness import load_study, read_history, read_runs, run_study
-from tests.adversarial._procs import descendants, wait_gone
+from tests._procs import descendants, stored_runs, wait_gone
 
 STUDY = """
 name = "resumed"
@@ -77,14 +75,6 @@ def reference(tmp_path_factory):
     return _content(folder / "s.db")
 
 
-def _stored(db) -> int:
-    try:
-        with closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1)) as con:
-            return con.execute("SELECT count(*) FROM runs").fetchone()[0]
-    except sqlite3.Error:
-        return 0
-
-
 def _drive(study: str, db: str, workers: int) -> None:
     """The killed driver: the study, as ``swarmpath study`` runs it."""
     run_study(load_study(study), db, workers=workers, progress=False)
@@ -102,7 +92,7 @@ def test_kill_resume(workers, after, delay, reference, tmp_path, cli, capsys):
     kids: set[int] = set()
     try:
         t0 = time.monotonic()
-        while _stored(db) < after and driver.is_alive() and time.monotonic() - t0 < 120:
+        while stored_runs(db) < after and driver.is_alive() and time.monotonic() - t0 < 120:
             time.sleep(0.01)
         time.sleep(delay)
         kids = descendants(driver.pid)
@@ -116,7 +106,7 @@ def test_kill_resume(workers, after, delay, reference, tmp_path, cli, capsys):
                 os.kill(pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
-    killed_at = _stored(db)
+    killed_at = stored_runs(db)
     argv = ["study", str(study), "--db", str(db), "--workers", "1", "--quiet"]
     assert cli(argv) == 0, capsys.readouterr().err
     runs, hist = _content(db)

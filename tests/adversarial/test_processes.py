@@ -10,20 +10,19 @@ from __future__ import annotations
 
 import re
 import signal
-import sqlite3
 import time
-from contextlib import closing
 from pathlib import Path
 
 import pytest
 
-from tests.adversarial._procs import (
+from tests._procs import (
     ROOT,
     STDBUF,
     Output,
     cleanup,
     descendants,
     start,
+    stored_runs,
     wait_gone,
 )
 
@@ -149,14 +148,6 @@ iterations = 1500
 """
 
 
-def _stored(db) -> int:
-    try:
-        with closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1)) as con:
-            return con.execute("SELECT count(*) FROM runs").fetchone()[0]
-    except sqlite3.Error:
-        return 0
-
-
 def _start_study(tmp_path, workers: int):
     study = tmp_path / "s.toml"
     study.write_text(STUDY)
@@ -183,7 +174,7 @@ def test_no_process_outlives_its_command(stored, sig, tmp_path):
     kids: set[int] = set()
     try:
         assert _wait_for(proc, lambda: len(descendants(proc.pid)) >= 2), "no workers started"
-        assert _wait_for(proc, lambda: _stored(db) >= stored), "the study ended early"
+        assert _wait_for(proc, lambda: stored_runs(db) >= stored), "the study ended early"
         kids = descendants(proc.pid)
         proc.send_signal(sig)
         proc.wait(timeout=GONE_S)

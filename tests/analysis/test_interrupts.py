@@ -12,12 +12,10 @@ hang (the measured latencies are in docs/security.md).
 from __future__ import annotations
 
 import os
-import shutil
 import signal
 import sqlite3
 import subprocess
 import sys
-import threading
 import time
 from contextlib import closing
 from pathlib import Path
@@ -26,9 +24,9 @@ import pandas as pd
 import pytest
 
 from analysis.harness import load_study, read_history, read_runs, run_study
+from tests._procs import STDBUF, Output, start
 
 ROOT = Path(__file__).resolve().parents[2]
-STDBUF = shutil.which("stdbuf")
 needs_stdbuf = pytest.mark.skipif(STDBUF is None, reason="needs stdbuf to see IPOPT's output")
 
 #: Two runs of a polished path on a cluttered map, IPOPT printing its iterations.
@@ -66,42 +64,8 @@ iterations = 2500
 """
 
 
-def _swarmpath(*argv: str, unbuffered: bool = False, **kwargs) -> subprocess.Popen:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    cmd = [sys.executable, "-m", "analysis.cli", *argv]
-    if unbuffered:
-        cmd = [STDBUF, "-o0", *cmd]
-    return subprocess.Popen(
-        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, cwd=ROOT, **kwargs
-    )
-
-
-class _Output:
-    """Read a process's stdout in a thread; wait until a condition on what came."""
-
-    def __init__(self, proc: subprocess.Popen) -> None:
-        self.text = b""
-        self._changed = threading.Condition()
-        self._thread = threading.Thread(target=self._read, args=(proc,), daemon=True)
-        self._thread.start()
-
-    def _read(self, proc: subprocess.Popen) -> None:
-        while chunk := proc.stdout.read1(65536):
-            with self._changed:
-                self.text += chunk
-                self._changed.notify_all()
-        with self._changed:
-            self._changed.notify_all()
-
-    def wait_for(self, ready, timeout: float = 60.0) -> bool:
-        deadline = time.monotonic() + timeout
-        with self._changed:
-            while not ready(self.text):
-                left = deadline - time.monotonic()
-                if left <= 0 or not self._thread.is_alive():
-                    return ready(self.text)
-                self._changed.wait(left)
-        return True
+def _swarmpath(*argv: str, unbuffered: bool = False, start_new_session: bool = False):
+    return start(list(argv), ROOT, unbuffered=unbuffered, session=start_new_session)
 
 
 def _in_ipopt_after(exits: int):
@@ -159,7 +123,7 @@ def test_ctrl_c_during_ipopt_stops_plan(tmp_path):
     argv += ["--particles", "10", "--set", "routes=1", "--set", "max_iter=3000"]
     argv += ["--set", "samples_per_segment=40", "--set", "ipopt_options={print_level=5}"]
     proc = _swarmpath(*argv, "--json", str(tmp_path / "p.json"), unbuffered=True)
-    out = _Output(proc)
+    out = Output(proc)
     assert out.wait_for(_in_ipopt_after(0)), out.text[-500:]
     rc, err, _ = _interrupt(proc)
     assert rc == 130, err
@@ -177,7 +141,7 @@ def test_ctrl_c_in_the_polish_of_vpso_ipopt_stops_it(tmp_path, solves):
     argv = ["plan", "cluttered", "--solver", "vpso+ipopt", "--seed", "1", "--set", "prune=false"]
     argv += ["--set", "ipopt_options={print_level=5}", "--json", str(tmp_path / "p.json")]
     proc = _swarmpath(*argv, unbuffered=True)
-    out = _Output(proc)
+    out = Output(proc)
     assert out.wait_for(_in_ipopt_after(solves)), out.text[-500:]
     rc, err, _ = _interrupt(proc)
     assert rc == 130, err
@@ -199,7 +163,7 @@ def test_ctrl_c_during_ipopt_in_a_serial_study(tmp_path):
     db = tmp_path / "interrupted.db"
     proc = _swarmpath("study", str(study), "--db", str(db), "--workers", "1", "--quiet",
                       unbuffered=True)  # fmt: skip
-    out = _Output(proc)
+    out = Output(proc)
     assert out.wait_for(_in_ipopt_after(solves)), out.text[-500:]  # run 1 is in IPOPT
     rc, err, _ = _interrupt(proc)
     assert rc == 130 and len(err.splitlines()) == 1 and "interrupted" in err, err
@@ -414,10 +378,13 @@ class Swallow:
     name = "swallow"
 
     def solve(self, problem, *, rng=None):
-        print("solving", flush=True)
-        while True:  # a library loop that catches every KeyboardInterrupt
+        # A library loop that catches every KeyboardInterrupt. The test signals when it
+        # reads "solving": the signal may land as print returns, so print is inside too.
+        while True:
             try:
-                time.sleep(0.01)
+                print("solving", flush=True)
+                while True:
+                    time.sleep(0.01)
             except KeyboardInterrupt:
                 pass
 
@@ -448,7 +415,7 @@ def test_an_interrupt_a_library_swallows_still_ends_the_command(tmp_path):
     (tmp_path / "takers.py").write_text(TAKERS)
     argv = ["--solver-path", str(tmp_path), "optimize", "--function", "sphere", "--dim", "2"]
     proc = _swarmpath(*argv, "--solver", "takers:Swallow", "--seed", "1")
-    out = _Output(proc)
+    out = Output(proc)
     assert out.wait_for(lambda text: b"solving" in text), out.text[-500:]
     rc, err, _ = _interrupt(proc)  # ended by the deadline after the first SIGINT
     assert rc == 130, err

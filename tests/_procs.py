@@ -1,19 +1,22 @@
-"""Processes for the adversarial suite: start ``swarmpath`` as a user would, find its
-descendants in ``/proc``, and tell when they are gone (Linux)."""
+"""Processes for the tests that signal real commands: start ``swarmpath`` as a user would,
+read what it prints as it prints it, find its descendants in ``/proc`` and tell when they
+are gone (Linux)."""
 
 from __future__ import annotations
 
 import os
 import shutil
 import signal
+import sqlite3
 import subprocess
 import sys
 import threading
 import time
 from collections.abc import Callable
+from contextlib import closing
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 
 
 #: ``stdbuf``, to see what IPOPT prints (C++ output) the moment it prints it.
@@ -21,12 +24,19 @@ STDBUF = shutil.which("stdbuf")
 
 
 def start(
-    argv: list[str], cwd: Path, *, module: bool = True, unbuffered: bool = False
+    argv: list[str],
+    cwd: Path,
+    *,
+    module: bool = True,
+    unbuffered: bool = False,
+    session: bool = True,
 ) -> subprocess.Popen:
     """``python -m analysis.cli ARGV`` (or the installed ``swarmpath`` script) in ``cwd``,
-    in a session of its own, so that a test can clean up whatever it leaves; with
-    ``unbuffered``, under ``stdbuf -o0``."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
+    its output piped; with ``unbuffered`` under ``stdbuf -o0``; with ``session`` in a
+    session of its own (so that a test can signal or clean up its whole group)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    if unbuffered:
+        env["PYTHONUNBUFFERED"] = "1"
     script = Path(sys.executable).with_name("swarmpath")
     cmd = [sys.executable, "-m", "analysis.cli", *argv] if module else [str(script), *argv]
     if unbuffered:
@@ -37,8 +47,17 @@ def start(
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
-        start_new_session=True,
+        start_new_session=session,
     )
+
+
+def stored_runs(db: Path) -> int:
+    """How many runs a store being written holds (0 before it exists)."""
+    try:
+        with closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1)) as con:
+            return con.execute("SELECT count(*) FROM runs").fetchone()[0]
+    except sqlite3.Error:
+        return 0
 
 
 def _parents() -> dict[int, int]:
