@@ -159,10 +159,6 @@ def _failure(prog: str, exc: Exception) -> int | None:
         logging.getLogger(__name__).debug("%s failed", prog, exc_info=exc)
         print(f"{prog}: error: input nested too deeply to read", file=sys.stderr)
         return 2
-    if isinstance(exc, ValueError) and "integer string conversion" in str(exc):
-        # An integer of more than 4300 digits in a file: Python refuses to convert it.
-        print(f"{prog}: error: a number with too many digits ({one_line(exc)})", file=sys.stderr)
-        return 2
     if isinstance(exc, MemoryError):  # a problem too big for this machine (particles x dim)
         print(f"{prog}: error: out of memory: {one_line(exc) or 'MemoryError'}", file=sys.stderr)
         return 2

@@ -284,6 +284,8 @@ def key_value(text: str) -> tuple[str, Any]:
         if not _BARE_WORD.fullmatch(value):
             _fail(f"{key}: VALUE must be in TOML syntax, got {shown(value)}")
         data = {"v": value}
+    except ValueError:  # an integer of more digits than Python converts (4300)
+        _fail(f"{key}: VALUE is a number with too many digits, got {shown(value)}")
     if set(data) != {"v"}:  # a value with a newline and another key in it
         _fail(f"{key}: VALUE must be one TOML value, got {shown(value)}")
     return key, _plain(data["v"], key)

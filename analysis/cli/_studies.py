@@ -21,7 +21,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     from ..harness import WorkerLost, executor_for, load_study, run_study
 
     config = load_study(args.study)
-    executor = executor_for(args.workers, args.scheduler)
+    executor = executor_for(args.workers, args.scheduler, args.executor)
     if args.runs is not None or args.iterations is not None:
         config = config.with_overrides(runs=args.runs, iterations=args.iterations)
     try:
@@ -163,7 +163,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
         outcome = build_report(
             args.out,
             quick=args.quick,
-            executor=executor_for(args.workers, args.scheduler),
+            executor=executor_for(args.workers, args.scheduler, args.executor),
             progress=not args.quiet,
             command=" ".join(argv),
             amend_claims=args.amend_claims,
@@ -208,6 +208,13 @@ def _add_workers(p: argparse.ArgumentParser) -> None:
         default=None,
         metavar="ADDRESS",
         help="Dask distributed scheduler address, tcp://HOST:PORT",
+    )
+    p.add_argument(
+        "--executor",
+        default=None,
+        metavar="NAME",
+        help="where the tasks run, by name: processes (the default; --workers N), serial, "
+        "dask (the default with --scheduler), or one an installed package registers",
     )
 
 

@@ -9,6 +9,14 @@ runs of the command line. The harness knows no paper and no claim: a study file'
 """
 
 from ._claims_record import ClaimsRecord, claims_digest
+from ._executor_registry import (
+    EXECUTOR_GROUP,
+    ExecutorOptions,
+    executor_names,
+    make_executor,
+    register_executor,
+    unregister_executor,
+)
 from ._executors import (
     CONNECT_TIMEOUT_S,
     MAX_WORKERS,
@@ -96,6 +104,12 @@ __all__ = [
     "Processes",
     "Dask",
     "executor_for",
+    "EXECUTOR_GROUP",
+    "ExecutorOptions",
+    "executor_names",
+    "make_executor",
+    "register_executor",
+    "unregister_executor",
     "MAX_WORKERS",
     "CONNECT_TIMEOUT_S",
     "NO_WORKER_TIMEOUT_S",

@@ -1,5 +1,6 @@
 """Where a study's tasks run: in this process (:class:`Serial`), in a local process pool
-(:class:`Processes`), or on Dask (:class:`Dask`).
+(:class:`Processes`), or on Dask (:class:`Dask`); registered as ``serial``, ``processes``
+and ``dask`` (``_executor_registry``), which :func:`executor_for` looks up.
 
 Every executor yields each task's records as the task finishes; the driver stores them.
 What happens when things go wrong:
@@ -41,10 +42,11 @@ from concurrent.futures import FIRST_COMPLETED, CancelledError, ProcessPoolExecu
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 from planners.validation import InputError, shown
 
+from ._executor_registry import Executor, ExecutorOptions, make_executor, register_executor
 from ._workers import pool_initializer, terminate
 
 __all__ = ["WorkerLost", "Executor", "Serial", "Processes", "Dask", "executor_for"]
@@ -65,21 +67,6 @@ POLL_S = 1.0
 
 class WorkerLost(RuntimeError):
     """A worker process died or the Dask cluster failed; the runs finished before are stored."""
-
-
-class Executor(Protocol):
-    """Where a study's tasks run: one small object, chosen once (:func:`executor_for`).
-
-    ``map(tasks, run)`` yields ``run(task)`` for every task as it finishes (in any order);
-    ``slots`` is how many tasks it runs at once (the default batch size follows it).
-    Adding an executor is one class with these two members.
-    """
-
-    slots: int
-
-    def map(self, tasks: Sequence[Any], run: Callable[[Any], list[dict]]) -> Iterator[list[dict]]:
-        """Yield each task's records as it finishes; see the module docstring for failures."""
-        ...
 
 
 @dataclass(frozen=True)
@@ -128,13 +115,35 @@ class Dask:
             yield from _execute_dask(tasks, run, self.scheduler)
 
 
-def executor_for(workers: int | None = None, scheduler: str | None = None) -> Executor:
-    """The executor the command-line options ``--workers`` / ``--scheduler`` ask for: Dask
-    when a scheduler is given, else local processes (default: one per core; 1 is serial)."""
-    if scheduler is not None:
-        return Dask(scheduler)
-    n = (os.cpu_count() or 1) if workers is None else workers
+def executor_for(
+    workers: int | None = None, scheduler: str | None = None, name: str | None = None
+) -> Executor:
+    """The executor the command-line options ``--executor`` / ``--workers`` /
+    ``--scheduler`` ask for, looked up by name: ``name`` if given, else ``dask`` when a
+    scheduler is given, else ``processes`` (default: one per core; 1 is serial)."""
+    if name is None and scheduler is not None:
+        name, workers = "dask", None  # as ever: a scheduler given wins over --workers
+    return make_executor(name or "processes", workers=workers, scheduler=scheduler)
+
+
+def _processes(options: ExecutorOptions) -> Executor:
+    n = (os.cpu_count() or 1) if options.workers is None else options.workers
     return Serial() if n == 1 else Processes(n)
+
+
+def _dask(options: ExecutorOptions) -> Executor:
+    if options.scheduler is None:
+        raise InputError("--executor dask needs --scheduler ADDRESS (tcp://HOST:PORT)")
+    return Dask(options.scheduler)
+
+
+register_executor("serial", lambda options: Serial(), description="every task in this process")
+register_executor(
+    "processes", _processes, takes=("workers",), description="local processes (--workers N)"
+)
+register_executor(
+    "dask", _dask, takes=("scheduler",), description="a Dask cluster (--scheduler ADDRESS)"
+)
 
 
 # ----------------------------------------------------------------------------- processes
