@@ -214,7 +214,8 @@ def _add_workers(p: argparse.ArgumentParser) -> None:
         default=None,
         metavar="NAME",
         help="where the tasks run, by name: processes (the default; --workers N), serial, "
-        "dask (the default with --scheduler), or one an installed package registers",
+        "dask (the default with --scheduler), one an installed package publishes, or "
+        "package.module:Name (a class with map(tasks, run))",
     )
 
 

@@ -6,12 +6,16 @@ registration declares which options the executor takes, and an option given to o
 does not take it is refused with one line. The built-ins (``serial``, ``processes``,
 ``dask``) are registered in ``_executors``; an installed package may publish one in the
 entry-point group ``swarmpath.executors`` (``name = "package.module:factory"``), loaded
-only when its name is asked for. No store, plan or study file names an executor: the
-choice is the caller's, never the data's.
+only when its name is asked for; and ``--executor package.module:Name`` names a class with
+``map`` (imported as a ``package.module:Name`` solver is, then called with the options
+given). No store, plan or study file names an executor: the choice is the caller's, never
+the data's.
 """
 
 from __future__ import annotations
 
+import importlib
+import inspect
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from importlib import metadata
@@ -128,7 +132,10 @@ def make_executor(
 
 
 def _published(name: str) -> _Entry:
-    """The entry of ``name`` from the entry-point group, or one line naming the known ones."""
+    """The entry of ``name`` from the entry-point group or its ``package.module:Name``, or
+    one line naming the known ones."""
+    if ":" in name:
+        return _imported(name)
     for ep in metadata.entry_points(group=EXECUTOR_GROUP, name=name):
         _load(ep)
         return _EXECUTORS[name]
@@ -148,3 +155,26 @@ def _load(ep: metadata.EntryPoint) -> None:
             f"{type(exc).__name__}: {exc}"
         ) from None
     register_executor(ep.name, factory, takes=tuple(_SPELLING), description=f"plugin of {dist}")
+
+
+def _imported(name: str) -> _Entry:
+    """``package.module:Name``: a class with ``map``, called with the options given; any
+    other object is refused before it is called (``os:system`` never runs)."""
+    module, _, attr = name.partition(":")
+    if not attr.isidentifier() or not all(p.isidentifier() for p in module.split(".")):
+        raise InputError(f"--executor {shown(name)}: expected a name or package.module:Name")
+    try:
+        obj = inspect.getattr_static(importlib.import_module(module), attr, None)
+    except Exception as exc:  # not found, or an error in the module's own import
+        raise InputError(f"--executor {shown(name)}: cannot import {module} ({exc})") from None
+    if not inspect.isclass(obj) or not callable(inspect.getattr_static(obj, "map", None)):
+        raise InputError(f"--executor {shown(name)}: not a class with map(tasks, run)")
+
+    def build(options: ExecutorOptions) -> Executor:
+        given = {k: v for k, v in vars(options).items() if v is not None}
+        try:
+            return obj(**given)
+        except TypeError as exc:  # an option its constructor does not take
+            raise InputError(f"--executor {shown(name)}: {exc}") from None
+
+    return _Entry(build, frozenset(_SPELLING), f"{module}:{attr}")

@@ -143,6 +143,38 @@ def test_a_published_executor_is_loaded_when_named(monkeypatch, tmp_path, capsys
         unregister_executor("toy-serial")
 
 
+TOY_MODULE = """
+class Reversed:
+    slots = 1
+
+    def __init__(self, workers=None):
+        self.workers = workers
+
+    def map(self, tasks, run):
+        for task in reversed(list(tasks)):
+            yield run(task)
+"""
+
+
+def test_an_executor_named_by_module_and_class(tmp_path, capsys, monkeypatch):
+    (tmp_path / "toy_executor_mod.py").write_text(TOY_MODULE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    argv = ["--executor", "toy_executor_mod:Reversed", "--workers", "2"]
+    assert _study(tmp_path, argv, "m.db") == 0
+    assert sorted(read_runs(tmp_path / "m.db")["run"]) == [0, 1, 2]
+    for name, line in [
+        ("os:system", "not a class with map(tasks, run)"),
+        ("toy_executor_mod:Missing", "not a class with map(tasks, run)"),
+        ("no_such_mod_x:Y", "cannot import no_such_mod_x"),
+    ]:
+        assert _study(tmp_path, ["--executor", name], "x.db") == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and line in err, err
+    wrong = ["--executor", "toy_executor_mod:Reversed", "--scheduler", "a"]
+    assert _study(tmp_path, wrong, "y.db") == 2
+    assert "unexpected keyword argument 'scheduler'" in capsys.readouterr().err
+
+
 def test_a_number_with_too_many_digits_is_one_line(tmp_path, capsys):
     """Once caught in ``main`` by the text of Python's ValueError; now said where read."""
     huge = "9" * 5000
