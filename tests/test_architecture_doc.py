@@ -275,13 +275,16 @@ def test_the_module_table_names_every_module():
 
 
 def _protocols_and_registries() -> list[str]:
-    """Every protocol class of the packages and every public ``register_*`` function."""
+    """Every public protocol class of the packages and every ``register_*`` function (a
+    private protocol, ``_SolverTask``, is its module's business)."""
     out = []
     for pkg in PACKAGES:
         for path in sorted((ROOT / pkg).rglob("*.py")):
             for node in ast.parse(path.read_text(), str(path)).body:
                 bases = [getattr(b, "id", getattr(b, "attr", "")) for b in _bases(node)]
                 if isinstance(node, ast.ClassDef) and "Protocol" in bases:
+                    if node.name.startswith("_"):
+                        continue
                     out.append(node.name)
                 elif isinstance(node, ast.FunctionDef) and node.name.startswith("register_"):
                     out.append(node.name)

@@ -42,7 +42,7 @@ from concurrent.futures import FIRST_COMPLETED, CancelledError, ProcessPoolExecu
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 from planners.validation import InputError, shown
 
@@ -233,19 +233,26 @@ def _installed_dirs() -> set[Path]:
     return {Path(sysconfig.get_path(k)).resolve() for k in ("purelib", "platlib", "stdlib")}
 
 
+@runtime_checkable
+class _SolverTask(Protocol):
+    """A task that carries its solver's spec, whose ``name`` may be ``module:Name``."""
+
+    solver: Any
+
+
 def _solver_modules(tasks: Sequence[Any]) -> tuple[dict[str, Path], list[str]]:
     """The top-level modules of the ``module:Name`` solvers of ``tasks``: those outside
     the installed packages (name -> file or package directory, to ship), and the
     installed ones (the workers must have them).
 
-    The harness's tasks carry their solver's spec (``task.solver.name``); a task of any
+    The harness's tasks carry their solver's spec (:class:`_SolverTask`); a task of any
     other shape names no solver module.
     """
     installed = _installed_dirs()
     local: dict[str, Path] = {}
     others: list[str] = []
     for task in tasks:
-        name = str(getattr(getattr(task, "solver", None), "name", ""))
+        name = str(task.solver.name) if isinstance(task, _SolverTask) else ""
         top = name.partition(":")[0].split(".")[0]
         if ":" not in name or top in local or top in others:
             continue  # a registered solver (part of swarmpath), or seen
