@@ -243,7 +243,9 @@ def _misplaced(names: list[str], modules: set[str]) -> list[str]:
         return []
     idx = _index()
     tops = {n for mod, d in idx["defined"].items() for n in d}
-    here = set().union(*(idx["inside"][m] | idx["exported"][m] for m in modules))
+    # a package's face re-exports; another module's imports are not where a name lives
+    faces = {m for m in modules if idx["files"][m].name == "__init__.py"}
+    here = set().union(*(idx["inside"][m] for m in modules), *(idx["exported"][m] for m in faces))
     return [f"{n} (not in {', '.join(sorted(modules))})" for n in names if n in tops - here]
 
 
