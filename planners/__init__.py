@@ -39,6 +39,7 @@ from ._kernels import (
 )
 from ._kinds import Metric, ProblemKind
 from ._polish import GlobalStarts, Polish, Polishable, Polished, Refinable, StartBounds
+from ._polish_records import PolishBudget
 from ._problem import MultiStart, Problem, check_problem, resolve_rng
 from ._pso import PSO, VPSO
 from ._registry import (
@@ -96,6 +97,7 @@ __all__ = [
     "Polishable",
     "Refinable",
     "Polished",
+    "PolishBudget",
     "Problem",
     "ProblemKind",
     "RandomSearch",

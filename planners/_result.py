@@ -63,6 +63,9 @@ class OptimizeResult:
         The answer in another representation than ``x`` when the solver works in one (a
         sampling planner's polyline ``(n, 2)``: ``x`` is then a spline fitted to it, and
         the problem's metrics are those of ``solution``).
+    polish_nfev : int, default 0
+        Of ``nfev``, the evaluations a polish spent on its own (its model's, a finer
+        problem's: :class:`planners.Polished`): the problem itself saw ``nfev - polish_nfev``.
     """
 
     x: np.ndarray
@@ -83,6 +86,7 @@ class OptimizeResult:
     population_fun: np.ndarray | None = field(default=None, repr=False)
     solution: np.ndarray | None = field(default=None, repr=False)
     last_fun: float | None = field(default=None, repr=False)
+    polish_nfev: int = field(default=0, repr=False)
 
     def __post_init__(self) -> None:
         history = np.asarray(self.history, dtype=float).reshape(-1)

@@ -59,7 +59,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from planners import Polish
+from planners import Polish, PolishBudget
 from planners.validation import InputError, integer
 
 from . import _clearance, _spline
@@ -67,7 +67,7 @@ from ._optimum import scenario_optimum
 from ._path_nlp import IpoptSettings
 from ._path_polish import polish_path
 from ._path_refine import refine_certified
-from ._path_starts import graph_starts, retry_finer, start_bounds
+from ._path_starts import graph_starts, retry_due, retry_finer, start_bounds
 from ._route_graph import fit_spline, k_shortest_routes, problem_routes
 from ._routes import spline_route
 from ._scenario import FEASIBILITY_TOL, MAX_SPLINES, Scenario
@@ -239,21 +239,28 @@ class SplinePathProblem:
         v = np.maximum(d_safe - clear, 0.0) + outside
         return length + (v > 0) * L * (1.0 + 10.0 * v / scale)
 
-    def polish(self, x0: np.ndarray, settings: IpoptSettings | None = None) -> Polish:
-        """Polish the path ``x0`` with IPOPT and certify its clearance (see ``_path_nlp``).
+    def polish(
+        self,
+        x0: np.ndarray,
+        settings: IpoptSettings | None = None,
+        budget: PolishBudget | None = None,
+    ) -> Polish:
+        """Polish the path ``x0`` with IPOPT and certify its clearance (see ``_path_nlp``),
+        retried on more splines when it fails (:func:`scenarios._path_starts.retry_due`).
 
-        ``settings`` are :class:`IpoptSettings` (the settings of the ``ipopt`` method).
+        ``settings`` are :class:`IpoptSettings` (the settings of the ``ipopt`` method),
+        ``budget`` what the polish may spend (:class:`planners.Polished` caps ``settings``
+        to it; None: unbounded).
         """
         settings = settings or IpoptSettings()
         if getattr(settings, "method", None) != "ipopt":
             method = getattr(settings, "method", type(settings).__name__)
             raise InputError(f"{self.name}: no polish method {method!r} (only 'ipopt')")
         pol = polish_path(self, x0, settings)
-        k = settings.retry_finer
-        capped = settings.max_iter < IpoptSettings.max_iter  # by a budget (planners.Polished)
-        if pol.success or k <= 1 or k * self.n_splines > MAX_SPLINES or capped:
+        if not retry_due(pol, settings, self.n_splines, budget):
             return pol
-        return retry_finer(self, pol, np.asarray(x0, dtype=float), settings, k, ROUTE_CLASSES)
+        x0 = np.asarray(x0, dtype=float)
+        return retry_finer(self, pol, x0, settings, settings.retry_finer, ROUTE_CLASSES)
 
     def refine(self, x: np.ndarray, settings: IpoptSettings | None = None) -> Polish | None:
         """The certified path ``x`` refined on more splines (:class:`planners.Refinable`,

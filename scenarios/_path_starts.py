@@ -7,8 +7,9 @@ when a start fails: the capabilities :class:`~scenarios.SplinePathProblem` offer
 - :func:`start_bounds`: no certified path of a route class is shorter than the class's exact
   shortest path (the graph's), so the polish tries the shortest class first and skips starts
   that cannot win (``IpoptSettings.prune``).
-- :func:`retry_finer`: a failed polish tried again on more splines
-  (``IpoptSettings.retry_finer``).
+- :func:`retry_due`: whether a failed polish is tried again on more splines, decided here
+  only, on facts: the retry is asked for, fits the splines, and the polish's budget did not
+  cap it (:class:`planners.PolishBudget`); :func:`retry_finer`: the retry.
 """
 
 from __future__ import annotations
@@ -18,14 +19,15 @@ from typing import Any
 
 import numpy as np
 
-from planners import Polish
+from planners import Polish, PolishBudget
 
 from ._path_nlp import IpoptSettings
 from ._path_polish import polish_path
 from ._route_graph import fit_spline, optimal_routes, problem_routes
 from ._routes import spline_route
+from ._scenario import MAX_SPLINES
 
-__all__ = ["graph_starts", "retry_finer", "start_bounds"]
+__all__ = ["graph_starts", "retry_due", "retry_finer", "start_bounds"]
 
 
 def graph_starts(
@@ -85,6 +87,18 @@ def start_bounds(problem: Any, settings: IpoptSettings, X: np.ndarray, k: int) -
     return np.array([length.get(c, other) for c in spline_route(problem, X)])
 
 
+def retry_due(
+    pol: Polish, settings: IpoptSettings, n_splines: int, budget: PolishBudget | None
+) -> bool:
+    """Whether the polish ``pol`` of a path of ``n_splines`` is retried on more splines: it
+    failed, ``settings.retry_finer`` asks for ``k > 1`` times the splines, ``k n_splines``
+    are at most ``MAX_SPLINES``, and its budget did not cap it (``budget.capped``: a retry
+    would spend the budget twice). A user's own ``max_iter``, however low, keeps the retry."""
+    k = settings.retry_finer
+    capped = budget is not None and budget.capped
+    return not pol.success and k > 1 and k * n_splines <= MAX_SPLINES and not capped
+
+
 def retry_finer(
     problem: Any, failed: Polish, x0: np.ndarray, settings: IpoptSettings, k: int, classes: int
 ) -> Polish:
@@ -96,9 +110,8 @@ def retry_finer(
     segment (a refinement halves them; on
     ``hard-17``, whose gap the retry is for, 6 per segment failed where 12 certify). A success
     is a point of the finer problem (``Polish.problem``, and ``extra["segments"]``); the
-    evaluations and iterations of both attempts are counted. Not tried when ``max_iter`` is
-    below its default (:func:`SplinePathProblem.polish`: a budget capped it, and a retry
-    would spend it twice)."""
+    evaluations and iterations of both attempts are counted. Whether it is tried at all:
+    :func:`retry_due`."""
     fine = problem.for_path(np.zeros(4 * k * problem.n_splines))
     listed = problem_routes(problem, classes)
     route = {r.signature: r for r in listed}.get(problem.route(x0))

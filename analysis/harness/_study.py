@@ -153,7 +153,7 @@ def execute_task(task: Task) -> list[dict[str, Any]]:
             if len(results) != len(task.seeds):
                 raise InputError(f"{where}: solve_many returned {len(results)} results")
             total = counted.seen
-            claimed = sum(r.nfev - int(r.extra.get("polish_nfev", 0) or 0) for r in results)
+            claimed = sum(r.nfev - r.polish_nfev for r in results)  # the polish's own
             if total != claimed:
                 raise InputError(
                     f"{where}: reports {claimed} evaluations over the batch but the problem "

@@ -7,7 +7,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planners import GlobalStarts, OptimizeResult, Polished, make_solver, solver_parameters
+from planners import (
+    GlobalStarts,
+    OptimizeResult,
+    PolishBudget,
+    Polished,
+    make_solver,
+    solver_parameters,
+)
 from scenarios import IpoptSettings, SplinePathProblem, load_scenario
 from scenarios._route_graph import optimal_routes, problem_routes
 
@@ -192,18 +199,31 @@ def test_a_polish_that_fails_is_retried_on_more_splines():
 
 def test_a_retried_path_is_refined_from_its_own_splines():
     """After a retry on 10 splines the ``segments`` setting reads the retried path: 15 (a
-    multiple of 5, not of 10) leaves it as it is, ``adaptive`` refines it; a budget-capped
-    ``max_iter`` (below the default) tries no retry."""
+    multiple of 5, not of 10) leaves it as it is, ``adaptive`` refines it."""
     problem = _hard("hard-17")
-    start = problem.route_starts(1)[0]
     kept = make_solver("graph+ipopt", k=1, segments=15).solve(problem, rng=0)
     assert kept.x.shape == (40,) and kept.extra["polish_segments"] == 10
     finer = make_solver("graph+ipopt", k=1, segments="adaptive").solve(problem, rng=0)
     path = problem.for_path(finer.x)
     assert path.n_splines >= 10 and path.metrics(finer.x)["feasible"]
     assert finer.extra["polish_segments"] == path.n_splines
-    capped = problem.polish(start, IpoptSettings(max_iter=150))
+
+
+def test_a_budget_that_capped_the_polish_stops_the_retry_a_lower_max_iter_does_not():
+    """The retry reads the fact (``PolishBudget.capped``), not ``max_iter``: a user's own
+    ``max_iter=150`` (below the default 200) is retried on 10 splines and certifies, as the
+    default does; the same cap set by a budget is not retried (it would spend it twice)."""
+    problem = _hard("hard-17")
+    start = problem.route_starts(1)[0]
+    own = problem.polish(start, IpoptSettings(max_iter=150))
+    assert own.success and own.problem.n_splines == 10 and own.extra["segments"] == 10
+    assert "on 10 splines from its class's shortest path" in own.message
+    budget = PolishBudget(evaluations=150, of=2170, capped=True)
+    capped = problem.polish(start, IpoptSettings(max_iter=150), budget)
     assert not capped.success and "splines" not in capped.message
+    assert capped.nfev < own.nfev and capped.problem is None
+    free = problem.polish(start, IpoptSettings(max_iter=150), PolishBudget(10_000, 12_000))
+    assert free.success and free.nfev == own.nfev  # a budget that did not cap: retried
 
 
 def test_a_retried_path_is_counted_as_the_harness_counts():
