@@ -257,10 +257,11 @@ class SplinePathProblem:
             method = getattr(settings, "method", type(settings).__name__)
             raise InputError(f"{self.name}: no polish method {method!r} (only 'ipopt')")
         pol = polish_path(self, x0, settings)
-        if not retry_due(pol, settings, self.n_splines, budget):
+        again = retry_due(pol, settings, self.n_splines, budget)
+        if again is None:
             return pol
         x0 = np.asarray(x0, dtype=float)
-        return retry_finer(self, pol, x0, settings, settings.retry_finer, ROUTE_CLASSES)
+        return retry_finer(self, pol, x0, again, settings.retry_finer, ROUTE_CLASSES)
 
     def refine(self, x: np.ndarray, settings: IpoptSettings | None = None) -> Polish | None:
         """The certified path ``x`` refined on more splines (:class:`planners.Refinable`,

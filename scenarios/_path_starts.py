@@ -8,8 +8,9 @@ when a start fails: the capabilities :class:`~scenarios.SplinePathProblem` offer
   shortest path (the graph's), so the polish tries the shortest class first and skips starts
   that cannot win (``IpoptSettings.prune``).
 - :func:`retry_due`: whether a failed polish is tried again on more splines, decided here
-  only, on facts: the retry is asked for, fits the splines, and the polish's budget did not
-  cap it (:class:`planners.PolishBudget`); :func:`retry_finer`: the retry.
+  only, on facts: the retry is asked for, fits the splines, and the polish was not stopped
+  by its budget (:class:`planners.PolishBudget`), which caps the retry; :func:`retry_finer`:
+  the retry.
 """
 
 from __future__ import annotations
@@ -89,14 +90,23 @@ def start_bounds(problem: Any, settings: IpoptSettings, X: np.ndarray, k: int) -
 
 def retry_due(
     pol: Polish, settings: IpoptSettings, n_splines: int, budget: PolishBudget | None
-) -> bool:
-    """Whether the polish ``pol`` of a path of ``n_splines`` is retried on more splines: it
-    failed, ``settings.retry_finer`` asks for ``k > 1`` times the splines, ``k n_splines``
-    are at most ``MAX_SPLINES``, and its budget did not cap it (``budget.capped``: a retry
-    would spend the budget twice). A user's own ``max_iter``, however low, keeps the retry."""
+) -> IpoptSettings | None:
+    """The settings of the retry on more splines of the failed polish ``pol`` of a path of
+    ``n_splines``, or None when it is not due: it is due when ``settings.retry_finer`` asks
+    for ``k > 1`` times the splines, ``k n_splines`` are at most ``MAX_SPLINES``, and the
+    polish was not stopped by its budget, on the facts: the budget lowered its iteration cap
+    (``budget.capped``) and IPOPT ended at it, or fewer than 2 evaluations are left after it.
+    The retry is capped to what is left; a user's own ``max_iter``, however low, keeps it."""
     k = settings.retry_finer
-    capped = budget is not None and budget.capped
-    return not pol.success and k > 1 and k * n_splines <= MAX_SPLINES and not capped
+    if pol.success or k <= 1 or k * n_splines > MAX_SPLINES:
+        return None
+    if budget is None:
+        return settings
+    at_cap = budget.capped and pol.extra.get("ipopt_status") == "Maximum_Iterations_Exceeded"
+    left = budget.left(int(pol.nfev))
+    if at_cap or not left.allows(2):
+        return None
+    return left.cap(settings)[0]
 
 
 def retry_finer(
@@ -122,7 +132,7 @@ def retry_finer(
         start, origin = fit_spline(fine, route.points), "its class's shortest path"
     else:
         start, origin = np.clip(problem.split(x0, k)[1], fine.lower, fine.upper), "its curve"
-    again = polish_path(fine, start, settings)
+    again = polish_path(fine, start, settings)  # settings: capped by retry_due
     nfev, nit = failed.nfev + again.nfev, failed.nit + again.nit
     message = f"{failed.message}; on {fine.n_splines} splines from {origin}: {again.message}"
     extra = again.extra | {

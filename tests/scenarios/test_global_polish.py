@@ -4,12 +4,15 @@ suboptimal class still ends in the optimal one; ``graph_routes=0`` is the plain 
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from planners import (
     GlobalStarts,
     OptimizeResult,
+    Polish,
     PolishBudget,
     Polished,
     make_solver,
@@ -252,3 +255,27 @@ def test_a_start_in_a_class_without_a_feasible_path_is_not_polished():
     mine = np.array([problem.route(x) == listed.signature for x in X])
     assert (~mine).any()
     np.testing.assert_array_equal(bounds, np.where(mine, listed.length, np.inf))
+
+
+def test_the_retry_is_decided_on_the_polish_and_its_budget():
+    """``retry_due``, the one rule: a failed polish is retried unless its budget stopped it
+    (the budget lowered IPOPT's cap and IPOPT ended there, or < 2 evaluations are left);
+    the retry is capped to what is left."""
+    from scenarios._path_starts import retry_due
+
+    def failed(status, nfev=50):
+        return Polish(np.zeros(20), False, nfev, 10, "x", {"ipopt_status": status})
+
+    own = IpoptSettings(max_iter=30)
+    assert retry_due(failed("Maximum_Iterations_Exceeded"), own, 5, None) is own
+    assert retry_due(replace(failed("x"), success=True), own, 5, None) is None
+    assert retry_due(failed("x"), IpoptSettings(retry_finer=1), 5, None) is None
+    assert retry_due(failed("x"), own, 30, None) is None  # 60 splines > MAX_SPLINES
+    capped = PolishBudget(150, 2170, capped=True)
+    settings = IpoptSettings(max_iter=150)
+    assert retry_due(failed("Maximum_Iterations_Exceeded"), settings, 5, capped) is None
+    again = retry_due(failed("Infeasible_Problem_Detected"), settings, 5, capped)
+    assert again.max_iter == 100 and again.retry_finer == 2  # 150 - 50 left
+    assert retry_due(failed("Infeasible_Problem_Detected", 149), settings, 5, capped) is None
+    roomy = PolishBudget(1000, 3020)  # it did not lower the cap: the user's 30 stays
+    assert retry_due(failed("Maximum_Iterations_Exceeded"), own, 5, roomy) is own
