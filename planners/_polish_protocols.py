@@ -21,7 +21,7 @@ class Polishable(Protocol):
     """A problem that offers a local polish (the capability :class:`Polished` uses).
 
     A polish that tries again after a failure (a path: on more splines) reads ``budget``:
-    no second attempt when the budget capped the first (``budget.capped``)."""
+    no second attempt when the budget stopped the first, and the second within what is left."""
 
     def polish(self, x0: np.ndarray, settings: Any, budget: PolishBudget | None = None) -> Polish:
         """``budget``: what the polish may spend (:class:`PolishBudget`; None: unbounded),

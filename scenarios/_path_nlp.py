@@ -192,9 +192,9 @@ class IpoptSettings:
         own curve split: a narrow gap that no path of ``S`` cubic segments passes at
         ``d_safe`` (IPOPT then ends a hair inside a disk, or finds the problem infeasible)
         is passed by a finer one. The result's ``x`` is then a point of that finer problem
-        (``extra["polish_segments"]``). 1: no retry; nor when an evaluation budget capped
-        the polish (``planners.PolishBudget.capped``; a lower ``max_iter`` of one's own
-        keeps it).
+        (``extra["polish_segments"]``). 1: no retry; nor when an evaluation budget stopped
+        the polish (``scenarios._path_starts.retry_due``; a lower ``max_iter`` of one's
+        own keeps it).
     prune : bool, default True
         Polish the starts shortest route class first and skip a start whose class's
         shortest path (the graph's, exact) is not shorter than the best certified path so

@@ -237,7 +237,8 @@ def test_a_retried_path_is_counted_as_the_harness_counts():
     counted = Counted(_hard("hard-17"))
     run = make_solver("graph+ipopt", k=2).solve_many(counted, [0])[0]
     assert run.extra["polish_segments"] == 10
-    assert run.nfev - run.extra["polish_nfev"] == counted.seen
+    assert run.nfev - run.polish_nfev == counted.seen  # the field the harness reads
+    assert run.polish_nfev == run.extra["polish_nfev"]  # and the key stores keep
 
 
 def test_a_start_in_a_class_without_a_feasible_path_is_not_polished():
