@@ -41,8 +41,7 @@ the polish) its retry: the polish is skipped when fewer than 2 evaluations are l
 handed its settings capped to what is left, and one that spent more anyway is rejected, so
 a study never stores more than its budget. The result's ``polish_nfev`` (a field) is what
 the problem itself did not see; :class:`Spent` records whether the budget stopped it.
-The records (a start, the budget, what was spent, the best) are in
-:mod:`planners._polish_records`, the protocols in :mod:`planners._polish_protocols`.
+Records (a start, the budget, the spending, the best): :mod:`planners._polish_records`.
 
 Bounds prune the starts (:class:`StartBounds`): a problem that bounds from below what a
 polish from a start can reach (a path: its route class's exact shortest length) has its starts
@@ -228,7 +227,9 @@ class Polished:
                 spent = dataclasses.replace(spent, stopped=True)
                 break
             settings, room = room.cap(self.settings)
-            pol = problem.polish(start.x, settings, room)
+            # No budget: the call a two-argument polish (an earlier protocol) takes too.
+            args = (start.x, settings, room) if room.bounded else (start.x, settings)
+            pol = problem.polish(*args)
             first = first or pol
             spent = spent.plus(int(pol.nfev), int(pol.nit))
             spent = dataclasses.replace(spent, stopped=spent.stopped or room.capped)

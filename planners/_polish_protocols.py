@@ -21,7 +21,9 @@ class Polishable(Protocol):
     """A problem that offers a local polish (the capability :class:`Polished` uses).
 
     A polish that tries again after a failure (a path: on more splines) reads ``budget``:
-    no second attempt when the budget stopped the first, and the second within what is left."""
+    no second attempt when the budget stopped the first, and the second within what is left.
+    :class:`Polished` passes ``budget`` only when the base has one (``max_nfev``), so a
+    ``polish(x0, settings)`` of two arguments still serves an unbounded base."""
 
     def polish(self, x0: np.ndarray, settings: Any, budget: PolishBudget | None = None) -> Polish:
         """``budget``: what the polish may spend (:class:`PolishBudget`; None: unbounded),

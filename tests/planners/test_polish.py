@@ -29,7 +29,7 @@ class Toy:
     def evaluate(self, X):
         return np.sum(np.asarray(X, dtype=float) ** 2, axis=-1)
 
-    def polish(self, x0, settings, budget=None):
+    def polish(self, x0, settings):  # two arguments: an unbounded base passes no budget
         self.polished_from.append(np.array(x0))
         return Polish(x=self.target(np.asarray(x0)), success=True, nfev=3, nit=1, message="ok")
 
