@@ -227,6 +227,8 @@ def test_a_budget_that_capped_the_polish_stops_the_retry_a_lower_max_iter_does_n
     assert capped.nfev < own.nfev and capped.problem is None
     free = problem.polish(start, IpoptSettings(max_iter=150), PolishBudget(10_000, 12_000))
     assert free.success and free.nfev == own.nfev  # a budget that did not cap: retried
+    run = make_solver("graph+ipopt", max_iter=150).solve(problem, rng=0)  # the planner too
+    assert run.extra["polish_segments"] == 10 and run.x.shape == (40,)
 
 
 def test_a_retried_path_is_counted_as_the_harness_counts():
