@@ -7,8 +7,10 @@ when a start fails: the capabilities :class:`~scenarios.SplinePathProblem` offer
 - :func:`start_bounds`: no certified path of a route class is shorter than the class's exact
   shortest path (the graph's), so the polish tries the shortest class first and skips starts
   that cannot win (``IpoptSettings.prune``).
-- :func:`retry_finer`: a failed polish tried again on more splines
-  (``IpoptSettings.retry_finer``).
+- :func:`retry_due`: whether a failed polish is tried again on more splines, decided here
+  only, on facts: the retry is asked for, fits the splines, and the polish was not stopped
+  by its budget (:class:`planners.PolishBudget`), which caps the retry; :func:`retry_finer`:
+  the retry.
 """
 
 from __future__ import annotations
@@ -18,14 +20,15 @@ from typing import Any
 
 import numpy as np
 
-from planners import Polish
+from planners import Polish, PolishBudget
 
 from ._path_nlp import IpoptSettings
 from ._path_polish import polish_path
 from ._route_graph import fit_spline, optimal_routes, problem_routes
 from ._routes import spline_route
+from ._scenario import MAX_SPLINES
 
-__all__ = ["graph_starts", "retry_finer", "start_bounds"]
+__all__ = ["graph_starts", "retry_due", "retry_finer", "start_bounds"]
 
 
 def graph_starts(
@@ -85,6 +88,27 @@ def start_bounds(problem: Any, settings: IpoptSettings, X: np.ndarray, k: int) -
     return np.array([length.get(c, other) for c in spline_route(problem, X)])
 
 
+def retry_due(
+    pol: Polish, settings: IpoptSettings, n_splines: int, budget: PolishBudget | None
+) -> IpoptSettings | None:
+    """The settings of the retry on more splines of the failed polish ``pol`` of a path of
+    ``n_splines``, or None when it is not due: it is due when ``settings.retry_finer`` asks
+    for ``k > 1`` times the splines, ``k n_splines`` are at most ``MAX_SPLINES``, and the
+    polish was not stopped by its budget, on the facts: the budget lowered its iteration cap
+    (``budget.capped``) and IPOPT ended at it, or fewer than 2 evaluations are left after it.
+    The retry is capped to what is left; a user's own ``max_iter``, however low, keeps it."""
+    k = settings.retry_finer
+    if pol.success or k <= 1 or k * n_splines > MAX_SPLINES:
+        return None
+    if budget is None:
+        return settings
+    at_cap = budget.capped and pol.extra.get("ipopt_status") == "Maximum_Iterations_Exceeded"
+    left = budget.left(int(pol.nfev))
+    if at_cap or not left.allows(2):
+        return None
+    return left.cap(settings)[0]
+
+
 def retry_finer(
     problem: Any, failed: Polish, x0: np.ndarray, settings: IpoptSettings, k: int, classes: int
 ) -> Polish:
@@ -96,9 +120,8 @@ def retry_finer(
     segment (a refinement halves them; on
     ``hard-17``, whose gap the retry is for, 6 per segment failed where 12 certify). A success
     is a point of the finer problem (``Polish.problem``, and ``extra["segments"]``); the
-    evaluations and iterations of both attempts are counted. Not tried when ``max_iter`` is
-    below its default (:func:`SplinePathProblem.polish`: a budget capped it, and a retry
-    would spend it twice)."""
+    evaluations and iterations of both attempts are counted. Whether it is tried at all:
+    :func:`retry_due`."""
     fine = problem.for_path(np.zeros(4 * k * problem.n_splines))
     listed = problem_routes(problem, classes)
     route = {r.signature: r for r in listed}.get(problem.route(x0))
@@ -109,7 +132,7 @@ def retry_finer(
         start, origin = fit_spline(fine, route.points), "its class's shortest path"
     else:
         start, origin = np.clip(problem.split(x0, k)[1], fine.lower, fine.upper), "its curve"
-    again = polish_path(fine, start, settings)
+    again = polish_path(fine, start, settings)  # settings: capped by retry_due
     nfev, nit = failed.nfev + again.nfev, failed.nit + again.nit
     message = f"{failed.message}; on {fine.n_splines} splines from {origin}: {again.message}"
     extra = again.extra | {

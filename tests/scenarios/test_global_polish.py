@@ -4,10 +4,20 @@ suboptimal class still ends in the optimal one; ``graph_routes=0`` is the plain 
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from planners import GlobalStarts, OptimizeResult, Polished, make_solver, solver_parameters
+from planners import (
+    GlobalStarts,
+    OptimizeResult,
+    Polish,
+    PolishBudget,
+    Polished,
+    make_solver,
+    solver_parameters,
+)
 from scenarios import IpoptSettings, SplinePathProblem, load_scenario
 from scenarios._route_graph import optimal_routes, problem_routes
 
@@ -192,18 +202,33 @@ def test_a_polish_that_fails_is_retried_on_more_splines():
 
 def test_a_retried_path_is_refined_from_its_own_splines():
     """After a retry on 10 splines the ``segments`` setting reads the retried path: 15 (a
-    multiple of 5, not of 10) leaves it as it is, ``adaptive`` refines it; a budget-capped
-    ``max_iter`` (below the default) tries no retry."""
+    multiple of 5, not of 10) leaves it as it is, ``adaptive`` refines it."""
     problem = _hard("hard-17")
-    start = problem.route_starts(1)[0]
     kept = make_solver("graph+ipopt", k=1, segments=15).solve(problem, rng=0)
     assert kept.x.shape == (40,) and kept.extra["polish_segments"] == 10
     finer = make_solver("graph+ipopt", k=1, segments="adaptive").solve(problem, rng=0)
     path = problem.for_path(finer.x)
     assert path.n_splines >= 10 and path.metrics(finer.x)["feasible"]
     assert finer.extra["polish_segments"] == path.n_splines
-    capped = problem.polish(start, IpoptSettings(max_iter=150))
+
+
+def test_a_budget_that_capped_the_polish_stops_the_retry_a_lower_max_iter_does_not():
+    """The retry reads the fact (``PolishBudget.capped``), not ``max_iter``: a user's own
+    ``max_iter=150`` (below the default 200) is retried on 10 splines and certifies, as the
+    default does; the same cap set by a budget is not retried (it would spend it twice)."""
+    problem = _hard("hard-17")
+    start = problem.route_starts(1)[0]
+    own = problem.polish(start, IpoptSettings(max_iter=150))
+    assert own.success and own.problem.n_splines == 10 and own.extra["segments"] == 10
+    assert "on 10 splines from its class's shortest path" in own.message
+    budget = PolishBudget(evaluations=150, of=2170, capped=True)
+    capped = problem.polish(start, IpoptSettings(max_iter=150), budget)
     assert not capped.success and "splines" not in capped.message
+    assert capped.nfev < own.nfev and capped.problem is None
+    free = problem.polish(start, IpoptSettings(max_iter=150), PolishBudget(10_000, 12_000))
+    assert free.success and free.nfev == own.nfev  # a budget that did not cap: retried
+    run = make_solver("graph+ipopt", max_iter=150).solve(problem, rng=0)  # the planner too
+    assert run.extra["polish_segments"] == 10 and run.x.shape == (40,)
 
 
 def test_a_retried_path_is_counted_as_the_harness_counts():
@@ -214,7 +239,8 @@ def test_a_retried_path_is_counted_as_the_harness_counts():
     counted = Counted(_hard("hard-17"))
     run = make_solver("graph+ipopt", k=2).solve_many(counted, [0])[0]
     assert run.extra["polish_segments"] == 10
-    assert run.nfev - run.extra["polish_nfev"] == counted.seen
+    assert run.nfev - run.polish_nfev == counted.seen  # the field the harness reads
+    assert run.polish_nfev == run.extra["polish_nfev"]  # and the key stores keep
 
 
 def test_a_start_in_a_class_without_a_feasible_path_is_not_polished():
@@ -232,3 +258,27 @@ def test_a_start_in_a_class_without_a_feasible_path_is_not_polished():
     mine = np.array([problem.route(x) == listed.signature for x in X])
     assert (~mine).any()
     np.testing.assert_array_equal(bounds, np.where(mine, listed.length, np.inf))
+
+
+def test_the_retry_is_decided_on_the_polish_and_its_budget():
+    """``retry_due``, the one rule: a failed polish is retried unless its budget stopped it
+    (the budget lowered IPOPT's cap and IPOPT ended there, or < 2 evaluations are left);
+    the retry is capped to what is left."""
+    from scenarios._path_starts import retry_due
+
+    def failed(status, nfev=50):
+        return Polish(np.zeros(20), False, nfev, 10, "x", {"ipopt_status": status})
+
+    own = IpoptSettings(max_iter=30)
+    assert retry_due(failed("Maximum_Iterations_Exceeded"), own, 5, None) is own
+    assert retry_due(replace(failed("x"), success=True), own, 5, None) is None
+    assert retry_due(failed("x"), IpoptSettings(retry_finer=1), 5, None) is None
+    assert retry_due(failed("x"), own, 30, None) is None  # 60 splines > MAX_SPLINES
+    capped = PolishBudget(150, 2170, capped=True)
+    settings = IpoptSettings(max_iter=150)
+    assert retry_due(failed("Maximum_Iterations_Exceeded"), settings, 5, capped) is None
+    again = retry_due(failed("Infeasible_Problem_Detected"), settings, 5, capped)
+    assert again.max_iter == 100 and again.retry_finer == 2  # 150 - 50 left
+    assert retry_due(failed("Infeasible_Problem_Detected", 149), settings, 5, capped) is None
+    roomy = PolishBudget(1000, 3020)  # it did not lower the cap: the user's 30 stays
+    assert retry_due(failed("Maximum_Iterations_Exceeded"), own, 5, roomy) is own
