@@ -14,6 +14,7 @@ saw. ``docs/security.md`` ("Results are checked") states the tolerance and why.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import time
 from typing import Any, Protocol, runtime_checkable
@@ -195,7 +196,14 @@ def check_result(
     who = where or "solver"
     if not isinstance(result, OptimizeResult):
         raise InputError(f"{who}: returned {type(result).__name__}, not an OptimizeResult")
-    own = int(result.extra.get("polish_nfev", 0) or 0)
+    own = result.polish_nfev
+    if (
+        isinstance(own, bool)
+        or not isinstance(own, int | np.integer)
+        or not 0 <= own <= result.nfev
+    ):
+        raise InputError(f"{who}: polish_nfev must be an integer in [0, nfev], got {own!r}")
+    _check_extra(result.extra, who)
     if seen is not None and result.nfev != seen + own:
         extra = f" + {own} of its polish" if own else ""
         raise InputError(
@@ -212,11 +220,38 @@ def check_result(
             f"{who}: history_nfev must be non-decreasing and end at nfev = {result.nfev}, "
             f"got {axis[:3].tolist()}...{axis[-1:].tolist()}"
         )
-    if isinstance(result.fun, bool) or not isinstance(result.fun, int | float | np.number):
-        raise InputError(f"{who}: fun must be a number, got {type(result.fun).__name__}")
-    if np.isnan(result.fun):  # inf is a value (nothing feasible found); NaN is none
+    fun = _real(result.fun, who)
+    if math.isnan(fun):  # inf is a value (nothing feasible found); NaN is none
         raise InputError(f"{who}: fun is NaN (the solver found no value)")
     return result if problem is None else check_fun(result, problem, where=who)
+
+
+def _real(fun: Any, who: str) -> float:
+    """``fun`` as a float: a real number (not a bool, not complex) that a float can hold."""
+    if isinstance(fun, bool | complex | np.complexfloating) or not isinstance(
+        fun, int | float | np.number
+    ):
+        raise InputError(f"{who}: fun must be a real number, got {type(fun).__name__}")
+    try:
+        return float(fun)
+    except OverflowError:
+        raise InputError(f"{who}: fun is a number too large for a float") from None
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"a {type(value).__name__}")
+
+
+def _check_extra(extra: Any, who: str) -> None:
+    """A result's ``extra`` must be JSON data (what a store and ``--json`` keep of it)."""
+    try:
+        json.dumps(extra, default=_plain)
+    except (TypeError, ValueError, RecursionError, OverflowError) as exc:
+        raise InputError(f"{who}: extra is not JSON data ({exc})") from None
 
 
 @runtime_checkable
@@ -252,11 +287,9 @@ def check_fun(result: OptimizeResult, problem: Any, *, where: str = "") -> Optim
     ``extra["fun_check_skipped"]`` says why.
     """
     who = where or "solver"
-    x = _point(result, who)
+    x = _point(result, who)  # a copy: what is checked is what is kept
     owner = _owner(problem, x, who)
-    if isinstance(result.fun, bool) or not isinstance(result.fun, int | float | np.number):
-        raise InputError(f"{who}: fun must be a number, got {type(result.fun).__name__}")
-    fun = float(result.fun)
+    fun = _real(result.fun, who)
     if result.solution is None or result.extra.get("polish_accepted") is True:
         _inside(owner, x, who)
         value = _value(owner, x, who)
@@ -270,12 +303,16 @@ def check_fun(result: OptimizeResult, problem: Any, *, where: str = "") -> Optim
         skipped = "the answer is the result's solution, not x: fun is the solution's value"
         note = {"fun_check": None, "fun_check_skipped": skipped}
     f_opt = getattr(problem, "f_opt", None)  # optional in the Problem protocol
-    if f_opt is not None and fun < float(f_opt) - fun_tolerance(float(f_opt)):
-        raise InputError(
-            f"{who}: reports fun = {fun:.17g}, below the problem's known optimum "
-            f"f_opt = {float(f_opt):.17g}"
-        )
-    return dataclasses.replace(result, extra=result.extra | note)
+    if f_opt is not None:
+        floor = float(f_opt) - fun_tolerance(float(f_opt))
+        lowest = np.nanmin(result.history, initial=np.inf) if result.history.size else np.inf
+        for what, v in (("fun", fun), ("its history's best", float(lowest))):
+            if v < floor:
+                raise InputError(
+                    f"{who}: reports {what} = {v:.17g}, below the problem's known optimum "
+                    f"f_opt = {float(f_opt):.17g}"
+                )
+    return dataclasses.replace(result, x=x, fun=fun, extra=result.extra | note)
 
 
 def _value(problem: Any, x: np.ndarray, who: str) -> float:
@@ -292,8 +329,8 @@ def _value(problem: Any, x: np.ndarray, who: str) -> float:
 def _point(result: OptimizeResult, who: str) -> np.ndarray:
     """The result's ``x`` as one point of finite floats."""
     try:
-        x = np.asarray(result.x, dtype=float)
-    except (TypeError, ValueError):
+        x = np.array(result.x, dtype=float)  # a copy, read once
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"{who}: x is not an array of numbers") from None
     if x.ndim != 1 or x.size == 0:
         raise InputError(f"{who}: x must be one point (shape (dim,)), got shape {x.shape}")

@@ -216,8 +216,12 @@ class Store:
             os.close(self._lock)  # releases the flock
             self._lock = None
 
-    def close(self) -> None:
-        """Checkpoint, leave WAL mode (no ``-wal``/``-shm`` files remain) and unlock."""
+    def close(self, *, failing: bool = False) -> None:
+        """Checkpoint, leave WAL mode (no ``-wal``/``-shm`` files remain) and unlock.
+
+        With ``failing`` (the study is ending on an error, which says what went wrong: a
+        full disk, say), a checkpoint that fails too is not reported a second time.
+        """
         if getattr(self, "_con", None) is not None and not self.read_only:
             try:
                 self._con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
@@ -226,7 +230,8 @@ class Store:
                 if isinstance(damaged(self.path, exc), KeyboardInterrupt):
                     self._release()
                     raise KeyboardInterrupt from None
-                log.warning("%s: could not leave WAL mode: %s", self.path, _describe(exc))
+                report = log.debug if failing else log.warning
+                report("%s: could not leave WAL mode: %s", self.path, _describe(exc))
         self._release()
 
     def _refuse_read_only(self, what: str) -> InputError:
@@ -243,8 +248,8 @@ class Store:
     def __enter__(self) -> Store:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, kind: object, *exc: object) -> None:
+        self.close(failing=kind is not None)
 
     def _set_meta(self, items: dict[str, str]) -> None:
         with self._con:

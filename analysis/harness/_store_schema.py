@@ -61,8 +61,13 @@ CREATE TABLE IF NOT EXISTS tracking (
 #: read them).
 _OPTIONAL_TABLES = {"claims", "claim_amendments"}
 
-#: SQLite's own statistics (``ANALYZE``): data for its query planner, never SQL.
-_SQLITE_OWN = {("table", "sqlite_stat1"), ("table", "sqlite_stat4")}
+#: SQLite's own statistics (``ANALYZE``): data for its query planner, never SQL, and
+#: only with the SQL SQLite itself gives them (a forged one could hold a default or be a
+#: virtual table).
+_SQLITE_OWN = {
+    ("table", "sqlite_stat1"): "CREATE TABLE sqlite_stat1(tbl,idx,stat)",
+    ("table", "sqlite_stat4"): "CREATE TABLE sqlite_stat4(tbl,idx,neq,nlt,ndlt,sample)",
+}
 
 Entries = dict[tuple[str, str], tuple[str, str | None]]
 
@@ -93,7 +98,7 @@ def _check_schema(entries: Entries, path: Any) -> None:
     """Refuse an entry we do not create, or create with other SQL, and a missing table."""
     ours = _ours()
     for key, (table, sql) in entries.items():
-        if key in _SQLITE_OWN:
+        if key in _SQLITE_OWN and sql == _SQLITE_OWN[key] and table == key[1]:
             continue
         mine = ours.get(key)
         if mine is None:
@@ -150,16 +155,21 @@ def check_store(con: sqlite3.Connection, path: Any) -> set[str]:
     return {n for t, n in _ours() if t == "table" and ("table", n) not in entries}
 
 
+#: Seconds a reader waits for a lock another process holds on a store before it says so.
+READ_LOCK_WAIT_S = 10.0
+
+
 def connect_read(path: Path) -> BoundedConnection:
     """A read-only connection to a checked store; a read-only file or folder that a
     writer left in WAL mode (no ``-shm`` can be made beside it) is read as immutable."""
-    con = connect(f"file:{path}?mode=ro", uri=True)
+    con = connect(f"file:{path}?mode=ro", uri=True, timeout=READ_LOCK_WAIT_S)
     try:
         check_store(con, path)
         return con
     except sqlite3.OperationalError as exc:
         con.close()
-        if exc.sqlite_errorcode == sqlite3.SQLITE_INTERRUPT:
+        # Ctrl-C, or another process holds the file: never read past its lock
+        if exc.sqlite_errorcode in (sqlite3.SQLITE_INTERRUPT, sqlite3.SQLITE_BUSY):
             raise
     except BaseException:
         con.close()

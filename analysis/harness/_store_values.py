@@ -13,7 +13,7 @@ import numpy as np
 
 from planners.validation import InputError, shown
 
-__all__ = ["MAX_COUNT", "MAX_HISTORY_ROWS", "check_history"]
+__all__ = ["MAX_COUNT", "MAX_HISTORY_ROWS", "MAX_LABEL", "check_history"]
 
 
 #: The largest count a store may hold (evaluations, iterations, run and point numbers):
@@ -27,6 +27,10 @@ MAX_COUNT = 2**53
 #: histories, so this bounds what one run can make them do.
 MAX_HISTORY_ROWS = 1_000_000
 
+#: Most characters of a problem or solver name (a label is drawn in every figure: its
+#: cost must not grow with a crafted name; the study file refuses longer ones too).
+MAX_LABEL = 200
+
 #: A UTC time as the claims record writes it (YYYY-MM-DDTHH:MM:SSZ).
 _TIME = "[0-9][0-9][0-9][0-9]-[01][0-9]-[0-3][0-9]T[0-2][0-9]:[0-5][0-9]:[0-6][0-9]Z"
 
@@ -34,6 +38,10 @@ _TIME = "[0-9][0-9][0-9][0-9]-[01][0-9]-[0-3][0-9]T[0-2][0-9]:[0-5][0-9]:[0-6][0
 #: (``{c}`` is the column) and the words of the refusal.
 _KINDS = {
     "text": ("typeof({c}) != 'text'", "expected text"),
+    "label": (
+        f"typeof({{c}}) != 'text' OR length({{c}}) NOT BETWEEN 1 AND {MAX_LABEL}",
+        f"expected a name of 1 to {MAX_LABEL} characters",
+    ),
     "text?": ("typeof({c}) NOT IN ('text', 'null')", "expected text or NULL"),
     "count": (
         f"typeof({{c}}) != 'integer' OR {{c}} < 0 OR {{c}} > {MAX_COUNT}",
@@ -80,13 +88,16 @@ _COLUMNS: dict[str, tuple[str, dict[str, str]]] = {
     "meta": ("key", {"key": "text", "value": "text"}),
     "cells": (
         "rowid",
-        {k: "text" for k in ("problem", "solver", "hash", "kind", "config", "metrics")},
+        {
+            **{k: "label" for k in ("problem", "solver")},
+            **{k: "text" for k in ("hash", "kind", "config", "metrics")},
+        },
     ),
     "runs": (
         "id",
         {
-            "problem": "text",
-            "solver": "text",
+            "problem": "label",
+            "solver": "label",
             "run": "count",
             "seed": "seed",
             "status": "status",
@@ -111,7 +122,7 @@ _COLUMNS: dict[str, tuple[str, dict[str, str]]] = {
     ),
     "tracking": (
         "rowid",
-        {"problem": "text", "solver": "text", "run": "count", "spawn": "count", "row": "text"},
+        {"problem": "label", "solver": "label", "run": "count", "spawn": "count", "row": "text"},
     ),
     "claims": (
         "study",

@@ -64,6 +64,7 @@ from planners import (
 )
 from planners.validation import InputError, check_keys, fail, integer, read_limited, shown, string
 
+from ._store_values import MAX_LABEL
 from ._trackingfile import TrackingStage, parse_tracking
 
 __all__ = [
@@ -282,6 +283,8 @@ def _parse_solver(entry: Any, i: int, where: str, max_nfev: int | None) -> Solve
         raise InputError(f"{where}: {prefix}name: missing required key")
     name = string(entry["name"], where, prefix + "name")
     label = string(entry.get("label", name), where, prefix + "label")
+    if len(label) > MAX_LABEL:  # a store refuses longer names (every figure draws them)
+        fail(where, prefix + "label", f"must be at most {MAX_LABEL} characters", label[:40])
     params = {k: _freeze(v) for k, v in entry.items() if k not in ("name", "label")}
     if max_nfev is not None:
         if "max_nfev" in params and params["max_nfev"] != max_nfev:

@@ -48,11 +48,37 @@ class Liar:
             x = np.append(x, 0.0)
         elif self.lie == "nan-x":
             x = np.full_like(x, np.nan)
+        elif self.lie == "huge-int":
+            fun = -(10**400)
+        elif self.lie == "complex":
+            fun = np.complex128(complex(fun, -1e300))
+        nfev, own, extra, axis = self.iterations, 0, {}, np.arange(1, self.iterations + 1)
+        if self.lie == "negative-polish-nfev":  # 30 evaluations reported as 1
+            nfev, own, axis = 1, 1 - self.iterations, np.ones(self.iterations, int)
+        elif self.lie == "history-below-optimum":  # a claimed polish keeps its history
+            nfev, own, best = nfev + 1, 1, np.append(best, -1e300)
+            axis = np.arange(1, nfev + 1)
+        elif self.lie == "extra-object":
+            extra = {"a": object()}
+        elif self.lie == "extra-cycle":
+            extra = {}
+            extra["self"] = extra
+        elif self.lie == "shifty-x":  # honest when first read, far away afterwards
+            x = Shifty(x)
         return OptimizeResult(
-            x=x, fun=fun, nfev=self.iterations, nit=1, history=best,
-            history_nfev=np.arange(1, self.iterations + 1), wall_time_s=0.0,
+            x=x, fun=fun, nfev=nfev, nit=1, history=best, history_nfev=axis, wall_time_s=0.0,
             solver="liar", problem=problem.name, success=False, message="done", seed=seed,
+            extra=extra, polish_nfev=own,
         )
+
+
+class Shifty:
+    def __init__(self, x):
+        self.x, self.reads = x, 0
+
+    def __array__(self, dtype=None, copy=None):
+        self.reads += 1
+        return np.asarray(self.x if self.reads == 1 else self.x + 100.0, dtype=dtype)
 """
 
 STUDY = """
@@ -74,7 +100,8 @@ PROBLEMS = {
     "bbob-f1": 'function = "bbob:f1"\ndim = 2\ninstance = 1',
 }
 LIES = ["below-optimum", "halved", "nan", "inf", "other-point", "out-of-bounds"]
-LIES += ["wrong-shape", "nan-x"]
+LIES += ["wrong-shape", "nan-x", "huge-int", "complex", "negative-polish-nfev"]
+LIES += ["history-below-optimum", "extra-object", "extra-cycle"]
 
 
 def _study(tmp_path, problem: str, lie: str):
@@ -113,3 +140,22 @@ def test_honest(problem, tmp_path, cli, capsys):
     assert list(runs["status"]) == ["ok", "ok"]
     for fun, f_opt in zip(runs["fun"], runs["f_opt"], strict=True):
         assert math.isfinite(fun) and (f_opt is None or np.isnan(f_opt) or fun >= f_opt - 1e-9)
+
+
+@pytest.mark.parametrize("problem", PROBLEMS, ids=str)
+def test_shifty_x(problem, tmp_path, cli, capsys):
+    """An ``x`` that reads honestly once and differently after: what is kept is what was
+    checked (the run's stored ``x`` evaluates to its stored ``fun``)."""
+    from analysis.harness import read_cells
+    from planners import problem_kind
+
+    db = tmp_path / "shifty.db"
+    study = _study(tmp_path, problem, "shifty-x")
+    status = cli(["study", str(study), "--db", str(db), "--workers", "1", "--quiet"])
+    assert status == 0, capsys.readouterr().err
+    runs = read_runs(db)
+    config = read_cells(db)["config"].iloc[0]
+    spec = dict(config["problem"])
+    built = problem_kind(spec.pop("kind")).build(spec)
+    for x, fun in zip(runs["x"], runs["fun"], strict=True):
+        assert built.evaluate(np.asarray(x)[None])[0] == fun

@@ -44,17 +44,31 @@ SHAPES = {
     "rtree-table": "CREATE VIRTUAL TABLE boxes USING rtree(id, x0, x1);",
     "expression-index": "CREATE INDEX planted ON runs (abs(fun) * 2);",
     "partial-index": "CREATE INDEX planted ON history (nfev) WHERE best < 0;",
+    "stat1-with-a-default": (
+        "ANALYZE; PRAGMA writable_schema=ON; UPDATE sqlite_master SET sql = "
+        "'CREATE TABLE sqlite_stat1(tbl,idx,stat DEFAULT (zeroblob(1000000000)))' "
+        "WHERE name = 'sqlite_stat1'; PRAGMA writable_schema=OFF;"
+    ),
     "runs-without-rowid-twin": (
         "ALTER TABLE runs RENAME TO runs_kept; CREATE TABLE runs AS SELECT * FROM runs_kept;"
     ),
 }
 
 
-@pytest.mark.parametrize("shape", SHAPES, ids=str)
+#: Values beyond the store's limits, that readers refuse (a writer appends its own cells).
+VALUES = {
+    "solver-name-of-100000-characters": (
+        "UPDATE runs SET solver = hex(zeroblob(50000)); "
+        "UPDATE cells SET solver = hex(zeroblob(50000));"
+    ),
+}
+
+
+@pytest.mark.parametrize("shape", {**SHAPES, **VALUES}, ids=str)
 @pytest.mark.parametrize("command", ["table", "export", "plot"])
 def test_shape_reader(shape, command, crafted, tmp_path, cli, bounded, refused):
     """Readers refuse a store of a foreign shape with one line, never hang."""
-    db = crafted(SHAPES[shape])
+    db = crafted({**SHAPES, **VALUES}[shape])
     argv = [command, "--db", str(db)]
     if command == "export":
         argv += ["--format", "csv", "--out", str(tmp_path / "out.csv")]

@@ -321,7 +321,7 @@ class _Broken(_Odd):
 def test_a_problem_that_fails_at_the_check_and_a_fun_that_is_no_number_are_one_line():
     with pytest.raises(InputError, match="^c: evaluating its x failed: ZeroDivisionError: inside"):
         check_fun(_claim(np.zeros(2), 0.0), _Broken(), where="c")
-    with pytest.raises(InputError, match="^c: fun must be a number, got str"):
+    with pytest.raises(InputError, match="^c: fun must be a real number, got str"):
         check_fun(_claim(X1, "4"), SPHERE, where="c")
 
 
