@@ -86,3 +86,26 @@ def test_shape_study(shape, crafted, append_study, cli, bounded, refused, digest
     argv = ["study", str(append_study), "--db", str(db), "--workers", "1", "--quiet"]
     line = refused(bounded(lambda: cli(argv)))
     assert str(db) in line and digest(db) == before
+
+
+@pytest.mark.parametrize("command", ["table", "export"])
+def test_locked_store(command, base_store, tmp_path, cli, bounded, refused, monkeypatch):
+    """A store another process holds locked (``BEGIN EXCLUSIVE``) is refused with one line
+    saying so, after a bounded wait, and never read past its lock."""
+    import shutil
+    import sqlite3
+
+    from analysis.harness import _store_schema
+
+    monkeypatch.setattr(_store_schema, "READ_LOCK_WAIT_S", 0.5)
+    db = tmp_path / "locked.db"
+    shutil.copy(base_store, db)
+    holder = sqlite3.connect(db, isolation_level=None)
+    try:
+        holder.execute("BEGIN EXCLUSIVE")
+        argv = [command, "--db", str(db)]
+        if command == "export":
+            argv += ["--format", "csv", "--out", str(tmp_path / "out.csv")]
+        assert "locked" in refused(bounded(lambda: cli(argv), timeout=60))
+    finally:
+        holder.close()
