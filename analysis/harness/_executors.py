@@ -47,7 +47,7 @@ from typing import Any, Protocol, runtime_checkable
 from planners.validation import InputError, shown
 
 from ._executor_registry import Executor, ExecutorOptions, make_executor, register_executor
-from ._workers import pool_initializer, terminate
+from ._workers import pool_initializer, sigint_held, terminate
 
 __all__ = ["WorkerLost", "Executor", "Serial", "Processes", "Dask", "executor_for"]
 __all__ += ["MAX_WORKERS", "CONNECT_TIMEOUT_S", "NO_WORKER_TIMEOUT_S"]
@@ -161,7 +161,8 @@ def _execute_processes(tasks: Sequence[Any], run: Callable, workers: int) -> Ite
     )
     done = False
     try:
-        pending = {pool.submit(run, t) for t in tasks}
+        with sigint_held():  # the workers spawned here start with SIGINT blocked
+            pending = {pool.submit(run, t) for t in tasks}
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:

@@ -12,16 +12,17 @@ imports ``analysis.harness`` and the solvers (most of a second).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
-__all__ = ["terminate", "worker_init", "pool_initializer"]
+__all__ = ["terminate", "worker_init", "pool_initializer", "sigint_held"]
 
 #: What a new worker runs first: this file, loaded by path, then :func:`worker_init`.
 #: (The pool pickles its initializer by name; a function of this package would import
@@ -99,3 +100,19 @@ def _die_with_parent() -> bool:
         return libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
     except (OSError, AttributeError):  # no C library, or no prctl in it
         return False
+
+
+@contextlib.contextmanager
+def sigint_held() -> Iterator[None]:
+    """Block SIGINT in this thread while the pool spawns its workers: a spawned process
+    inherits the blocked signal, so a Ctrl-C to the process group cannot reach a worker
+    still starting (before its initializer ignores SIGINT, it would print a traceback of
+    its own), and here the signal waits, then is delivered as usual when the block ends."""
+    if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - not POSIX
+        yield
+        return
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
