@@ -27,6 +27,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ._driver import drive
 from ._kernels import BOUNDARY_MODES, _reset_scaled, clamp_velocity
 from ._problem import Problem
 from ._result import OptimizeResult
@@ -230,13 +231,7 @@ class PSO(SwarmParameters):
         """
         if len(seeds) == 0:
             return []
-        run = SwarmRun(self, problem, seeds, callback=callback)
-        evaluate = problem.evaluate
-        R, n, d = run.X.shape
-        while not run.finished:
-            X = run.ask()
-            run.tell(X, evaluate(X.reshape(R * n, d)))
-        return run.results()
+        return drive(SwarmRun(self, problem, seeds, callback=callback), problem)
 
     def start(self, problem: Problem, *, rng: int | np.random.Generator | None = None) -> SwarmRun:
         """One run to step by hand: ``X = run.ask()`` (``(n, d)``), ``run.tell(X, f)``.

@@ -1,0 +1,301 @@
+"""The one run loop: a solver writes a :class:`Run` (``ask``, ``tell``), the driver does the rest.
+
+:class:`Driven` steps a batch of ``R`` runs of one solver: it resolves the seeds
+(:func:`~planners.resolve_rng` is called here only), counts the evaluations, keeps the
+evaluation-exact history (:class:`~planners._history.BestSoFar`) and, unless the run keeps
+its own, the best point so far (the first evaluation strictly better than every earlier
+one), calls the callback, checks the :class:`~planners.Termination` after each step (in the
+order of :mod:`planners._termination`), freezes a run where it stopped and builds its
+:class:`OptimizeResult` with the one :func:`~planners._termination.verdict`. :func:`drive`
+is that object with ``problem.evaluate`` between ``ask`` and ``tell``: ``solve`` and
+``solve_many`` are it, so a run stepped by hand with the same values is bit-identical.
+"""
+
+from __future__ import annotations
+
+import abc
+import math
+import time
+from collections.abc import Callable, Sequence
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ._history import BestSoFar
+from ._problem import Problem, check_problem, resolve_rng
+from ._result import OptimizeResult
+from ._stepping import Callback, IntermediateResult, wants_stop
+from ._termination import BY_CALLBACK, Criterion, Stop, Termination, any_of, verdict
+
+__all__ = ["Driven", "Run", "drive"]
+
+Seeds = Sequence[int | np.random.Generator | None]
+
+
+class Run(abc.ABC):
+    """What a solver writes: the state of ``R`` runs (one, unless the solver vectorises).
+
+    ``ask()`` returns the next points ``(R, n, d)`` (or ``(L, n, d)``: the ``L`` runs still
+    going, in order, once the driver has said some stopped); ``tell(X, f)`` takes their
+    values ``(L, n)``, non-finite ones already mapped to +inf. ``nit`` counts iterations.
+    A solver's run subclasses this class; the other members have defaults:
+    ``keeps_best`` declares that ``best_x (R, d)`` and ``best_f (R,)`` are the run's own
+    (else the driver keeps them); ``stopped(runs)`` hears which runs stopped; ``halted()``
+    is the method's own stop (its convergence), checked after the stall rule; ``fields(r)``
+    gives run ``r``'s extra result fields (``population``, ...) where it stops.
+    """
+
+    nit: int
+    keeps_best: ClassVar[bool] = False
+    best_x: np.ndarray
+    best_f: np.ndarray
+
+    @abc.abstractmethod
+    def ask(self) -> np.ndarray:
+        """The points to evaluate next, ``(L, n, d)``."""
+
+    @abc.abstractmethod
+    def tell(self, X: np.ndarray, f: np.ndarray) -> None:
+        """The values ``f (L, n)`` of the points ``X`` asked for."""
+
+    def stopped(self, runs: np.ndarray) -> None:
+        """Runs ``runs`` (a mask ``(R,)``) have stopped; by default they are still asked."""
+        return None
+
+    def halted(self) -> Stop | None:
+        """The method's own stop of every run still going (None: going on)."""
+        return None
+
+    def fields(self, r: int) -> dict[str, Any]:
+        """Extra :class:`OptimizeResult` fields of run ``r`` as it is now."""
+        return {}
+
+
+class _Frozen:
+    """A run's result record where it stopped."""
+
+    __slots__ = ("x", "fun", "nit", "nfev", "last", "stop", "fields")
+
+    def __init__(self, x, fun, nit, nfev, last, stop, fields) -> None:  # noqa: ANN001
+        self.x, self.fun, self.nit, self.nfev = x, fun, nit, nfev
+        self.last, self.stop, self.fields = last, stop, fields
+
+
+class Driven:
+    """A batch of runs of ``solver`` on ``problem`` stepped by ``ask``/``tell``.
+
+    ``start(problem, gens)`` builds the solver's :class:`Run` from the bounds-checked problem
+    and one Generator per seed. With ``single``, ``ask`` gives ``(n, d)`` and ``tell`` takes
+    ``(n,)``. ``finished`` says every run stopped; ``result()`` (``results()``) may be
+    called at any time (a run still going is reported as stopped by the caller).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        problem: Problem,
+        start: Callable[[Problem, tuple[np.random.Generator, ...]], Run],
+        seeds: Seeds,
+        termination: Termination | Criterion,
+        *,
+        single: bool = False,
+        callback: Callback | None = None,
+    ) -> None:
+        check_problem(problem)
+        self._t0 = time.perf_counter()
+        gens, self._seeds = zip(*(resolve_rng(s) for s in seeds), strict=True)
+        self.name, self._problem_name, self._callback = name, str(problem.name), callback
+        self.run = start(problem, gens)
+        self._R = R = len(gens)
+        termination = any_of(termination)
+        self._targets, self._stalls, self._budgets = termination.ordered()
+        self._target = termination.target
+        K = termination.longest_stall
+        self._trail = np.full((K + 1, R), np.inf) if K else None  # inf: no best yet
+        self.log, self.nfev, self.batch, self.t0 = BestSoFar(R), 0, 0, self._t0
+        self.done, self._all_done = np.zeros(R, dtype=bool), False
+        self._frozen: list[_Frozen | None] = [None] * R
+        self._own = type(self.run).keeps_best
+        self._single, self._pending, self._rows = single, None, np.arange(R)
+        self._raw: np.ndarray | None = None
+        self._initial: np.ndarray | None = None
+        if not self._own:
+            self._best_f, self._best_x = np.full(R, np.inf), None
+
+    # -- what the criteria read (planners._termination.Progress) ----------------------
+    @property
+    def nit(self) -> int:
+        return self.run.nit
+
+    @property
+    def best(self) -> np.ndarray:
+        return self.run.best_f if self._own else self._best_f
+
+    def best_ago(self, k: int) -> np.ndarray:
+        return self._trail[(self.run.nit - k) % self._trail.shape[0]]
+
+    @property
+    def finished(self) -> bool:
+        return self._all_done
+
+    # -- ask and tell ----------------------------------------------------------------
+    def ask(self) -> np.ndarray:
+        """The points to evaluate next: ``(n, d)`` for one run, ``(L, n, d)`` for a batch."""
+        if self._pending is None:
+            if self._all_done:
+                raise RuntimeError(f"{self.name}: the run is over; call result()")
+            self._raw = X = self.run.ask()
+            self._pending = X[0] if self._single else X
+        return self._pending
+
+    def tell(self, X: np.ndarray, f: np.ndarray) -> None:
+        """The values ``f`` (``(n,)``, or ``(L, n)`` for a batch) of the points ``X``
+        returned by :meth:`ask` (``X`` may be that array or a copy of it)."""
+        asked = self._pending
+        if asked is None:
+            raise RuntimeError(f"{self.name}: tell() without ask()")
+        if X is asked:
+            X = self._raw  # the run's own array: it need not copy it back
+        else:
+            X = np.asarray(X, dtype=float)
+            if X.shape != asked.shape:
+                raise ValueError(f"tell: X has shape {X.shape}, asked for {asked.shape}")
+            X = X.reshape(self._raw.shape)
+        L, n = X.shape[:2]
+        f = np.asarray(f, dtype=float)
+        if f.shape != (L, n):
+            if f.shape != (L * n,):
+                raise ValueError(
+                    f"problem {self._problem_name!r}: values of shape {f.shape}, "
+                    f"expected {(L * n,)}"
+                )
+            f = f.reshape(L, n)
+        # One cheap reduction detects NaN/inf (a finite overflow only takes the slow path).
+        if not math.isfinite(f.sum()):
+            f = np.where(np.isfinite(f), f, np.inf)
+        self._pending = None
+        rows = None if L == self._R else np.flatnonzero(~self.done)
+        self.run.tell(X, f)
+        self._count(X, f, rows)
+        self._check(rows)
+
+    def _count(self, X: np.ndarray, f: np.ndarray, rows: np.ndarray | None) -> None:
+        """Evaluations, history, the first batch and the driver's best so far."""
+        self.log.add(f, rows)
+        self.batch = n = f.shape[1]
+        self.nfev += n
+        if self._initial is None:
+            self._initial = np.array(X, dtype=float)
+        if self._own:
+            return
+        i = np.argmin(f, axis=1)
+        fi = f[np.arange(f.shape[0]), i]
+        if self._best_x is None:
+            self._best_x = X[np.arange(f.shape[0]), i].astype(float)
+            self._best_f = fi.copy()
+            return
+        live = self._rows if rows is None else rows
+        better = fi < self._best_f[live]
+        if better.any():
+            self._best_f[live[better]] = fi[better]
+            self._best_x[live[better]] = X[better, i[better]]
+
+    def _check(self, rows: np.ndarray | None) -> None:
+        """The stopping rules after a step, in their order (see planners._termination)."""
+        nit = self.run.nit
+        if self._trail is not None:
+            self._trail[nit % self._trail.shape[0]] = self.best
+        live = ~self.done  # the callback also sees a run that reaches its target now
+        for c in self._targets:
+            self._stop(c.met(self), c.stop())
+        if self._callback is not None and nit >= 1:
+            self._call_back(live)
+        for c in self._stalls:
+            self._stop(c.met(self), c.stop())
+        if not self._all_done:
+            own = self.run.halted()
+            if own is not None:
+                self._stop(True, own)
+        for c in self._budgets:
+            self._stop(c.met(self), c.stop())
+
+    def _call_back(self, live: np.ndarray) -> None:
+        """The callback for each run that was going; stop those it asks to."""
+        nit, nfev, best = self.run.nit, self.nfev, self.best
+        x = self.run.best_x if self._own else self._best_x
+        stop = np.zeros(self._R, dtype=bool)
+        for r in np.flatnonzero(live):
+            res = IntermediateResult(x[r].copy(), float(best[r]), nit, nfev, run=int(r))
+            stop[r] = wants_stop(self._callback, res)
+        self._stop(stop, BY_CALLBACK)
+
+    def _stop(self, met: np.ndarray | bool, why: Stop) -> None:
+        """Freeze the runs not yet done where ``met`` (a mask ``(R,)`` or a bool)."""
+        if met is False or self._all_done:
+            return
+        runs = ~self.done & met
+        if not runs.any():
+            return
+        for r in np.flatnonzero(runs):
+            self._frozen[r] = self._record(int(r), why)
+        self.done |= runs
+        self._all_done = bool(self.done.all())
+        self.run.stopped(runs)
+
+    def _record(self, r: int, why: Stop) -> _Frozen:
+        """Run ``r``'s result record as it is now."""
+        x = self.run.best_x if self._own else self._best_x
+        f = self.best
+        last = float(self.log.last[r])
+        fields = self.run.fields(r)
+        return _Frozen(x[r].copy(), float(f[r]), self.run.nit, self.nfev, last, why, fields)
+
+    # -- results ---------------------------------------------------------------------
+    def result(self) -> OptimizeResult:
+        """The :class:`OptimizeResult` of a single run (see :meth:`results`)."""
+        if self._R != 1:
+            raise RuntimeError(f"{self.name}: a batch of runs; call results()")
+        return self.results()[0]
+
+    def results(self) -> list[OptimizeResult]:
+        """One :class:`OptimizeResult` per run; ``wall_time_s`` is the time since the start
+        divided by the runs (for a run stepped by hand, the caller's evaluations included)."""
+        if self._initial is None:
+            raise RuntimeError(f"{self.name}: no values told yet")
+        wall = (time.perf_counter() - self._t0) / self._R
+        return [self._result(r, wall) for r in range(self._R)]
+
+    def _result(self, r: int, wall: float) -> OptimizeResult:
+        """The one place that builds an :class:`OptimizeResult` from a run."""
+        rec = self._frozen[r]
+        if rec is None:
+            why = Stop("caller", f"stopped by the caller after {self.run.nit} iterations")
+            rec = self._record(r, why)
+        success, message = verdict(rec.fun, self._target, rec.stop)
+        history, axis = self.log.points(r, rec.nfev)
+        return OptimizeResult(
+            x=rec.x,
+            fun=rec.fun,
+            nfev=rec.nfev,
+            nit=rec.nit,
+            history=history,
+            history_nfev=axis,
+            last_fun=rec.last,
+            wall_time_s=wall,
+            solver=self.name,
+            problem=self._problem_name,
+            success=success,
+            message=message,
+            seed=self._seeds[r],
+            initial_swarm=self._initial[r].copy(),
+            **rec.fields,
+        )
+
+
+def drive(driven: Driven, problem: Problem) -> list[OptimizeResult]:
+    """Run ``driven`` to its end with ``problem.evaluate`` between ask and tell."""
+    evaluate = problem.evaluate
+    while not driven.finished:
+        X = driven.ask()
+        driven.tell(X, evaluate(X.reshape(-1, X.shape[-1])))
+    return driven.results()

@@ -1,0 +1,149 @@
+"""The one run loop: termination objects, the verdict, the driver over a scripted run."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+
+from planners import InputError, Recorded
+from planners._driver import Driven, Run, drive
+from planners._termination import (
+    MaxEvaluations,
+    MaxIterations,
+    Stall,
+    Stop,
+    Target,
+    Termination,
+    Time,
+    any_of,
+    verdict,
+)
+from scenarios import benchmark
+
+
+class Scripted(Run):
+    """One run that asks ``n`` fixed points per step; the values come from the problem."""
+
+    def __init__(self, problem, rng, n=3):
+        self.nit, self.points = 0, rng.random((10_000, n, problem.dim))
+
+    def ask(self):
+        return self.points[self.nit][None]
+
+    def tell(self, X, f):
+        self.nit += 1
+
+
+class Sequence1D:
+    """A problem whose k-th evaluated row has value ``values[k]`` (whatever the row)."""
+
+    name, dim = "seq", 1
+    lower, upper = np.zeros(1), np.ones(1)
+
+    def __init__(self, values):
+        self.values, self.k = np.asarray(values, dtype=float), 0
+
+    def evaluate(self, X):
+        out = self.values[self.k : self.k + len(X)]
+        self.k += len(X)
+        return out
+
+
+def _run(problem, term, n=3, callback=None, seed=0):
+    driven = Driven("scripted", problem, lambda p, g: Scripted(p, g[0], n), [seed], term,
+                    callback=callback)  # fmt: skip
+    return drive(driven, problem)[0]
+
+
+def test_criteria_compose_as_plain_data():
+    t = Target(1.0) | MaxIterations(5) | Stall(3, 0.5)
+    assert t == Termination((Target(1.0), MaxIterations(5), Stall(3, 0.5)))
+    assert pickle.loads(pickle.dumps(t)) == t and hash(t) == hash(pickle.loads(pickle.dumps(t)))
+    assert any_of(None, MaxEvaluations(9), t).criteria[0] == MaxEvaluations(9)
+    assert t.ordered() == ((Target(1.0),), (Stall(3, 0.5),), (MaxIterations(5),))
+    assert (t.target, t.longest_stall) == (1.0, 3)
+    with pytest.raises(InputError, match="iterations"):
+        Stall(0)
+    with pytest.raises(TypeError):
+        any_of("max_nfev")
+
+
+@pytest.mark.parametrize(
+    ("fun", "target", "stop", "expected"),
+    [
+        (0.5, 1.0, Stop("stall", "r", True), (True, "target 1 reached")),
+        (np.inf, None, Stop("stall", "r", True), (False, "no finite objective value found")),
+        (2.0, 1.0, Stop("callback", "stopped by callback"), (False, "stopped by callback")),
+        (2.0, 1.0, Stop("iterations", "i"), (False, "target 1 not reached within the budget")),
+        (2.0, 1.0, Stop("stall", "r", True), (False, "target 1 not reached: r")),
+        (2.0, None, Stop("stall", "r", True), (True, "r")),
+        (2.0, None, Stop("evaluations", "e"), (False, "e")),
+    ],
+)
+def test_one_verdict(fun, target, stop, expected):
+    assert verdict(fun, target, stop) == expected
+
+
+def test_max_evaluations_stops_before_a_step_would_exceed_it():
+    # Batches of 3: 10 evaluations allow 3 whole steps (9 evaluations).
+    res = _run(benchmark("sphere", 2), MaxIterations(100) | MaxEvaluations(10))
+    assert (res.nfev, res.nit, res.message) == (9, 3, "maximum number of evaluations reached")
+    res = _run(benchmark("sphere", 2), MaxIterations(3) | MaxEvaluations(9))
+    assert (res.nfev, res.nit, res.message) == (9, 3, "maximum number of iterations reached")
+
+
+def test_stall_and_target_on_known_values():
+    # Bests after each step of one point: 5, 4, 4, 4, 3.9 ...: Stall(2) first holds at
+    # t = 4 (best 4 >= the best at t = 2, 4; at t = 3, 4 < 5; at t = 2 no best at t = 0).
+    values = [5.0, 4.0, 4.0, 4.0, 3.9, 3.0, 1.0]
+    res = _run(Sequence1D(values), Stall(2) | MaxIterations(7), n=1)
+    assert (res.nit, res.fun, res.success) == (4, 4.0, True)
+    assert res.message == "best value improved by <= 0 over the last 2 iterations"
+    res = _run(Sequence1D(values), Target(3.5) | MaxIterations(7), n=1)
+    assert (res.nit, res.fun, res.message) == (6, 3.0, "target 3.5 reached")
+    res = _run(Sequence1D(values), Target(0.0) | MaxIterations(7), n=1)
+    assert (res.nit, res.success) == (7, False)
+    assert res.message == "target 0 not reached within the budget"
+
+
+def test_history_is_the_recorders_and_the_callback_stops():
+    f = benchmark("rastrigin", 3, 1)
+    seen = []
+
+    def cb(ir):
+        seen.append((ir.nit, ir.nfev))
+        return ir.nit == 4
+
+    res = _run(f, MaxIterations(50), n=5, callback=cb, seed=3)
+    assert seen == [(k, 5 * k) for k in range(1, 5)]
+    assert (res.nit, res.nfev, res.success, res.message) == (4, 20, False, "stopped by callback")
+    rec = Recorded(f)
+    rec.evaluate(np.random.default_rng(3).random((10_000, 5, 3))[:4].reshape(20, 3))
+    h, e = rec.history()
+    np.testing.assert_array_equal(res.history, h)
+    np.testing.assert_array_equal(res.history_nfev, e)
+    assert (res.fun, res.last_fun) == (rec.best, rec.last)
+    np.testing.assert_array_equal(res.x, rec.x)
+
+
+def test_time_limit_and_stepping_by_hand():
+    res = _run(benchmark("sphere", 2), Time(1e-9) | MaxIterations(10**6))
+    assert (res.nit, res.message) == (1, "time limit of 1e-09 s reached")
+    f = benchmark("sphere", 2)
+    driven = Driven("scripted", f, lambda p, g: Scripted(p, g[0]), [1], MaxIterations(5),
+                    single=True)  # fmt: skip
+    X = driven.ask()
+    assert X.shape == (3, 2) and driven.ask() is X
+    with pytest.raises(ValueError, match="values of shape"):
+        driven.tell(X, np.zeros(4))
+    driven.tell(X, f.evaluate(X))
+    mid = driven.result()
+    assert (mid.nit, mid.success) == (1, False)
+    assert mid.message == "stopped by the caller after 1 iterations"
+    while not driven.finished:
+        driven.tell(driven.ask(), f.evaluate(driven.ask()))
+    assert driven.result().nit == 5
+    with pytest.raises(RuntimeError, match="the run is over"):
+        driven.ask()
