@@ -40,15 +40,19 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ._driver import Driven, Run, drive
 from ._history import BestSoFar
-from ._problem import Problem, check_problem, resolve_rng
+from ._problem import Problem, check_problem
 from ._pso import MAX_ITERATIONS, MAX_PARTICLES
 from ._result import OptimizeResult
-from ._stepping import STOPPED_BY_CALLBACK, Callback, IntermediateResult, wants_stop
+from ._stepping import STOPPED_BY_CALLBACK, Callback
 from ._swarm import _BLOCK_DOUBLES
+from ._termination import MaxEvaluations, MaxIterations, Stop, Target, Termination, any_of, verdict
 from .validation import integer, real
 
 __all__ = ["RandomSearch"]
+
+Seeds = Sequence[int | np.random.Generator | None]
 
 #: Where a local method starts: the box centre or a uniform point of the box.
 START_MODES = ("center", "random")
@@ -120,14 +124,16 @@ def _quiet(module: str) -> Iterator[None]:
 
 
 def _verdict(fun: float, target: float | None, converged: bool, reason: str) -> tuple[bool, str]:
-    """``(success, message)`` of a run that stopped for ``reason`` (see the module doc)."""
-    if target is not None and fun <= target:
-        return True, f"target {target:g} reached"
-    if not math.isfinite(fun):
-        return False, "no finite objective value found"
-    if target is not None:
-        return False, f"target {target:g} not reached: {reason}"
-    return converged, reason
+    """``(success, message)`` of a library's run that stopped for ``reason``: the one
+    :func:`~planners._termination.verdict` (a budget reason reads as one)."""
+    kind = _KINDS.get(reason, "callback" if reason == STOPPED_BY_CALLBACK else "method")
+    return verdict(fun, target, Stop(kind, reason, converged))
+
+
+_KINDS = {
+    "maximum number of evaluations reached": "evaluations",
+    "maximum number of iterations reached": "iterations",
+}
 
 
 def _result(
@@ -212,7 +218,7 @@ class RandomSearch:
 
     name: ClassVar[str] = "random-search"
     supports_callback: ClassVar[bool] = True
-    supports_ask_tell: ClassVar[bool] = False
+    supports_ask_tell: ClassVar[bool] = True
     stopping_rules: ClassVar[tuple[str, ...]] = ("iterations", "max_nfev", "target")
 
     def __post_init__(self) -> None:
@@ -256,152 +262,62 @@ class RandomSearch:
         """
         if len(seeds) == 0:
             return []
-        lower, upper = check_problem(problem)
-        t0 = time.perf_counter()
-        gens, used = zip(*(resolve_rng(s) for s in seeds), strict=True)
-        n, n_iter = self.particles, self.iterations
+        return drive(self._driven(problem, seeds, callback=callback), problem)
+
+    def start(self, problem: Problem, *, rng: int | np.random.Generator | None = None) -> Driven:
+        """One run to step by hand: ``X = run.ask()`` (``(particles, dim)``),
+        ``run.tell(X, f)``, ``run.result()`` (what :meth:`solve` returns, bit for bit)."""
+        return self._driven(problem, [rng], single=True)
+
+    def termination(self) -> Termination:
+        """The configuration's stopping rules: ``target``, ``iterations``, ``max_nfev``."""
+        return any_of(
+            None if self.target is None else Target(self.target),
+            MaxIterations(self.iterations),
+            None if self.max_nfev is None else MaxEvaluations(self.max_nfev),
+        )
+
+    def _driven(self, problem: Problem, seeds: Seeds, **how: Any) -> Driven:
+        n_iter = self.iterations
         if self.max_nfev is not None:
-            n_iter = min(n_iter, self.max_nfev // n)
-        runs = self._sample(problem, gens, lower, upper, n_iter, callback)
-        wall = (time.perf_counter() - t0) / len(gens)
-        if self.max_nfev is not None and n_iter < self.iterations:
-            reason = "maximum number of evaluations reached"
-        else:
-            reason = "maximum number of iterations reached"
-        results = []
-        for r, seed in enumerate(used):
-            k, fun = int(runs.nit[r]), float(runs.best_f[r])
-            why = STOPPED_BY_CALLBACK if runs.stopped[r] else reason
-            success, message = _verdict(fun, self.target, False, why)
-            history, axis = runs.log.points(r, n * k)
-            results.append(
-                OptimizeResult(
-                    x=runs.best_x[r].copy(),
-                    fun=fun,
-                    nfev=n * k,
-                    nit=k,
-                    history=history,
-                    history_nfev=axis,
-                    last_fun=float(runs.log.last[r]),
-                    wall_time_s=wall,
-                    solver=self.name,
-                    problem=str(problem.name),
-                    success=success,
-                    message=message,
-                    seed=seed,
-                    initial_swarm=runs.initial[r].copy(),
-                )
-            )
-        return results
+            n_iter = min(n_iter, self.max_nfev // self.particles)
 
-    def _sample(
-        self,
-        problem: Problem,
-        gens: Sequence[np.random.Generator],
-        lower: np.ndarray,
-        upper: np.ndarray,
-        n_iter: int,
-        callback: Callback | None = None,
-    ) -> _Runs:
-        """The runs' batches, drawn a block of iterations at a time (each run's uniforms in
-        order, so a run's numbers do not depend on the block or the batch)."""
-        R, n, d = len(gens), self.particles, lower.size
-        runs = _Runs(R, n, d, n_iter, self.target)
-        span = upper - lower
-        block = max(1, min(n_iter, _BLOCK_DOUBLES // (R * n * d)))
-        U = np.empty((R, block, n, d))
-        for t in range(n_iter):
-            k = t % block
-            if k == 0:
-                size = min(block, n_iter - t)
-                for r in runs.live:
-                    gens[r].random(out=U[r, :size])
-                U[:, :size] *= span
-                U[:, :size] += lower
-                if t == 0:
-                    runs.initial[:] = U[:, 0]
-            # One run: the same arithmetic with scalar bookkeeping (fewer numpy calls).
-            live = runs.live
-            done = runs.one(problem, t, U[0, k]) if R == 1 else runs.many(problem, t, U[:, k])
-            if callback is not None:
-                done = runs.call_back(callback, live, t) or done
-            if done:
-                break
-        return runs
+        def start(problem: Problem, gens: tuple[np.random.Generator, ...]) -> _Uniform:
+            return _Uniform(self.particles, problem, gens, n_iter)
+
+        return Driven(self.name, problem, start, seeds, self.termination(), **how)
 
 
-class _Runs:
-    """The state of a batch of random-search runs and the bookkeeping of one iteration."""
+class _Uniform(Run):
+    """Random-search runs: each run's batches of uniform points in the box, drawn a block
+    of iterations at a time (each run's uniforms in order, so a run's numbers depend neither
+    on the block nor on the batch); only the runs still going are drawn and asked."""
 
-    def __init__(self, R: int, n: int, d: int, n_iter: int, target: float | None) -> None:
-        self.log = BestSoFar(R)
-        self.best_f = np.full(R, np.inf)
-        self.best_x = np.empty((R, d))
-        self.initial = np.empty((R, n, d))
-        self.nit = np.full(R, n_iter)
-        self.live = np.arange(R)  # the runs still going
-        self.local = self.live  # 0 .. live.size - 1
-        self.target = target
-        self.n = n
-        self.stopped = np.zeros(R, dtype=bool)  # by the callback
+    def __init__(self, n: int, problem: Problem, gens: Sequence[np.random.Generator], n_iter: int):
+        lower, upper = check_problem(problem)
+        R, d = len(gens), lower.size
+        self._gens, self._lower, self._span, self._n_iter = gens, lower, upper - lower, n_iter
+        self._block = max(1, min(n_iter, _BLOCK_DOUBLES // (R * n * d)))
+        self._U = np.empty((R, self._block, n, d))
+        self._going = np.ones(R, dtype=bool)
+        self._live = np.arange(R)
+        self.nit = 0
 
-    def one(self, problem: Problem, t: int, X: np.ndarray) -> bool:
-        """Iteration ``t`` of the only run on its batch ``X (n, d)``; True when it stops."""
-        f = _evaluate(problem, X, finite=False)
-        j = int(f.argmin())  # the first NaN or -inf if there is one
-        if not math.isfinite(f[j]):
-            f = _finite(f)
-            j = int(f.argmin())
-        if t == 0 or f[j] < self.best_f[0]:
-            self.best_f[0] = f[j]
-            self.best_x[0] = X[j]
-        self.log.add(f[None, :])
-        if self.target is not None and self.best_f[0] <= self.target:
-            self.nit[0] = t + 1
-            return True
-        return False
+    def ask(self) -> np.ndarray:
+        t, U = self.nit, self._U
+        k = t % self._block
+        if k == 0:
+            size = min(self._block, self._n_iter - t)
+            for r in self._live:
+                self._gens[r].random(out=U[r, :size])
+            U[:, :size] *= self._span
+            U[:, :size] += self._lower
+        X = U[:, k]
+        return X if self._live.size == U.shape[0] else X[self._live]
 
-    def many(self, problem: Problem, t: int, X: np.ndarray) -> bool:
-        """Iteration ``t`` on the batches ``X (R, n, d)`` of all runs (the live ones are
-        evaluated); True when every run has stopped."""
-        live, L = self.live, self.live.size
-        if L < X.shape[0]:
-            X = X[live]
-        n, d = X.shape[1:]
-        f = _evaluate(problem, X.reshape(L * n, d), finite=False).reshape(L, n)
-        i = np.argmin(f, axis=1)
-        fi = f[self.local, i]
-        if not math.isfinite(fi.sum()):  # a NaN or -inf is its run's argmin
-            f = _finite(f)
-            i = np.argmin(f, axis=1)
-            fi = f[self.local, i]
-        better = fi < self.best_f[live] if t else np.ones(L, dtype=bool)
-        if better.any():
-            rows = live[better]
-            self.best_f[rows] = fi[better]
-            self.best_x[rows] = X[better, i[better]]
-        self.log.add(f, None if L == self.best_f.size else live)
-        if self.target is not None:
-            hit = self.best_f[live] <= self.target
-            if hit.any():
-                self.nit[live[hit]] = t + 1
-                self.live = live[~hit]
-                self.local = np.arange(self.live.size)
-        return self.live.size == 0
+    def tell(self, X: np.ndarray, f: np.ndarray) -> None:
+        self.nit += 1
 
-    def call_back(self, callback: Callback, live: np.ndarray, t: int) -> bool:
-        """The callback for each run that was going at iteration ``t``; stop those it asks
-        to; True when every run has stopped."""
-        stop = []
-        for r in live:
-            res = IntermediateResult(
-                self.best_x[r].copy(), float(self.best_f[r]), t + 1, self.n * (t + 1), int(r)
-            )
-            if wants_stop(callback, res):
-                stop.append(r)
-        going = np.setdiff1d(self.live, stop)
-        if going.size < self.live.size:
-            gone = np.setdiff1d(self.live, going)
-            self.nit[gone], self.stopped[gone] = t + 1, True
-            self.live, self.local = going, np.arange(going.size)
-        return self.live.size == 0
+    def stopped(self, runs: np.ndarray) -> None:
+        self._going &= ~runs
+        self._live = np.flatnonzero(self._going)

@@ -184,40 +184,47 @@ class Driven:
         self.log.add(f, rows)
         self.batch = n = f.shape[1]
         self.nfev += n
-        if self._initial is None:
+        first = self._initial is None
+        if first:
             self._initial = np.array(X, dtype=float)
+            if not self._own:
+                self._best_x = np.empty((self._R, X.shape[-1]))
         if self._own:
             return
-        i = np.argmin(f, axis=1)
-        fi = f[np.arange(f.shape[0]), i]
-        if self._best_x is None:
-            self._best_x = X[np.arange(f.shape[0]), i].astype(float)
-            self._best_f = fi.copy()
+        if f.shape[0] == 1:  # one run: scalar bookkeeping (fewer numpy calls)
+            r = 0 if rows is None else int(rows[0])
+            j = int(f[0].argmin())
+            if first or f[0, j] < self._best_f[r]:
+                self._best_f[r], self._best_x[r] = f[0, j], X[0, j]
             return
+        i = np.argmin(f, axis=1)
+        k = np.arange(f.shape[0])
+        fi = f[k, i]
         live = self._rows if rows is None else rows
-        better = fi < self._best_f[live]
+        better = np.ones(k.size, dtype=bool) if first else fi < self._best_f[live]
         if better.any():
             self._best_f[live[better]] = fi[better]
-            self._best_x[live[better]] = X[better, i[better]]
+            self._best_x[live[better]] = X[k[better], i[better]]
 
     def _check(self, rows: np.ndarray | None) -> None:
         """The stopping rules after a step, in their order (see planners._termination)."""
         nit = self.run.nit
         if self._trail is not None:
             self._trail[nit % self._trail.shape[0]] = self.best
-        live = ~self.done  # the callback also sees a run that reaches its target now
+        # The callback also sees a run that reaches its target at this step.
+        live = ~self.done if self._callback is not None and nit >= 1 else None
         for c in self._targets:
-            self._stop(c.met(self), c.stop())
-        if self._callback is not None and nit >= 1:
+            self._stop(c.met(self), c)
+        if live is not None:
             self._call_back(live)
         for c in self._stalls:
-            self._stop(c.met(self), c.stop())
+            self._stop(c.met(self), c)
         if not self._all_done:
             own = self.run.halted()
             if own is not None:
                 self._stop(True, own)
         for c in self._budgets:
-            self._stop(c.met(self), c.stop())
+            self._stop(c.met(self), c)
 
     def _call_back(self, live: np.ndarray) -> None:
         """The callback for each run that was going; stop those it asks to."""
@@ -229,13 +236,16 @@ class Driven:
             stop[r] = wants_stop(self._callback, res)
         self._stop(stop, BY_CALLBACK)
 
-    def _stop(self, met: np.ndarray | bool, why: Stop) -> None:
-        """Freeze the runs not yet done where ``met`` (a mask ``(R,)`` or a bool)."""
+    def _stop(self, met: np.ndarray | bool, why: Stop | Criterion) -> None:
+        """Freeze the runs not yet done where ``met`` (a mask ``(R,)`` or a bool), for the
+        reason ``why`` (a criterion's ``stop()``)."""
         if met is False or self._all_done:
             return
         runs = ~self.done & met
         if not runs.any():
             return
+        if not isinstance(why, Stop):
+            why = why.stop()
         for r in np.flatnonzero(runs):
             self._frozen[r] = self._record(int(r), why)
         self.done |= runs
