@@ -4,27 +4,18 @@
 
 from __future__ import annotations
 
-import time
 from dataclasses import asdict, dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
-from ._baselines import (
-    _MAX_NFEV,
-    START_MODES,
-    _check_target,
-    _optional,
-    _quiet,
-    _result,
-    _start,
-    _Tracker,
-    _verdict,
-)
-from ._problem import Problem, check_problem, resolve_rng
+from ._baselines import _MAX_NFEV, START_MODES, _check_target, _optional, _quiet, _start
+from ._driver import Driven, Run, drive
+from ._problem import Problem, check_problem
 from ._pso import MAX_ITERATIONS, MAX_PARTICLES
 from ._result import OptimizeResult
-from ._stepping import STOPPED_BY_CALLBACK, Callback, IntermediateResult, wants_stop
+from ._stepping import Callback
+from ._termination import MaxEvaluations, MaxIterations, Stop, Target, Termination, any_of
 from .validation import InputError, choice, fail, real
 
 __all__ = ["CMAES"]
@@ -76,6 +67,8 @@ class CMAES:
 
     name: ClassVar[str] = "cmaes"
     supports_callback: ClassVar[bool] = True
+    # ``start`` is a field (the initial mean): a start() method would need it renamed,
+    # which changes every store's configuration hash; solve is the driver's all the same.
     supports_ask_tell: ClassVar[bool] = False
     stopping_rules: ClassVar[tuple[str, ...]] = ("iterations", "max_nfev", "target")
 
@@ -122,63 +115,84 @@ class CMAES:
         ``callback(intermediate_result)`` is called after each generation (``nit`` cma's
         ``countiter``); returning True stops the run.
         """
+        return drive(self._driven(problem, rng, callback=callback), problem)[0]
+
+    def termination(self) -> Termination:
+        """The configuration's stopping rules (cma's own are checked after each generation)."""
+        return any_of(
+            None if self.target is None else Target(self.target),
+            None if self.iterations is None else MaxIterations(self.iterations),
+            None if self.max_nfev is None else MaxEvaluations(self.max_nfev),
+        )
+
+    def _driven(self, problem: Problem, rng: Any, **how: Any) -> Driven:
         try:
             import cma
         except ImportError:
             raise InputError(_CMA_MISSING) from None
+
+        def start(problem: Problem, gens: tuple[np.random.Generator, ...]) -> _Generations:
+            return _Generations(self, cma, problem, gens[0])
+
+        return Driven(self.name, problem, start, [rng], self.termination(), **how)
+
+
+class _Generations(Run):
+    """One CMA-ES run through cma's own ``ask``/``tell``, one generation a step.
+
+    cma samples from numpy's global generator: the run keeps that state of its own and
+    swaps it in around each of cma's calls, so the caller's global state is left as it was
+    and the draws are those of one uninterrupted cma loop."""
+
+    def __init__(self, solver: CMAES, cma: Any, problem: Problem, gen: np.random.Generator):
         lower, upper = check_problem(problem)
-        gen, seed = resolve_rng(rng)
-        t0 = time.perf_counter()
         cma_seed = int(gen.integers(1, 2**32 - 1))  # cma takes 0 for "from the clock"
-        x0 = _start(self.start, lower, upper, gen)
-        opts = self._options(lower, upper, cma_seed)
-        track, budget, max_nfev, stopped = _Tracker(problem), False, self.max_nfev, False
-        # cma samples from numpy's global generator: leave it as the caller had it.
-        state = np.random.get_state()  # noqa: NPY002
+        x0 = _start(solver.start, lower, upper, gen)
+        opts = solver._options(lower, upper, cma_seed)
+        self._state = None
+        self.es = self._call(cma.CMAEvolutionStrategy, x0, solver.sigma0, opts)
+        lam = int(self.es.popsize)
+        if solver.max_nfev is not None and solver.max_nfev < lam:
+            fail(
+                solver.name,
+                "max_nfev",
+                f"must be >= the population of {lam} on {problem.name}",
+                solver.max_nfev,
+            )
+        self.nit = 0
+
+    def _call(self, fn: Any, *args: Any) -> Any:
+        """``fn(*args)`` with the run's global numpy state, cma's warnings silenced."""
+        caller = np.random.get_state()  # noqa: NPY002
         try:
+            if self._state is not None:
+                np.random.set_state(self._state)  # noqa: NPY002
             with _quiet(r"cma\."):  # inf - inf in cma's termination tests
-                es = cma.CMAEvolutionStrategy(x0, self.sigma0, opts)
-                lam = int(es.popsize)
-                if max_nfev is not None and max_nfev < lam:
-                    fail(
-                        self.name,
-                        "max_nfev",
-                        f"must be >= the population of {lam} on {problem.name}",
-                        max_nfev,
-                    )
-                while not es.stop():
-                    if max_nfev is not None and track.nfev + lam > max_nfev:
-                        budget = True
-                        break
-                    solutions = es.ask()
-                    es.tell(solutions, track(np.asarray(solutions)))
-                    if callback is not None and wants_stop(callback, _intermediate(track, es)):
-                        stopped = True
-                        break
-                stop = dict(es.stop())
-                nit = int(es.countiter)
+                return fn(*args)
         finally:
-            np.random.set_state(state)  # noqa: NPY002
-        verdict = _verdict(track.best, self.target, *_why(stop, budget, stopped))
-        return _result(
-            self, problem, track, nit=nit, t0=t0, verdict=verdict, seed=seed, initial=track.first
-        )
+            self._state = np.random.get_state()  # noqa: NPY002
+            np.random.set_state(caller)  # noqa: NPY002
+
+    def ask(self) -> np.ndarray:
+        self._solutions = self._call(self.es.ask)
+        return np.asarray(self._solutions)[None]
+
+    def tell(self, X: np.ndarray, f: np.ndarray) -> None:
+        self._call(self.es.tell, self._solutions, f[0])
+        self.nit = int(self.es.countiter)
+
+    def halted(self) -> Stop | None:
+        stop = dict(self._call(self.es.stop))
+        return _why(stop) if stop else None
 
 
-def _intermediate(track: _Tracker, es: Any) -> IntermediateResult:
-    """What the callback sees after a generation: the tracked best so far."""
-    return IntermediateResult(np.array(track.x), track.best, int(es.countiter), track.nfev)
-
-
-def _why(stop: dict[str, Any], budget: bool, stopped: bool) -> tuple[bool, str]:
-    """``(converged, reason)`` of a run that ended with cma's ``stop()`` dict ``stop``."""
+def _why(stop: dict[str, Any]) -> Stop:
+    """Why cma ended a run, from its ``stop()`` dict ``stop``."""
     reasons = ", ".join(f"{k}={v!r}" for k, v in stop.items())
-    if stopped:
-        return False, STOPPED_BY_CALLBACK
     if any(k in stop for k in _CMA_CONVERGED):
-        return True, f"converged ({reasons})"
-    if budget or "maxfevals" in stop:
-        return False, "maximum number of evaluations reached"
+        return Stop("converged", f"converged ({reasons})", True)
+    if "maxfevals" in stop:
+        return Stop("evaluations", "maximum number of evaluations reached")
     if "maxiter" in stop:
-        return False, "maximum number of iterations reached"
-    return False, f"cma stopped: {reasons}"
+        return Stop("iterations", "maximum number of iterations reached")
+    return Stop("method", f"cma stopped: {reasons}")
