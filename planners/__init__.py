@@ -7,6 +7,10 @@
   :class:`Polished` (any solver, then the problem's polish: ``NAME+ipopt``);
 - stepping a solver: ``solve(..., callback=f)`` with :class:`IntermediateResult`, the
   swarms' ask/tell runs (:class:`SwarmRun`), declared :func:`capabilities`;
+- the one run loop (:func:`drive` over a solver's :class:`Run`, stepped as :class:`Driven`),
+  termination criteria as data (:class:`MaxIterations`, :class:`MaxEvaluations`,
+  :class:`Target`, :class:`Stall`, :class:`Time`; one :func:`verdict`) and
+  :class:`AskTellSolver`, a solver that writes only its ``ask``;
 - the contract every result meets (:func:`check_result`) and the problem wrappers that
   count evaluations (:class:`Counted`) and record the evaluation-exact history
   (:class:`Recorded`, through which a wrapped library needs no history code);
@@ -17,6 +21,7 @@
 This package imports nothing from ``scenarios`` or ``analysis``.
 """
 
+from ._ask_tell import AskTellSolver
 from ._baselines import RandomSearch
 from ._cmaes import CMAES
 from ._contract import (
@@ -30,6 +35,7 @@ from ._contract import (
     recorded_history,
     solve_checked,
 )
+from ._driver import Driven, Run, drive
 from ._kernels import (
     BOUNDARY_MODES,
     apply_bounds,
@@ -71,9 +77,33 @@ from ._stepping import (
     capabilities,
 )
 from ._swarm import RouteParticles, SwarmRun
+from ._termination import (
+    MaxEvaluations,
+    MaxIterations,
+    Stall,
+    Stop,
+    Target,
+    Termination,
+    Time,
+    any_of,
+    verdict,
+)
 from .validation import InputError
 
 __all__ = [
+    "AskTellSolver",
+    "Driven",
+    "MaxEvaluations",
+    "MaxIterations",
+    "Run",
+    "Stall",
+    "Stop",
+    "Target",
+    "Termination",
+    "Time",
+    "any_of",
+    "drive",
+    "verdict",
     "BOUNDARY_MODES",
     "BatchSolver",
     "Configurable",

@@ -131,6 +131,11 @@ class Driven:
     def best(self) -> np.ndarray:
         return self.run.best_f if self._own else self._best_f
 
+    @property
+    def best_x(self) -> np.ndarray:
+        """``(R, d)``: each run's best point so far (after the first step)."""
+        return self.run.best_x if self._own else self._best_x
+
     def best_ago(self, k: int) -> np.ndarray:
         return self._trail[(self.run.nit - k) % self._trail.shape[0]]
 

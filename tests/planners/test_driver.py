@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import ast
 import pickle
+import sys
+from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
-from planners import InputError, Recorded
+from analysis.cli import main
+from analysis.harness import load_study, read_runs, run_study
+from planners import Counted, InputError, Recorded, check_result, make_solver
 from planners._driver import Driven, Run, drive
 from planners._termination import (
     MaxEvaluations,
@@ -147,3 +153,98 @@ def test_time_limit_and_stepping_by_hand():
     assert driven.result().nit == 5
     with pytest.raises(RuntimeError, match="the run is over"):
         driven.ask()
+
+
+# -- a new solver written as its step only (examples/ask_tell_solver.py) -----------------
+ROOT = Path(__file__).resolve().parents[2]
+STUDY = """
+name = "walk"
+seed = 3
+runs = 3
+max_nfev = 200
+solver_path = [{root!r}]
+[[problems]]
+function = "sphere"
+dim = 3
+[[solvers]]
+name = "examples.ask_tell_solver:GaussianWalk"
+label = "walk"
+"""
+
+
+@pytest.fixture
+def _forget_plugins():
+    """The example is imported by its solver path: forget it (and the path) after."""
+    path, modules = list(sys.path), set(sys.modules)
+    yield
+    sys.path[:] = path
+    for name in set(sys.modules) - modules:
+        del sys.modules[name]
+
+
+def test_the_example_solver_is_twelve_lines_of_code():
+    tree = ast.parse((ROOT / "examples" / "ask_tell_solver.py").read_text())
+    (cls,) = [n for n in tree.body if isinstance(n, ast.ClassDef)]
+    lines = {n.lineno for n in ast.walk(cls) if isinstance(n, ast.stmt) and not _docstring(n)} | {
+        d.lineno for d in cls.decorator_list
+    }
+    assert len(lines) <= 12
+
+
+def _docstring(node):
+    return isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant)
+
+
+@pytest.mark.usefixtures("_forget_plugins")
+def test_the_example_solver_solves_and_batches_through_the_driver():
+    solver = make_solver("examples.ask_tell_solver:GaussianWalk", iterations=50, max_nfev=305)
+    f = benchmark("sphere", 4, 1)
+    counted = Counted(f)
+    res = solver.solve(counted, rng=9)
+    check_result(res, counted.seen, problem=f)
+    # 10 points a step: 305 evaluations allow 30 whole steps.
+    assert (res.nfev, res.nit, res.message) == (300, 30, "maximum number of evaluations reached")
+    rec = Recorded(f)
+    gen, walk = np.random.default_rng(9), solver  # the same draws, by hand, from the seed
+    best = None
+    for _ in range(30):
+        X = walk.ask(f, gen, best)
+        rec.evaluate(X)
+        best = rec.x
+    assert (res.fun, res.last_fun) == (rec.best, rec.last)
+    np.testing.assert_array_equal(res.history, rec.history()[0])
+    many = solver.solve_many(f, [9, 10])
+    assert many[0].fun == res.fun and many[1].fun != res.fun
+    assert many[1].fun == solver.solve(f, rng=10).fun
+
+
+@pytest.mark.usefixtures("_forget_plugins")
+def test_the_example_solver_runs_in_optimize(monkeypatch, capsys):
+    monkeypatch.chdir(ROOT)
+    argv = ["--solver-path", ".", "optimize", "--function", "sphere", "--dim", "3"]
+    argv += ["--solver", "examples.ask_tell_solver:GaussianWalk", "--seed", "1"]
+    assert main(argv) == 0
+    expected = make_solver("examples.ask_tell_solver:GaussianWalk").solve(
+        benchmark("sphere", 3), rng=1
+    )
+    out = capsys.readouterr().out
+    assert out.startswith("gaussian-walk on sphere-3d") and f"{expected.fun:.6g}" in out
+
+
+@pytest.mark.usefixtures("_forget_plugins")
+def test_the_example_solver_runs_in_a_study_serial_and_on_dask(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    study = tmp_path / "walk.toml"
+    study.write_text(STUDY.format(root=str(ROOT)))
+    cfg = load_study(study)
+    serial = run_study(cfg, tmp_path / "serial.db", workers=1, progress=False)
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
+        dask = run_study(cfg, tmp_path / "dask.db", scheduler=cluster.scheduler_address,
+                         progress=False)  # fmt: skip
+    assert serial.failed == dask.failed == 0 and serial.ran == dask.ran == 3
+    cols = ["run", "seed", "fun", "nfev", "message"]
+    a, b = (read_runs(tmp_path / f)[cols].sort_values("run") for f in ("serial.db", "dask.db"))
+    pd.testing.assert_frame_equal(a.reset_index(drop=True), b.reset_index(drop=True))
+    assert (a["nfev"] == 200).all()
