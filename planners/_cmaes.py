@@ -115,7 +115,11 @@ class CMAES:
         ``callback(intermediate_result)`` is called after each generation (``nit`` cma's
         ``countiter``); returning True stops the run.
         """
-        return drive(self._driven(problem, rng, callback=callback), problem)[0]
+        driven = self._driven(problem, rng, callback=callback)
+        try:
+            return drive(driven, problem)[0]
+        finally:
+            driven.run.restore()
 
     def termination(self) -> Termination:
         """The configuration's stopping rules (cma's own are checked after each generation)."""
@@ -140,50 +144,55 @@ class CMAES:
 class _Generations(Run):
     """One CMA-ES run through cma's own ``ask``/``tell``, one generation a step.
 
-    cma samples from numpy's global generator: the run keeps that state of its own and
-    swaps it in around each of cma's calls, so the caller's global state is left as it was
-    and the draws are those of one uninterrupted cma loop."""
+    cma samples from numpy's global generator, which it seeds: the caller's global state is
+    kept when the run starts and put back when it stops (:meth:`stopped`, or
+    :meth:`restore` if the run ends by an error), as one uninterrupted cma loop would."""
 
     def __init__(self, solver: CMAES, cma: Any, problem: Problem, gen: np.random.Generator):
         lower, upper = check_problem(problem)
         cma_seed = int(gen.integers(1, 2**32 - 1))  # cma takes 0 for "from the clock"
         x0 = _start(solver.start, lower, upper, gen)
         opts = solver._options(lower, upper, cma_seed)
-        self._state = None
-        self.es = self._call(cma.CMAEvolutionStrategy, x0, solver.sigma0, opts)
-        lam = int(self.es.popsize)
-        if solver.max_nfev is not None and solver.max_nfev < lam:
-            fail(
-                solver.name,
-                "max_nfev",
-                f"must be >= the population of {lam} on {problem.name}",
-                solver.max_nfev,
-            )
+        self._caller = np.random.get_state()  # noqa: NPY002
+        try:
+            with _quiet(r"cma\."):
+                self.es = cma.CMAEvolutionStrategy(x0, solver.sigma0, opts)
+            lam = int(self.es.popsize)
+            if solver.max_nfev is not None and solver.max_nfev < lam:
+                fail(
+                    solver.name,
+                    "max_nfev",
+                    f"must be >= the population of {lam} on {problem.name}",
+                    solver.max_nfev,
+                )
+        except BaseException:
+            self.restore()
+            raise
         self.nit = 0
 
-    def _call(self, fn: Any, *args: Any) -> Any:
-        """``fn(*args)`` with the run's global numpy state, cma's warnings silenced."""
-        caller = np.random.get_state()  # noqa: NPY002
-        try:
-            if self._state is not None:
-                np.random.set_state(self._state)  # noqa: NPY002
-            with _quiet(r"cma\."):  # inf - inf in cma's termination tests
-                return fn(*args)
-        finally:
-            self._state = np.random.get_state()  # noqa: NPY002
-            np.random.set_state(caller)  # noqa: NPY002
+    def restore(self) -> None:
+        """Put the caller's global numpy state back (once)."""
+        if self._caller is not None:
+            np.random.set_state(self._caller)  # noqa: NPY002
+            self._caller = None
 
     def ask(self) -> np.ndarray:
-        self._solutions = self._call(self.es.ask)
+        with _quiet(r"cma\."):  # inf - inf in cma's termination tests
+            self._solutions = self.es.ask()
         return np.asarray(self._solutions)[None]
 
     def tell(self, X: np.ndarray, f: np.ndarray) -> None:
-        self._call(self.es.tell, self._solutions, f[0])
+        with _quiet(r"cma\."):
+            self.es.tell(self._solutions, f[0])
         self.nit = int(self.es.countiter)
 
     def halted(self) -> Stop | None:
-        stop = dict(self._call(self.es.stop))
+        with _quiet(r"cma\."):
+            stop = dict(self.es.stop())
         return _why(stop) if stop else None
+
+    def stopped(self, runs: np.ndarray) -> None:
+        self.restore()
 
 
 def _why(stop: dict[str, Any]) -> Stop:

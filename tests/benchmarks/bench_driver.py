@@ -1,0 +1,107 @@
+"""Speed of the solvers on the one run driver against the code before it, in the same run.
+
+Run: ``.venv/bin/python tests/benchmarks/bench_driver.py [--before COMMIT] [--repeats 5]``
+
+The planners package of ``COMMIT`` (default: the last commit before the driver) is
+extracted with ``git archive`` into a temporary directory and imported as
+``planners_before`` (its imports are relative), so both are timed in one process on the
+same problem and seeds, alternately, by CPU time (``time.process_time``: the machine is
+shared), the best of ``--repeats``. It prints each solver's ratio after / before (target:
+<= 1.03) and checks that both give the same ``x``, ``fun``, ``nfev`` and history.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from io import BytesIO
+from pathlib import Path
+
+import numpy as np
+
+import planners
+from scenarios import benchmark
+
+ROOT = Path(__file__).resolve().parents[2]
+BEFORE = "f258e04"  # main before issue 30's driver
+
+CASES = [
+    ("PSO", {"particles": 20, "iterations": 2000}, "solve"),
+    ("VPSO", {"particles": 20, "iterations": 2000}, "solve"),
+    ("PSO", {"particles": 20, "iterations": 500}, "solve_many"),
+    ("VPSO", {"particles": 20, "iterations": 500}, "solve_many"),
+    ("RandomSearch", {"particles": 20, "iterations": 3000}, "solve"),
+    ("RandomSearch", {"particles": 20, "iterations": 500}, "solve_many"),
+    ("CMAES", {"iterations": 300}, "solve"),
+]
+
+
+def _before(commit: str, where: Path):
+    """The planners package of ``commit``, imported as ``planners_before``."""
+    tar = subprocess.run(
+        ["git", "-C", str(ROOT), "archive", commit, "planners"], capture_output=True, check=True
+    ).stdout
+    with tarfile.open(fileobj=BytesIO(tar)) as t:
+        t.extractall(where, filter="data")
+    (where / "planners").rename(where / "planners_before")
+    sys.path.insert(0, str(where))
+    import planners_before
+
+    return planners_before
+
+
+def _cpu(fn, repeats: int) -> float:
+    best = np.inf
+    for _ in range(repeats):
+        t = time.process_time()
+        fn()
+        best = min(best, time.process_time() - t)
+    return best
+
+
+def _same(a, b) -> bool:
+    return (
+        np.array_equal(a.x, b.x)
+        and a.fun == b.fun
+        and a.nfev == b.nfev
+        and np.array_equal(a.history, b.history)
+        and np.array_equal(a.history_nfev, b.history_nfev)
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--before", default=BEFORE)
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+    f = benchmark("sphere", 5, 1)
+    seeds = list(range(20))
+    with tempfile.TemporaryDirectory() as tmp:
+        old_pkg = _before(args.before, Path(tmp))
+        print(f"{'solver':<14}{'call':<12}{'before s':>10}{'after s':>10}{'ratio':>8}  same")
+        for name, kw, call in CASES:
+            old, new = getattr(old_pkg, name)(**kw), getattr(planners, name)(**kw)
+            if call == "solve":
+                run_old, run_new = (
+                    (lambda s=old: s.solve(f, rng=1)),
+                    (lambda s=new: s.solve(f, rng=1)),
+                )
+                same = _same(run_old(), run_new())
+            else:
+                run_old = lambda s=old: s.solve_many(f, seeds)  # noqa: E731
+                run_new = lambda s=new: s.solve_many(f, seeds)  # noqa: E731
+                same = all(map(_same, run_old(), run_new()))
+            a, b = [], []
+            for _ in range(args.repeats):  # alternate, so load changes hit both alike
+                a.append(_cpu(run_old, 1))
+                b.append(_cpu(run_new, 1))
+            ta, tb = min(a), min(b)
+            print(f"{name:<14}{call:<12}{ta:>10.4f}{tb:>10.4f}{tb / ta:>8.3f}  {same}")
+
+
+if __name__ == "__main__":
+    main()
