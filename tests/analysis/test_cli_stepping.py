@@ -20,7 +20,12 @@ def test_the_swarms_can_be_stepped(capsys, name):
     assert "stall_iterations" in line and "target" in line
 
 
-@pytest.mark.parametrize("name", ["random-search", "de", "cmaes", "nelder-mead", "pso+ipopt"])
+def test_random_search_is_stepped_by_the_driver(capsys):
+    line = _stepping_line(capsys, "random-search")
+    assert line == "callback: yes  ask/tell: yes  stopping rules: iterations, max_nfev, target"
+
+
+@pytest.mark.parametrize("name", ["de", "cmaes", "nelder-mead", "pso+ipopt"])
 def test_the_others_take_a_callback(capsys, name):
     assert _stepping_line(capsys, name).startswith("callback: yes  ask/tell: no  ")
 
