@@ -23,9 +23,11 @@ The library ones are thin adapters (scipy's ``differential_evolution`` and
 Randomness comes only from the run's generator (:func:`planners.resolve_rng`), so the
 same seed gives a bit-identical result.
 
-This module holds random search and what the adapters share (the tracked objective, the
-verdict); differential evolution and Nelder-Mead are in :mod:`planners._scipy_baselines`,
-CMA-ES in :mod:`planners._cmaes`.
+This module holds random search (a :class:`~planners._driver.Run` on the one driver, like
+CMA-ES in :mod:`planners._cmaes`) and what the scipy adapters share (the tracked objective;
+their stops go through the driver's one :func:`~planners._termination.verdict`):
+differential evolution and Nelder-Mead, in :mod:`planners._scipy_baselines`, still run
+scipy's own loop (scipy calls the objective itself: neither can be asked for points).
 """
 
 from __future__ import annotations
