@@ -248,3 +248,20 @@ def test_the_example_solver_runs_in_a_study_serial_and_on_dask(tmp_path):
     a, b = (read_runs(tmp_path / f)[cols].sort_values("run") for f in ("serial.db", "dask.db"))
     pd.testing.assert_frame_equal(a.reset_index(drop=True), b.reset_index(drop=True))
     assert (a["nfev"] == 200).all()
+
+
+def test_random_search_stepped_by_hand_is_solve():
+    from planners import RandomSearch
+
+    f, solver = benchmark("rastrigin", 3, 1), RandomSearch(particles=6, iterations=40, target=15.0)
+    run = solver.start(f, rng=4)
+    while not run.finished:
+        X = run.ask()
+        run.tell(X.copy(), f.evaluate(X))
+    a, b = run.result(), solver.solve(f, rng=4)
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.history, b.history)
+    assert (a.fun, a.nfev, a.nit, a.message) == (b.fun, b.nfev, b.nit, b.message)
+    assert b.message == "target 15 reached" and b.fun <= 15.0 and b.nfev == 6 * b.nit
+    many = solver.solve_many(f, [4, 5, 6])
+    assert [r.nfev for r in many] == [solver.solve(f, rng=s).nfev for s in (4, 5, 6)]
