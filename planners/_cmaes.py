@@ -146,7 +146,8 @@ class _Generations(Run):
 
     cma samples from numpy's global generator, which it seeds: the caller's global state is
     kept when the run starts and put back when it stops (:meth:`stopped`, or
-    :meth:`restore` if the run ends by an error), as one uninterrupted cma loop would."""
+    :meth:`restore` if the run ends by an error), as one uninterrupted cma loop would (so
+    a run is driven to its end before another starts: ``solve`` does)."""
 
     def __init__(self, solver: CMAES, cma: Any, problem: Problem, gen: np.random.Generator):
         lower, upper = check_problem(problem)
@@ -154,9 +155,12 @@ class _Generations(Run):
         x0 = _start(solver.start, lower, upper, gen)
         opts = solver._options(lower, upper, cma_seed)
         self._caller = np.random.get_state()  # noqa: NPY002
+        # cma's own RuntimeWarnings (inf - inf in its termination tests) are silenced for
+        # the run, from its start to its stop, as around the loop before.
+        self._quiet = _quiet(r"cma\.")
+        self._quiet.__enter__()
         try:
-            with _quiet(r"cma\."):
-                self.es = cma.CMAEvolutionStrategy(x0, solver.sigma0, opts)
+            self.es = cma.CMAEvolutionStrategy(x0, solver.sigma0, opts)
             lam = int(self.es.popsize)
             if solver.max_nfev is not None and solver.max_nfev < lam:
                 fail(
@@ -171,25 +175,23 @@ class _Generations(Run):
         self.nit = 0
 
     def restore(self) -> None:
-        """Put the caller's global numpy state back (once)."""
+        """Put the caller's global numpy state and warning filters back (once)."""
         if self._caller is not None:
             np.random.set_state(self._caller)  # noqa: NPY002
             self._caller = None
+            self._quiet.__exit__(None, None, None)
 
     def ask(self) -> np.ndarray:
-        with _quiet(r"cma\."):  # inf - inf in cma's termination tests
-            self._solutions = self.es.ask()
+        self._solutions = self.es.ask()
         return np.asarray(self._solutions)[None]
 
     def tell(self, X: np.ndarray, f: np.ndarray) -> None:
-        with _quiet(r"cma\."):
-            self.es.tell(self._solutions, f[0])
+        self.es.tell(self._solutions, f[0])
         self.nit = int(self.es.countiter)
 
     def halted(self) -> Stop | None:
-        with _quiet(r"cma\."):
-            stop = dict(self.es.stop())
-        return _why(stop) if stop else None
+        stop = self.es.stop()
+        return _why(dict(stop)) if stop else None
 
     def stopped(self, runs: np.ndarray) -> None:
         self.restore()
