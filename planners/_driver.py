@@ -116,6 +116,7 @@ class Driven:
         self.done, self._all_done = np.zeros(R, dtype=bool), False
         self._frozen: list[_Frozen | None] = [None] * R
         self._own = type(self.run).keeps_best
+        self._halts = type(self.run).halted is not Run.halted  # the run has its own stop
         self._single, self._pending, self._rows = single, None, np.arange(R)
         self._raw: np.ndarray | None = None
         self._initial: np.ndarray | None = None
@@ -175,17 +176,24 @@ class Driven:
                     f"expected {(L * n,)}"
                 )
             f = f.reshape(L, n)
+        j = -1
+        if L == 1 and not self._own:  # one run: its argmin finds a NaN or -inf too
+            j = int(f[0].argmin())
+            if not math.isfinite(f[0, j]):
+                f = np.where(np.isfinite(f), f, np.inf)
+                j = int(f[0].argmin())
         # One cheap reduction detects NaN/inf (a finite overflow only takes the slow path).
-        if not math.isfinite(f.sum()):
+        elif not math.isfinite(f.sum()):
             f = np.where(np.isfinite(f), f, np.inf)
         self._pending = None
         rows = None if L == self._R else np.flatnonzero(~self.done)
         self.run.tell(X, f)
-        self._count(X, f, rows)
-        self._check(rows)
+        self._count(X, f, rows, j)
+        self._check()
 
-    def _count(self, X: np.ndarray, f: np.ndarray, rows: np.ndarray | None) -> None:
-        """Evaluations, history, the first batch and the driver's best so far."""
+    def _count(self, X: np.ndarray, f: np.ndarray, rows: np.ndarray | None, j: int) -> None:
+        """Evaluations, history, the first batch and the driver's best so far (``j``: the
+        argmin of a single run's values)."""
         self.log.add(f, rows)
         self.batch = n = f.shape[1]
         self.nfev += n
@@ -196,9 +204,8 @@ class Driven:
                 self._best_x = np.empty((self._R, X.shape[-1]))
         if self._own:
             return
-        if f.shape[0] == 1:  # one run: scalar bookkeeping (fewer numpy calls)
+        if j >= 0:  # one run: scalar bookkeeping (fewer numpy calls)
             r = 0 if rows is None else int(rows[0])
-            j = int(f[0].argmin())
             if first or f[0, j] < self._best_f[r]:
                 self._best_f[r], self._best_x[r] = f[0, j], X[0, j]
             return
@@ -211,7 +218,7 @@ class Driven:
             self._best_f[live[better]] = fi[better]
             self._best_x[live[better]] = X[k[better], i[better]]
 
-    def _check(self, rows: np.ndarray | None) -> None:
+    def _check(self) -> None:
         """The stopping rules after a step, in their order (see planners._termination)."""
         nit = self.run.nit
         if self._trail is not None:
@@ -224,12 +231,14 @@ class Driven:
             self._call_back(live)
         for c in self._stalls:
             self._stop(c.met(self), c)
-        if not self._all_done:
+        if self._halts and not self._all_done:
             own = self.run.halted()
             if own is not None:
                 self._stop(True, own)
         for c in self._budgets:
-            self._stop(c.met(self), c)
+            met = c.met(self)
+            if met is not False:
+                self._stop(met, c)
 
     def _call_back(self, live: np.ndarray) -> None:
         """The callback for each run that was going; stop those it asks to."""

@@ -30,14 +30,29 @@ ROOT = Path(__file__).resolve().parents[2]
 BEFORE = "f258e04"  # main before issue 30's driver
 
 CASES = [
-    ("PSO", {"particles": 20, "iterations": 2000}, "solve"),
-    ("VPSO", {"particles": 20, "iterations": 2000}, "solve"),
-    ("PSO", {"particles": 20, "iterations": 500}, "solve_many"),
-    ("VPSO", {"particles": 20, "iterations": 500}, "solve_many"),
-    ("RandomSearch", {"particles": 20, "iterations": 3000}, "solve"),
-    ("RandomSearch", {"particles": 20, "iterations": 500}, "solve_many"),
-    ("CMAES", {"iterations": 300}, "solve"),
+    ("sphere", "PSO", {"particles": 20, "iterations": 2000}, "solve"),
+    ("sphere", "VPSO", {"particles": 20, "iterations": 2000}, "solve"),
+    ("sphere", "PSO", {"particles": 20, "iterations": 500}, "solve_many"),
+    ("sphere", "VPSO", {"particles": 20, "iterations": 500}, "solve_many"),
+    ("sphere", "RandomSearch", {"particles": 20, "iterations": 3000}, "solve"),
+    ("sphere", "RandomSearch", {"particles": 20, "iterations": 500}, "solve_many"),
+    ("sphere", "CMAES", {"iterations": 300}, "solve"),
+    ("bbob20", "RandomSearch", {"particles": 20, "iterations": 300}, "solve"),
+    ("path", "RandomSearch", {"particles": 20, "iterations": 300}, "solve"),
+    ("path", "PSO", {"particles": 20, "iterations": 300}, "solve"),
 ]
+
+
+def _problems() -> dict:
+    """Sphere-5 (an evaluation of ~5 us: the driver's own cost shows), BBOB f3 in 20-D, and
+    the single-disk spline path (an evaluation of ~0.3 ms)."""
+    from scenarios import SplinePathProblem, bbob_problem, load_scenario
+
+    return {
+        "sphere": benchmark("sphere", 5, 1),
+        "bbob20": bbob_problem(3, 20, 1),
+        "path": SplinePathProblem(load_scenario("single-disk")),
+    }
 
 
 def _before(commit: str, where: Path):
@@ -78,12 +93,14 @@ def main() -> None:
     ap.add_argument("--before", default=BEFORE)
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
-    f = benchmark("sphere", 5, 1)
+    problems = _problems()
     seeds = list(range(20))
     with tempfile.TemporaryDirectory() as tmp:
         old_pkg = _before(args.before, Path(tmp))
-        print(f"{'solver':<14}{'call':<12}{'before s':>10}{'after s':>10}{'ratio':>8}  same")
-        for name, kw, call in CASES:
+        print(f"{'problem':<8}{'solver':<14}{'call':<12}{'before s':>10}{'after s':>10}", end="")
+        print(f"{'ratio':>8}  same")
+        for pname, name, kw, call in CASES:
+            f = problems[pname]
             old, new = getattr(old_pkg, name)(**kw), getattr(planners, name)(**kw)
             if call == "solve":
                 run_old, run_new = (
@@ -100,7 +117,7 @@ def main() -> None:
                 a.append(_cpu(run_old, 1))
                 b.append(_cpu(run_new, 1))
             ta, tb = min(a), min(b)
-            print(f"{name:<14}{call:<12}{ta:>10.4f}{tb:>10.4f}{tb / ta:>8.3f}  {same}")
+            print(f"{pname:<8}{name:<14}{call:<12}{ta:>10.4f}{tb:>10.4f}{tb / ta:>8.3f}  {same}")
 
 
 if __name__ == "__main__":
