@@ -176,24 +176,36 @@ class Driven:
                     f"expected {(L * n,)}"
                 )
             f = f.reshape(L, n)
-        j = -1
+        j = i = None
         if L == 1 and not self._own:  # one run: its argmin finds a NaN or -inf too
             j = int(f[0].argmin())
             if not math.isfinite(f[0, j]):
                 f = np.where(np.isfinite(f), f, np.inf)
                 j = int(f[0].argmin())
+        elif not self._own:  # each run's argmin: a NaN or -inf is there if anywhere
+            i = np.argmin(f, axis=1)
+            if not math.isfinite(f[np.arange(L), i].sum()):
+                f = np.where(np.isfinite(f), f, np.inf)
+                i = np.argmin(f, axis=1)
         # One cheap reduction detects NaN/inf (a finite overflow only takes the slow path).
         elif not math.isfinite(f.sum()):
             f = np.where(np.isfinite(f), f, np.inf)
         self._pending = None
         rows = None if L == self._R else np.flatnonzero(~self.done)
         self.run.tell(X, f)
-        self._count(X, f, rows, j)
+        self._count(X, f, rows, j, i)
         self._check()
 
-    def _count(self, X: np.ndarray, f: np.ndarray, rows: np.ndarray | None, j: int) -> None:
+    def _count(
+        self,
+        X: np.ndarray,
+        f: np.ndarray,
+        rows: np.ndarray | None,
+        j: int | None,
+        i: np.ndarray | None,
+    ) -> None:
         """Evaluations, history, the first batch and the driver's best so far (``j``: the
-        argmin of a single run's values)."""
+        argmin of a single run's values, ``i`` each run's of a batch)."""
         self.log.add(f, rows)
         self.batch = n = f.shape[1]
         self.nfev += n
@@ -204,12 +216,11 @@ class Driven:
                 self._best_x = np.empty((self._R, X.shape[-1]))
         if self._own:
             return
-        if j >= 0:  # one run: scalar bookkeeping (fewer numpy calls)
+        if j is not None:  # one run: scalar bookkeeping (fewer numpy calls)
             r = 0 if rows is None else int(rows[0])
             if first or f[0, j] < self._best_f[r]:
                 self._best_f[r], self._best_x[r] = f[0, j], X[0, j]
             return
-        i = np.argmin(f, axis=1)
         k = np.arange(f.shape[0])
         fi = f[k, i]
         live = self._rows if rows is None else rows

@@ -265,3 +265,27 @@ def test_random_search_stepped_by_hand_is_solve():
     assert b.message == "target 15 reached" and b.fun <= 15.0 and b.nfev == 6 * b.nit
     many = solver.solve_many(f, [4, 5, 6])
     assert [r.nfev for r in many] == [solver.solve(f, rng=s).nfev for s in (4, 5, 6)]
+
+
+class _Holes:
+    """Sphere with NaN where x0 < 0.3 and -inf where x0 > 0.9: both rank worst."""
+
+    name, dim = "holes", 2
+    lower, upper = np.zeros(2), np.ones(2)
+
+    def evaluate(self, X):
+        f = np.sum(X**2, axis=1)
+        return np.where(X[:, 0] < 0.3, np.nan, np.where(X[:, 0] > 0.9, -np.inf, f))
+
+
+@pytest.mark.parametrize("seeds", [[2], [2, 3, 4]])
+def test_non_finite_values_rank_worst_one_run_or_a_batch(seeds):
+    from planners import RandomSearch
+
+    res = RandomSearch(particles=8, iterations=30).solve_many(_Holes(), seeds)
+    for r, s in zip(res, seeds, strict=True):
+        X = np.random.default_rng(s).random((30, 8, 2)).reshape(-1, 2)
+        f = _Holes().evaluate(X)
+        ok = np.isfinite(f)
+        assert r.fun == f[ok].min() and np.array_equal(r.x, X[ok][np.argmin(f[ok])])
+        assert r.history[-1] == r.fun and not np.isnan(r.history).any()
