@@ -174,12 +174,19 @@ label = "walk"
 
 @pytest.fixture
 def _forget_plugins():
-    """The example is imported by its solver path: forget it (and the path) after."""
-    path, modules = list(sys.path), set(sys.modules)
+    """The example is imported by its solver path: forget it (and the path) after. A
+    module reloaded from elsewhere meanwhile is forgotten too: the Dask scheduler (in this
+    process) reloads ``examples`` from the uploaded zip in its scratch folder."""
+    path = list(sys.path)
+    files = {name: getattr(m, "__file__", None) for name, m in sys.modules.items()}
     yield
     sys.path[:] = path
-    for name in set(sys.modules) - modules:
-        del sys.modules[name]
+    new = [n for n in sys.modules if n not in files]
+    moved = [
+        n for n in files if n in sys.modules and files[n] != sys.modules[n].__dict__.get("__file__")
+    ]
+    for name in new + [n for n in sys.modules for m in moved if n == m or n.startswith(m + ".")]:
+        sys.modules.pop(name, None)
 
 
 def test_the_example_solver_is_twelve_lines_of_code():
