@@ -47,19 +47,30 @@ def _stop(proc, sig, wait: float = GONE_S) -> tuple[int | None, str, float]:
     return proc.returncode, proc.stderr.read().decode(), time.monotonic() - t0
 
 
+#: Where a SIGINT may land before ``console()`` arms its handler: the module-level imports
+#: of the entry modules (docs/security.md, "What these checks do not cover").
+_ENTRY = ("analysis/__init__.py", "analysis/cli/__init__.py", "analysis/cli/_entry.py")
+
+
 def _before_our_code(status, err: str) -> bool:
     """The signal came while the interpreter itself started (its ``site`` import, ``runpy``
-    locating the module), before a line of this repository ran: death by SIGINT, or the
-    interpreter's own report, whose frames are all outside the repository. Nothing of ours
-    can catch a signal there; anything later must give 130 and one line."""
+    locating the module) or while the entry modules were imported, before ``console()``
+    handles SIGINT: death by SIGINT, or a traceback whose frames of this repository are
+    only those module-level imports. Anything later must give 130 and one line."""
     if status == -signal.SIGINT and not err:
         return True
-    frames = [Path(f).resolve() for f in re.findall(r'File "([^"]+)"', err) if f[0] != "<"]
+    frames = re.findall(r'File "([^"]+)", line \d+, in (\S+)', err)
     ours = [ROOT / package for package in ("analysis", "planners", "scenarios")]
+    entry = {(ROOT / e).resolve() for e in _ENTRY}
+    mine = [
+        (Path(f).resolve(), where)
+        for f, where in frames
+        if f[0] != "<" and any(Path(f).resolve().is_relative_to(p) for p in ours)
+    ]
     return (
         status in (1, -signal.SIGINT)
         and "Traceback" in err
-        and not any(f.is_relative_to(p) for f in frames for p in ours)
+        and all(f in entry and where == "<module>" for f, where in mine)
     )
 
 
