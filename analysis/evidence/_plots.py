@@ -132,6 +132,8 @@ def convergence_plot(
             ax.fill_between(xs, lo, hi, color=color_of(colors, solver), alpha=0.25, lw=0)
     ax.set_yscale("log" if log else "linear")
     ax.set_xlabel("function evaluations" if x == "nfev" else "iteration")
+    # 10^5 evaluations and more as "1e5" times a factor: six-digit tick labels overlap
+    ax.ticklabel_format(axis="x", style="sci", scilimits=(-4, 4), useMathText=True)
     ax.set_ylabel(ylabel)
     title = f"{problem}: median and IQR over runs"
     if flat:
