@@ -1,14 +1,15 @@
 """The paper report: claims, their pre-specified measures, verdicts, and the sections.
 
-``build_report`` runs the shipped paper studies through the harness, judges each claim of
+``build_report`` runs the studies its sections read through the harness, judges each claim of
 their study files (``study_claims``) by its registered measure (``MEASURES``), then renders
 the registered sections (``SECTIONS``) in order: each reads its stores and returns Markdown
 and the figures and CSV tables it wrote. It may import the harness and the evidence
 layer; neither imports it.
 
 Where things go: a claim measure is one :func:`register_measure` (``_measures.py`` has the
-built-ins); a section is a class with ``name`` and ``render(inputs) -> Rendered`` added to
-``SECTIONS`` (``_build.py``).
+built-ins); a section is a class with ``name``, ``studies`` and ``render(inputs) ->
+Rendered``, added by one :func:`register_section` with the declarations of its own studies
+(:class:`ReportStudy`; ``_plan.py``; the paper's in ``_paper.py``).
 """
 
 from ._budget_section import (
@@ -18,7 +19,7 @@ from ._budget_section import (
     budget_table,
     budget_values,
 )
-from ._build import QUICK, SECTIONS, ReportOutcome, build_report
+from ._build import ReportOutcome, build_report
 from ._calibration import MATCHED, Calibration, EquivalenceMeasure, calibrate, grid_labels
 from ._claims import CONTRADICTED_ON, VERDICTS, Comparison, Judgement, compare, ecdf_area, judge
 from ._effects import (
@@ -48,6 +49,16 @@ from ._measures import (
 )
 from ._mechanism import PHASES, mechanism_summary, mechanism_trace
 from ._path_sections import FITNESS_TEXT, SOLVER_NOTES, PathsSection
+from ._plan import (
+    SECTIONS,
+    STUDIES,
+    Prior,
+    QuickCut,
+    ReportStudy,
+    planned,
+    register_section,
+    register_study,
+)
 from ._registry import MEASURES, Measure, measure, register_measure
 from ._scenes_section import ScenesSection, scenes_table
 from ._sections import (
@@ -93,9 +104,15 @@ __all__ = [
     "feasible_rate_claim",
     "tracking_claim",
     "build_report",
-    "QUICK",
     "ReportOutcome",
     "SECTIONS",
+    "STUDIES",
+    "ReportStudy",
+    "QuickCut",
+    "Prior",
+    "planned",
+    "register_section",
+    "register_study",
     "save",
     "convergence_figure",
     "ecdf_figure",

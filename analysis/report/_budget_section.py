@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -35,33 +35,17 @@ from matplotlib.figure import Figure
 from planners import InputError
 
 from ..evidence import anytime_figure, default_targets, solver_colors, to_csv, to_markdown
-from ..harness import StudyConfig, load_study
 from ._claims import compare, ecdf_area
 from ._figures import save
 from ._inputs import ReportInputs, StudyRun, words
 from ._sections import Rendered
 
 __all__ = ["BudgetsSection", "budget_labels", "budget_values", "budget_table"]
-__all__ += ["AnytimeSection", "anytime_points", "anytime_study", "budgets_study"]
+__all__ += ["AnytimeSection", "anytime_points"]
 
 _SHOWN = ("budget", "per_dim", "evaluations", "control", "a12", "interval", "better", "worse")
 _SHOWN += ("verdict",)
 _LABEL = re.compile(r"^(?P<solver>.+)-b(?P<budget>[0-9]+)$")
-
-
-def budgets_study(quick: bool = False) -> StudyConfig:
-    """``paper-budgets``; with ``quick`` on one instance per function (the QUICK entry then
-    cuts runs and iterations)."""
-    cfg = load_study("paper-budgets")
-    if not quick:
-        return cfg
-    seen, keep = set(), []
-    for p in cfg.problems:
-        function = p.identity().get("function")
-        if function not in seen:
-            seen.add(function)
-            keep.append(p)
-    return replace(cfg, problems=tuple(keep))
 
 
 def budget_labels(labels: Sequence[str]) -> dict[str, tuple[str, int]]:
@@ -164,6 +148,11 @@ class BudgetsSection:
     horizon_study: str = "paper-functions"
     name: str = "budgets"
 
+    @property
+    def studies(self) -> tuple[str, ...]:
+        """The studies this section reads."""
+        return (self.study, self.horizon_study)
+
     def render(self, inputs: ReportInputs) -> Rendered:
         run = inputs.study(self.study)
         if run is None:
@@ -235,13 +224,6 @@ class BudgetsSection:
 _BUDGETED = re.compile(r"^(?P<planner>.+?)-(?:it|cpu)(?P<budget>[0-9.]+)$")
 
 
-def anytime_study(quick: bool = False) -> StudyConfig:
-    """``paper-anytime``; with ``quick`` on its first scene only (the QUICK entry then cuts
-    runs and budgets)."""
-    cfg = load_study("paper-anytime")
-    return replace(cfg, problems=cfg.problems[:1]) if quick else cfg
-
-
 def anytime_points(runs: pd.DataFrame) -> pd.DataFrame:
     """One row per scene, planner and budget: ``scene, planner, label, budget, runs,
     feasible, cpu_s, nfev, gap_pct, gap_q1, gap_q3``: medians over the runs of the CPU
@@ -284,6 +266,11 @@ class AnytimeSection:
     pipeline: str = ""  # the planner BIT* is set against (the report: vpso+ipopt)
     sampler: str = "bitstar"
     name: str = "anytime"
+
+    @property
+    def studies(self) -> tuple[str, ...]:
+        """The studies this section reads."""
+        return (self.study, self.paths)
 
     def render(self, inputs: ReportInputs) -> Rendered:
         run = inputs.study(self.study)

@@ -76,6 +76,11 @@ class StabilitySection:
     seeds: tuple[int, ...] = (0, 1, 2)
     name: str = "stability"
 
+    @property
+    def studies(self) -> tuple[str, ...]:
+        """The studies this section reads."""
+        return (self.study, self.tuning)
+
     def render(self, inputs: ReportInputs) -> Rendered:
         found = _claim(inputs, self.study)
         if found is None:
@@ -174,6 +179,11 @@ class FunctionsSection:
     matched: str = MATCHED
     figure_instance: int = 1
     name: str = "functions"
+
+    @property
+    def studies(self) -> tuple[str, ...]:
+        """The studies this section reads."""
+        return (self.study, self.tuning)
 
     def render(self, inputs: ReportInputs) -> Rendered:
         found = _claim(inputs, self.study)

@@ -64,6 +64,11 @@ class PathsSection:
     notes: Mapping[str, str] = field(default_factory=lambda: dict(SOLVER_NOTES))
     name: str = "paths"
 
+    @property
+    def studies(self) -> tuple[str, ...]:
+        """The studies this section reads."""
+        return (self.study, self.tracking)
+
     def render(self, inputs: ReportInputs) -> Rendered:
         run = inputs.study(self.study)
         if run is None:

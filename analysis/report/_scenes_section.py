@@ -6,12 +6,12 @@ feasible share against the threshold its study file fixes); this section shows, 
 the feasible runs ``k / n``, that interval, and the median and worst gap to the exact optimum
 L* over its feasible runs, and writes the same per scene (``scenes_by_scene.csv``). What the
 text quotes (scenes, runs, iterations, the hybrid's share) it reads from the study file and
-the store. :func:`quick_scenes` is the study as ``--quick`` runs it: its first two scenes.
+the store. ``--quick`` runs its first :data:`QUICK_SCENES` scenes (``_paper.py``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import pandas as pd
 
@@ -21,16 +21,10 @@ from ._inputs import ReportInputs, StudyRun, plural
 from ._measures import wilson
 from ._sections import Rendered
 
-__all__ = ["ScenesSection", "longest_planner_wins", "scenes_table", "quick_scenes", "QUICK_SCENES"]
+__all__ = ["ScenesSection", "longest_planner_wins", "scenes_table", "QUICK_SCENES"]
 
 #: Scenes of the ``paper-scenes`` study that ``--quick`` keeps (the first ones in the file).
 QUICK_SCENES = 2
-
-
-def quick_scenes(cfg: StudyConfig, quick: bool) -> StudyConfig:
-    """The study as the report runs it: all scenes, or with ``quick`` the first
-    :data:`QUICK_SCENES` (its store is the quick one, apart from the full store)."""
-    return replace(cfg, problems=cfg.problems[:QUICK_SCENES]) if quick else cfg
 
 
 def _runs(runs: pd.DataFrame) -> pd.DataFrame:
@@ -116,6 +110,11 @@ class ScenesSection:
 
     study: str = "paper-scenes"
     name: str = "scenes"
+
+    @property
+    def studies(self) -> tuple[str, ...]:
+        """The studies this section reads."""
+        return (self.study,)
 
     def render(self, inputs: ReportInputs) -> Rendered:
         run = inputs.study(self.study)

@@ -1,10 +1,11 @@
 """Report sections: each reads its studies' stores and returns Markdown and the files it
-wrote. The report is the registered sections rendered in order (:data:`SECTIONS`).
+wrote. The report is the registered sections rendered in order (``_plan.SECTIONS``).
 
-A section is any object with a ``name`` and ``render(inputs) -> Rendered``
-(:class:`Section`); it writes its figures and CSV tables into ``inputs.out``. Whatever a
-section quotes (labels, particles, iterations, runs) it reads from the study file
-(``inputs.study(name).config``) or the store (``.data``), never from its own text.
+A section is any object with a ``name``, the ``studies`` it reads and
+``render(inputs) -> Rendered`` (:class:`Section`); it writes its figures and CSV tables
+into ``inputs.out``. Whatever a section quotes (labels, particles, iterations, runs) it
+reads from the study file (``inputs.study(name).config``) or the store (``.data``), never
+from its own text.
 """
 
 from __future__ import annotations
@@ -43,9 +44,13 @@ class Rendered:
 
 @runtime_checkable
 class Section(Protocol):
-    """One part of the report: reads ``inputs`` (stores through the harness readers)."""
+    """One part of the report: reads ``inputs`` (stores through the harness readers),
+    among them the studies it names in ``studies`` (the report runs those)."""
 
     name: str
+
+    @property
+    def studies(self) -> tuple[str, ...]: ...
 
     def render(self, inputs: ReportInputs) -> Rendered: ...
 
@@ -113,6 +118,11 @@ class HeaderSection:
     model: str = "docs/model.md"
     name: str = "header"
 
+    @property
+    def studies(self) -> tuple[str, ...]:
+        """The studies this section reads."""
+        return ()
+
     def render(self, inputs: ReportInputs) -> Rendered:
         quick = "**Quick report** (few runs and iterations: a smoke test, not evidence). "
         made = (
@@ -131,6 +141,11 @@ class ClaimsSection:
     """Every claim of every study with its measure, effect, robustness and verdict."""
 
     name: str = "claims"
+
+    @property
+    def studies(self) -> tuple[str, ...]:
+        """The studies this section reads."""
+        return ()
 
     def render(self, inputs: ReportInputs) -> Rendered:
         paired = _paired(inputs)
@@ -198,6 +213,11 @@ class ReproducibilitySection:
         "swarmpath", "numpy", "scipy", "pandas", "matplotlib", "casadi", "ompl", "ioh",
     )  # fmt: skip
     name: str = "reproducibility"
+
+    @property
+    def studies(self) -> tuple[str, ...]:
+        """The studies this section reads."""
+        return ()
 
     def render(self, inputs: ReportInputs) -> Rendered:
         lines = ["## Reproducibility", "", f"- command: `{inputs.command}`"]

@@ -252,6 +252,11 @@ class SuiteSection:
     study: str = "paper-bbob"
     name: str = "bbob"
 
+    @property
+    def studies(self) -> tuple[str, ...]:
+        """The studies this section reads."""
+        return (self.study,)
+
     def render(self, inputs: ReportInputs) -> Rendered:
         run = inputs.study(self.study)
         if run is None:
@@ -272,6 +277,11 @@ class BaselinesSection:
 
     study: str = "baselines-10d"
     name: str = "baselines"
+
+    @property
+    def studies(self) -> tuple[str, ...]:
+        """The studies this section reads."""
+        return (self.study,)
 
     def render(self, inputs: ReportInputs) -> Rendered:
         run = inputs.study(self.study)

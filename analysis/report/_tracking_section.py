@@ -106,6 +106,11 @@ class TrackingSection:
     study: str = "paper-tracking"
     name: str = "tracking"
 
+    @property
+    def studies(self) -> tuple[str, ...]:
+        """The studies this section reads."""
+        return (self.study,)
+
     def render(self, inputs: ReportInputs) -> Rendered:
         run = inputs.study(self.study)
         if run is None:

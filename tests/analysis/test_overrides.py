@@ -25,7 +25,7 @@ def test_functions_take_quick_iterations_from_their_default() -> None:
 
 
 def test_the_reports_matched_control_replaces_vmatch_keeping_its_budget() -> None:
-    from analysis.report._build import with_matched
+    from analysis.report._paper import with_matched
 
     cfg = with_matched(load_study("paper-budgets"), 0.15)
     params = {s.label: dict(s.params) for s in cfg.solvers}

@@ -8,6 +8,7 @@ import pytest
 
 from analysis.harness import load_study
 from analysis.report import (
+    STUDIES,
     ReportInputs,
     ScenesSection,
     StudyData,
@@ -20,7 +21,6 @@ from analysis.report._scenes_section import (
     QUICK_SCENES,
     _by_scene,
     longest_planner_wins,
-    quick_scenes,
 )
 
 LABELS = ["pso", "vpso", "vpso-routes", "vpso+ipopt", "graph+ipopt", "bitstar-0.1s", "bitstar-1s"]
@@ -40,7 +40,7 @@ def test_the_study_file(config):
     claims = study_claims(config)
     assert [c.treatment for c in claims] == LABELS
     assert {(c.measure, c.threshold, c.family) for c in claims} == {("feasible-rate", 0.9, ())}
-    quick = quick_scenes(config, True)
+    quick = STUDIES["paper-scenes"].quick.problems(config)  # as --quick cuts it
     assert quick.problem_names == config.problem_names[:QUICK_SCENES]
 
 

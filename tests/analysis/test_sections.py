@@ -85,6 +85,7 @@ def test_prose_follows_the_study_file(tmp_path):
 def test_render_sections_in_order_with_their_files(tmp_path):
     class Note:
         name = "note"
+        studies = ()  # reads no study
 
         def __init__(self, text):
             self.text = text
@@ -125,7 +126,7 @@ def test_no_study_setting_typed_in_the_sections_prose():
         }
         for n in ast.walk(tree):
             if isinstance(n, ast.Constant) and isinstance(n.value, str):
-                if id(n) in docs | keys | defaults or path.name in ("_build.py", "_spec.py"):
+                if id(n) in docs | keys | defaults or path.name in ("_paper.py", "_spec.py"):
                     continue
                 assert not setting.search(n.value), (path.name, n.lineno, n.value)
 
