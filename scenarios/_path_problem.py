@@ -253,9 +253,8 @@ class SplinePathProblem:
         to it; None: unbounded).
         """
         settings = settings or IpoptSettings()
-        if getattr(settings, "method", None) != "ipopt":
-            method = getattr(settings, "method", type(settings).__name__)
-            raise InputError(f"{self.name}: no polish method {method!r} (only 'ipopt')")
+        if not isinstance(settings, IpoptSettings):  # every polish's settings name its method
+            raise InputError(f"{self.name}: no polish method {settings.method!r} (only 'ipopt')")
         pol = polish_path(self, x0, settings)
         again = retry_due(pol, settings, self.n_splines, budget)
         if again is None:

@@ -12,18 +12,25 @@ from ._options import nonneg_int, output_path, positive_int, seed_int
 from ._output import write_json
 from ._solver_options import add_solver_options, check_solver, solver_params
 
-__all__ = ["add_commands", "function_problem"]
+__all__ = ["add_commands", "function_problem", "function_options"]
 
 #: Whose parameter defaults the help of optimize shows.
 SHOWN_SOLVERS = ("pso", "vpso")
 
 
 def function_problem(name: str, dim: int, instance: int | None = None) -> Any:
-    """The problem ``--function NAME --dim D --instance K`` names.
+    """The problem ``--function NAME --dim D --instance K`` names (see
+    :func:`function_options`)."""
+    kind, options = function_options(name, dim, instance)
+    return kind.build(options)
+
+
+def function_options(name: str, dim: int, instance: int | None = None) -> tuple[Any, dict]:
+    """The problem kind ``--function NAME --dim D --instance K`` names and its options.
 
     ``NAME`` is a benchmark function (the problem kind ``function``), or ``KIND:REST`` for
     another registered problem kind, e.g. ``bbob:f3``: the kind parses
-    ``{kind.key: REST, "dim": D, "instance": K}`` and builds the problem (without
+    ``{kind.key: REST, "dim": D, "instance": K}`` into the options it builds from (without
     ``instance`` when it is None: each kind has its own default).
 
     Raises
@@ -39,16 +46,19 @@ def function_problem(name: str, dim: int, instance: int | None = None) -> Any:
     entry = {kind.key or kind.name: rest if sep else name, "dim": dim}
     if instance is not None:
         entry["instance"] = instance
-    return kind.build(kind.parse(entry, "--function", Path(".")))
+    return kind, kind.parse(entry, "--function", Path("."))
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
+    from ..harness import known_optimum
+
     check_solver(args.solver)
-    problem = function_problem(args.function, args.dim, args.instance)
+    kind, options = function_options(args.function, args.dim, args.instance)
+    problem = kind.build(options)
     params = solver_params(args)
     solver = make_solver(args.solver, **params)
     result = solve_checked(solver, problem, rng=args.seed, where=f"solver {args.solver!r}")
-    f_opt = getattr(problem, "f_opt", None)
+    f_opt = known_optimum(problem)
     gap = f" (f - f* = {result.fun - f_opt:.6g})" if f_opt else ""
     print(
         f"{result.solver} on {result.problem}: best f = {result.fun:.6g}{gap} "
@@ -58,7 +68,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     if args.json is not None:
         payload = result.to_dict()
         payload["params"] = params_of(solver, params)
-        payload["instance"] = getattr(problem, "instance", args.instance)
+        payload["instance"] = options.get("instance", args.instance)  # the kind's default
         write_json(args.json, payload)
         print(f"wrote {args.json}")
     return 0

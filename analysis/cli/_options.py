@@ -17,6 +17,7 @@ import os
 import re
 import textwrap
 import tomllib
+import weakref
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
@@ -55,8 +56,10 @@ SEED_MAX = 2**128 - 1
 #: processes at once: ``--workers 10**6`` would exhaust the machine).
 MAX_WORKERS = _LIBRARY_MAX_WORKERS
 
-# What a default_text callable is stored under on an argparse action (see set_default_text).
-_DEFAULT_TEXT = "swarmpath_default_text"
+#: Action -> the callable that says its default in help (see set_default_text).
+_DEFAULT_TEXTS: weakref.WeakKeyDictionary[argparse.Action, Callable[[], str]] = (
+    weakref.WeakKeyDictionary()
+)
 
 
 def one_line(text: object) -> str:
@@ -123,7 +126,7 @@ def _help_note(action: argparse.Action) -> str | None:
     """``required``, ``default: X`` or None (flags, and options without a default)."""
     if action.required and action.option_strings:
         return "required"
-    lazy = getattr(action, _DEFAULT_TEXT, None)
+    lazy = _DEFAULT_TEXTS.get(action)
     if lazy is not None:
         return f"default: {lazy()}"
     if action.nargs == 0 or action.default is None or action.default == argparse.SUPPRESS:
@@ -136,7 +139,7 @@ def _help_note(action: argparse.Action) -> str | None:
 def set_default_text(action: argparse.Action, text: Callable[[], str]) -> argparse.Action:
     """Show ``text()`` as the default of ``action`` in help (called only when help is
     shown, so the library is asked only then). Returns ``action``."""
-    setattr(action, _DEFAULT_TEXT, text)
+    _DEFAULT_TEXTS[action] = text
     return action
 
 

@@ -103,7 +103,7 @@ def _track_default(option: _TrackOption) -> str:
 
 def _tracking_params(args: argparse.Namespace) -> Any:
     """The TrackingParams of the options given (None: the defaults)."""
-    chosen = {o.field: (o.flag, getattr(args, o.dest)) for o in _TRACK_OPTIONS if o.field}
+    chosen = {o.field: (o.flag, vars(args)[o.dest]) for o in _TRACK_OPTIONS if o.field}
     chosen = {k: v for k, v in chosen.items() if v[1] is not None}
     if not chosen:
         return None
@@ -257,7 +257,7 @@ def _cmd_track(args: argparse.Namespace) -> int:
     if args.speed is not None and args.speed > MAX_SPEED:
         raise InputError(f"--speed: at most {MAX_SPEED:g}, got {args.speed:g}")
     tracking = _tracking_params(args)
-    given = {o.dest: getattr(args, o.dest) for o in _TRACK_OPTIONS if o.field is None}
+    given = {o.dest: vars(args)[o.dest] for o in _TRACK_OPTIONS if o.field is None}
     given = {k: v for k, v in given.items() if v is not None}
     check_track(**given, params=tracking)  # a step the controller cannot integrate
     problem, path, path_type = _path_to_fly(args)

@@ -162,11 +162,12 @@ def solver_params(args: argparse.Namespace) -> dict[str, Any]:
     """
     params: dict[str, Any] = {}
     given: dict[str, str] = {}
+    options = vars(args)  # a command without the solver options has none of them
     for opt in SOLVER_OPTIONS:
-        value = getattr(args, opt.param, None)
+        value = options.get(opt.param)
         if value is not None:
             params[opt.param], given[opt.param] = value, opt.flag
-    for key, value in getattr(args, "extra_params", None) or ():
+    for key, value in options.get("extra_params") or ():
         if key in given:
             raise InputError(f"--set {key}: given twice (also as {given[key]})")
         params[key], given[key] = value, f"--set {key}"

@@ -10,6 +10,7 @@ from typing import Any
 
 from planners import (
     InputError,
+    Polished,
     broken_solvers,
     capabilities,
     make_solver,
@@ -83,7 +84,7 @@ def _parameter_docs(name: str) -> dict[str, str]:
         solver = make_solver(name)
     except (InputError, TypeError, ValueError):
         return {}
-    parts = [solver.base, solver.settings] if hasattr(solver, "settings") else [solver]
+    parts = [solver.base, solver.settings] if isinstance(solver, Polished) else [solver]
     docs: dict[str, str] = {}
     for part in parts:
         for cls in reversed(type(part).__mro__):  # a subclass's entry wins

@@ -40,6 +40,7 @@ from ._drawing import (
 from ._export import CSV_COLUMNS, IOH_VERSION, export_csv, export_ioh
 from ._output_paths import MAX_SLUG, inside, slug, unique_slugs
 from ._pathplots import (
+    PlannedRun,
     animate_tracking,
     anytime_figure,
     map_figsize,
@@ -109,6 +110,7 @@ __all__ = [
     "summary_figures",
     "scene_axes",
     "plan_plot",
+    "PlannedRun",
     "plan_title",
     "tracking_plot",
     "animate_tracking",

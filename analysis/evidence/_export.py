@@ -88,6 +88,8 @@ IOH_VERSION = "0.4.2"
 RUN_KEYS = ["problem", "solver", "run"]
 _RUN_COLUMNS = ("problem", "solver", "run", "fun", "f_opt", "status")
 _META_COLUMNS = ("function_id", "function_name", "dim", "instance")
+#: Columns a run may have; absent, the export writes its default (see export_ioh).
+_OPTIONAL_COLUMNS = ("nfev", "x", "extra")
 _HISTORY_COLUMNS = ("problem", "solver", "run", "nfev", "best")
 _CSV_RUN = ("dim", "suite", "function_id", "function_name", "instance", "f_opt", "budget")
 
@@ -181,7 +183,7 @@ def _block(evals: np.ndarray, y: np.ndarray, end: int, last: float | None = None
 
 def _last(row: Any) -> float | None:
     """The value of the run's last evaluation, when the store has it (``extra``)."""
-    extra = getattr(row, "extra", None)
+    extra = row.extra
     if isinstance(extra, str):
         try:
             extra = json.loads(extra)
@@ -254,7 +256,7 @@ def _run_block(row: Any, g: pd.DataFrame) -> tuple[str, dict[str, Any]]:
     """One run's ``.dat`` block and its entry in the JSON file's ``runs``."""
     evals = g["nfev"].to_numpy()
     y = g["raw_y"].to_numpy(dtype=float)
-    n_evals = pd.to_numeric(getattr(row, "nfev", evals[-1]), errors="coerce")
+    n_evals = pd.to_numeric(row.nfev, errors="coerce")  # None: not given
     n_evals = int(evals[-1]) if pd.isna(n_evals) else max(int(n_evals), evals[-1])
     last = _last(row)
     block = _block(evals, y, n_evals, None if last is None else last - float(row.ioh_shift))
@@ -266,7 +268,7 @@ def _run_block(row: Any, g: pd.DataFrame) -> tuple[str, dict[str, Any]]:
         "best": {
             "evals": int(evals[hit[0]] if hit.size else evals[-1]),
             "y": json_scalar(best_y),
-            "x": _position(getattr(row, "x", None)),
+            "x": _position(row.x),
         },
     }
     return block, meta
@@ -334,6 +336,7 @@ def export_ioh(
         names or in two suites for one solver, or bad evaluation counts.
     """
     ok = _ok_runs(runs, _RUN_COLUMNS + _META_COLUMNS)
+    ok = ok.assign(**{c: None for c in _OPTIONAL_COLUMNS if c not in ok.columns})
     if skipped is not None:
         _require(history, _HISTORY_COLUMNS, "history")
         unfit = _unfit_cells(ok, history)

@@ -7,6 +7,7 @@ no global state and no display) and returns the ``Axes``.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -17,12 +18,12 @@ from matplotlib.legend_handler import HandlerTuple
 from matplotlib.patches import Circle
 from matplotlib.ticker import NullFormatter
 
-from planners import InputError
+from planners import FinerPoints, InputError
 
 from ._drawing import color_of, outside_legend
 
 __all__ = ["scene_axes", "plan_plot", "plan_title", "tracking_plot", "animate_tracking"]
-__all__ += ["map_figsize", "anytime_figure"]
+__all__ += ["map_figsize", "anytime_figure", "PlannedRun"]
 
 #: Margin around the map bounds, as a share of the map's longer side.
 MARGIN = 0.02
@@ -99,6 +100,20 @@ def scene_axes(scenario: Any, ax: Axes | None = None, *, optimum: Any = None) ->
     return ax
 
 
+@dataclass(frozen=True)
+class PlannedRun:
+    """A path run as :func:`plan_plot` draws it when read back from a store: the fields of
+    a :class:`planners.OptimizeResult` it reads (``solution``: a sampling planner's
+    polyline; ``extra``: what a polish recorded)."""
+
+    x: Any
+    solver: str
+    nit: int = 0
+    initial_swarm: Any = None
+    solution: Any = None
+    extra: Mapping[str, Any] | None = None
+
+
 def plan_plot(
     problem: Any,
     result: Any,
@@ -118,10 +133,9 @@ def plan_plot(
     Parameters
     ----------
     problem : scenarios.SplinePathProblem
-    result : planners.OptimizeResult
-        Its ``initial_swarm`` gives the thin paths when present. Any object with ``x``,
-        ``initial_swarm``, ``nit`` and ``solver`` will do (a stored run); ``extra`` and
-        ``solution`` are read when present.
+    result : planners.OptimizeResult or PlannedRun
+        Its ``initial_swarm`` gives the thin paths when present (a stored run: a
+        :class:`PlannedRun`).
     """
     from scenarios import polyline_metrics, result_polyline, scenario_optimum
 
@@ -140,11 +154,11 @@ def plan_plot(
     polyline = result_polyline(result)
     if polyline is None:
         x = np.asarray(result.x, dtype=float)
-        path = problem.for_path(x) if hasattr(problem, "for_path") else problem  # refined
+        path = problem.problem_of(x) if isinstance(problem, FinerPoints) else problem  # refined
         m = path.metrics(x)
         K, _ = path.decode(x)
         best, marks = path.sample(x), K[1:-1]
-        start = getattr(result, "solution", None)  # the polyline a polish started from
+        start = result.solution  # the polyline a polish started from
         if start is not None:
             start = np.asarray(start, dtype=float).reshape(-1, 2)
             ax.plot(*start.T, "--", color=SWARM, lw=1.0, label="polish start (polyline)")
@@ -168,7 +182,7 @@ def plan_title(result: Any) -> str:
     0.21 s"``; a rejected polish says so."""
     from scenarios import PLANNER_LABELS
 
-    e = getattr(result, "extra", None) or {}  # a stored run may carry no extra
+    e = result.extra or {}  # a stored run may carry no extra
     accepted = e.get("polish_accepted")
     base = result.solver.rpartition("+")[0] if accepted is not None else result.solver
     after = f" after {result.nit} iterations" if result.nit else ""

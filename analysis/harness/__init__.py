@@ -68,7 +68,16 @@ from ._stages import TRAJECTORY_SAMPLES, flight_row, run_tracking_stage, spawn_s
 from ._store import RUN_COLUMNS, SCHEMA, Store
 from ._store_errors import check_integrity, damaged, reading, store_errors
 from ._store_values import MAX_COUNT
-from ._study import StudyOutcome, Task, execute_task, plan_tasks, run_seed, run_study
+from ._study import (
+    KnownOptimum,
+    StudyOutcome,
+    Task,
+    execute_task,
+    known_optimum,
+    plan_tasks,
+    run_seed,
+    run_study,
+)
 from ._studyfile import (
     MAX_RUNS,
     Cell,
@@ -97,6 +106,8 @@ __all__ = [
     "plan_tasks",
     "execute_task",
     "run_study",
+    "KnownOptimum",
+    "known_optimum",
     "StudyOutcome",
     "WorkerLost",
     "Executor",

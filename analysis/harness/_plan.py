@@ -10,7 +10,14 @@ from typing import Any
 
 import numpy as np
 
-from planners import InputError, OptimizeResult, make_solver, params_of, solve_checked
+from planners import (
+    FinerPoints,
+    InputError,
+    OptimizeResult,
+    make_solver,
+    params_of,
+    solve_checked,
+)
 from planners.validation import json_scalar
 
 from ._planfile import scenario_digest
@@ -260,7 +267,7 @@ def _flight(
     if (x is None) == (waypoints is None):
         raise InputError("track: give exactly one of x (a spline) and waypoints (a polyline)")
     if waypoints is None:  # on the problem of x (a refined polish's has more splines)
-        path = problem.for_path(x) if hasattr(problem, "for_path") else problem
+        path = problem.problem_of(x) if isinstance(problem, FinerPoints) else problem
         points = path.sample(np.asarray(x, dtype=float), 400)
     else:
         points = np.asarray(waypoints, dtype=float)

@@ -29,7 +29,7 @@ from collections.abc import Callable
 from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -43,9 +43,24 @@ from ._store import Store
 from ._studyfile import MAX_RUNS, ProblemSpec, SolverSpec, StudyConfig
 
 __all__ = ["run_seed", "Task", "plan_tasks", "execute_task", "run_study", "StudyOutcome"]
-__all__ += ["WorkerLost", "code_fingerprint"]
+__all__ += ["WorkerLost", "code_fingerprint", "KnownOptimum", "known_optimum"]
 
 log = logging.getLogger(__name__)
+
+
+@runtime_checkable
+class KnownOptimum(Protocol):
+    """A problem that declares its optimal value ``f_opt`` (None: not known), as the
+    benchmark functions, BBOB and the path problems do; the ``Problem`` protocol leaves it
+    optional."""
+
+    f_opt: float | None
+
+
+def known_optimum(problem: Any) -> float | None:
+    """The optimal value ``problem`` declares (:class:`KnownOptimum`), or None."""
+    f_opt = problem.f_opt if isinstance(problem, KnownOptimum) else None
+    return None if f_opt is None else float(f_opt)
 
 
 def run_seed(master: int, problem: str, run: int) -> int:
@@ -222,7 +237,7 @@ def _record(task: Task, r: int, s: int, res: Any, problem: Any, kind: Any, code:
         extra.pop("last_fun", None)  # the value of evaluation `budget` is not known
         message += f"; over the budget of {task.budget}: fun is the best within it"
     hist, axis = _improvements(hist, axis)
-    f_opt = getattr(problem, "f_opt", None)
+    f_opt = known_optimum(problem)
     initial = res.initial_swarm if r == 0 and res.initial_swarm is not None else None
     return {
         "problem": task.problem_name,
@@ -231,7 +246,7 @@ def _record(task: Task, r: int, s: int, res: Any, problem: Any, kind: Any, code:
         "seed": s,
         "status": "ok",
         "fun": fun,
-        "f_opt": None if f_opt is None else float(f_opt),
+        "f_opt": f_opt,
         "nfev": nfev,
         "nit": row["nit"],
         "budget": task.budget,

@@ -360,8 +360,11 @@ def parse_study(data: dict[str, Any], where: str, base: Path) -> StudyConfig:
 
 
 def _flyable(problem: Any) -> bool:
-    """A problem the tracking stage can fly along (as ``_stages`` tells it)."""
-    return hasattr(problem, "sample") and hasattr(problem, "scenario")
+    """A problem the tracking stage can fly along (as ``_stages`` tells it: it declares
+    :class:`scenarios.PathProblem`)."""
+    from scenarios import PathProblem
+
+    return isinstance(problem, PathProblem)
 
 
 def _studies() -> Any:

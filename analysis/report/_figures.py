@@ -13,6 +13,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..evidence import (
+    PlannedRun,
     aggregated_ecdf,
     convergence_plot,
     default_targets,
@@ -67,12 +68,10 @@ def ecdf_figure(
     return save(fig, out / "ecdf.png")
 
 
-def _stored(runs: pd.DataFrame, problem: str, solver: str) -> Any:
+def _stored(runs: pd.DataFrame, problem: str, solver: str) -> PlannedRun:
     sel = runs[(runs["problem"] == problem) & (runs["solver"] == solver) & (runs["run"] == 0)]
     row = sel.iloc[0]
-    return SimpleNamespace(
-        x=row["x"], initial_swarm=row["initial"], nit=int(row["nit"]), solver=solver
-    )
+    return PlannedRun(x=row["x"], solver=solver, nit=int(row["nit"]), initial_swarm=row["initial"])
 
 
 def figure3(

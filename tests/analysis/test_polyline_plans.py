@@ -211,10 +211,10 @@ def test_plan_plot_draws_the_polyline(bitstar_plan):
 
 def test_plan_plot_takes_a_stored_run():
     # the report draws runs read back from a store: x, initial swarm, nit and solver only
-    from types import SimpleNamespace
+    from analysis.evidence import PlannedRun
 
     problem = SplinePathProblem(load_scenario("single-disk"))
-    run = SimpleNamespace(x=problem.straight_line(), initial_swarm=None, nit=7, solver="vpso")
+    run = PlannedRun(x=problem.straight_line(), solver="vpso", nit=7)
     ax = plan_plot(problem, run)
     assert ax.get_title() == "single-disk, vpso: best path after 7 iterations"
 

@@ -19,6 +19,7 @@ from analysis.report import (
     SECTIONS,
     STUDIES,
     Calibration,
+    Prior,
     QuickCut,
     Rendered,
     ReportStudy,
@@ -225,3 +226,9 @@ def test_the_paper_report_runs_what_it_ran_before(monkeypatch, tmp_path, quick):
     control's Vmax included) as the hard-coded build ran them, quick and full."""
     expected = [c for c in BEFORE[quick] if c[0] != "paper-bbob" or STUDIES[c[0]].runs(quick)]
     assert _fake_build(monkeypatch, tmp_path, quick) == expected
+
+
+def test_a_study_prepared_from_a_calibration_needs_one():
+    assert Prior().calibration() is None
+    with pytest.raises(InputError, match="^report: paper-tuning has no calibration claim"):
+        Prior().calibration("paper-tuning")
