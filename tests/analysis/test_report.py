@@ -34,7 +34,7 @@ def _rows(db):
         return con.execute("SELECT id, problem, solver, run, fun FROM runs").fetchall()
 
 
-def test_quick_report_then_resume(tmp_path, capsys, monkeypatch):
+def test_quick_report(tmp_path, capsys):
     out = tmp_path / "rep"
     assert main(["report", "--quick", "--out", str(out), "--quiet", "--workers", "1"]) == 0
     printed = capsys.readouterr().out
@@ -54,15 +54,35 @@ def test_quick_report_then_resume(tmp_path, capsys, monkeypatch):
     for row in rows:
         assert re.search(rf"\*\*({VERDICT})\*\*", row), row
     assert "numpy" in text and "master seed 2026" in text and "docs/model.md" in text
+    records = {db.name: read_claims(db) for db in out.glob("*.db")}
+    assert len(records) == 8 and text.count("claims fixed at ") == len(records)
 
+
+@pytest.fixture
+def scenes_report(monkeypatch):
+    """The report as its scenes section alone (the registry the command reads): it runs
+    paper-scenes only."""
+    import analysis.report._plan as plan
+
+    keep = {"header", "claims", "scenes", "reproducibility"}
+    monkeypatch.setattr(plan, "SECTIONS", [s for s in plan.SECTIONS if s.name in keep])
+
+
+def test_quick_report_resumes_and_refuses_amended_claims(tmp_path, capsys, monkeypatch,
+                                                         scenes_report):  # fmt: skip
+    out = tmp_path / "rep"
+    assert main(["report", "--quick", "--out", str(out), "--quiet", "--workers", "1"]) == 0
+    text = (out / "README.md").read_text()
+    assert [db.name for db in out.glob("*.db")] == ["paper-scenes-quick.db"]
     before = {db.name: _rows(db) for db in out.glob("*.db")}
     again = build_report(out, quick=True, executor=Serial(), progress=False)
+    assert [name for name, _, _ in again.studies] == ["paper-scenes"]
     assert all(ran == 0 and skipped > 0 for _, ran, skipped in again.studies)
     # The sections say what they wrote: every figure linked and every table is among it.
     written = {f.name for f in again.files}
     assert all(f.exists() and f.parent == out for f in again.files)
     assert set(re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)) <= written
-    assert {"paths_summary.csv", "tracking.csv", "claim_faster.csv"} <= written
+    assert {"scenes_summary.csv", "scenes_by_scene.csv"} <= written
     assert {db.name: _rows(db) for db in out.glob("*.db")} == before
     _claims_amended_after_results(out, text, capsys, monkeypatch)
 
@@ -71,12 +91,12 @@ def _claims_amended_after_results(out, text, capsys, monkeypatch):
     """The record shown; a claim changed after results: refused, then judged on request."""
     records = {db.name: read_claims(db) for db in out.glob("*.db")}
     assert text.count("claims fixed at ") == len(records)
-    rec = records["paper-paths-quick.db"]["paper-paths"]
+    rec = records["paper-scenes-quick.db"]["paper-scenes"]
     assert f"claims fixed at {rec.recorded_at} (digest {rec.digest[:8]}), first run at" in text
 
     def amended(name):
         cfg = load_study(name)
-        if name != "paper-paths":
+        if name != "paper-scenes":
             return cfg
         claims = json.loads(cfg.claims)
         claims[0]["text"] += " (reworded)"
@@ -87,12 +107,12 @@ def _claims_amended_after_results(out, text, capsys, monkeypatch):
     capsys.readouterr()
     assert main(argv) == 2
     err = capsys.readouterr().err
-    assert len(err.splitlines()) == 1 and "claims of study paper-paths changed after" in err
+    assert len(err.splitlines()) == 1 and "claims of study paper-scenes changed after" in err
     assert "--amend-claims" in err
-    assert read_claims(out / "paper-paths-quick.db") == records["paper-paths-quick.db"]  # untouched
+    assert read_claims(out / "paper-scenes-quick.db") == records["paper-scenes-quick.db"]
     assert main([*argv, "--amend-claims"]) == 0
     printed = capsys.readouterr().out
-    now = read_claims(out / "paper-paths-quick.db")["paper-paths"]
+    now = read_claims(out / "paper-scenes-quick.db")["paper-scenes"]
     assert now.digest == rec.digest and len(now.amendments) == 1
     note = f"(claims amended at {now.amendments[0][1]} after results existed)"
     assert note in printed and "(reworded)" in printed
