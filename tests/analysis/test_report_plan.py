@@ -232,3 +232,33 @@ def test_a_study_prepared_from_a_calibration_needs_one():
     assert Prior().calibration() is None
     with pytest.raises(InputError, match="^report: paper-tuning has no calibration claim"):
         Prior().calibration("paper-tuning")
+
+
+def test_a_registered_section_and_executor_reach_the_command(tmp_path, registries, capsys):
+    """Neither the command nor executor_for is edited: one register_section and one
+    register_executor, and `swarmpath report --executor NAME` runs the toy study."""
+    from analysis.cli import main
+    from analysis.harness import register_executor, unregister_executor
+
+    seen: list = []
+
+    @dataclass(frozen=True)
+    class Noting:
+        slots: int = 1
+
+        def map(self, tasks, run):
+            for task in tasks:
+                seen.append(task)
+                yield run(task)
+
+    (tmp_path / "toy.toml").write_text(TOY)
+    register_section(ToySection(), ReportStudy("toy", QuickCut(1), source=tmp_path / "toy.toml"))
+    registries.SECTIONS[:] = [s for s in registries.SECTIONS if s.name in ("toy", "claims")]
+    register_executor("noting", lambda options: Noting(), description="a test")
+    try:
+        argv = ["report", "--quick", "--out", str(tmp_path / "r"), "--quiet"]
+        assert main([*argv, "--executor", "noting"]) == 0
+    finally:
+        unregister_executor("noting")
+    assert "study toy: 2 runs computed, 0 already stored" in capsys.readouterr().out
+    assert len(seen) >= 1 and "## Toy\n\n2 runs of 1" in (tmp_path / "r/README.md").read_text()
