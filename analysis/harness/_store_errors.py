@@ -17,17 +17,32 @@ from planners.validation import InputError
 
 from ._store_connect import take_tripped
 
-__all__ = ["damaged", "store_errors", "reading", "check_integrity"]
+__all__ = ["damaged", "sqlite_code", "store_errors", "reading", "check_integrity"]
+
+
+def sqlite_code(exc: BaseException) -> int | None:
+    """The primary SQLite result code (``sqlite3.SQLITE_BUSY``, ...) of ``exc`` or of the
+    sqlite3 error it wraps (pandas' ``DatabaseError``); None for an error that did not
+    come from the SQLite library (sqlite3's own: a closed connection, a bad parameter)."""
+    cause = exc.__cause__ if isinstance(exc.__cause__, sqlite3.Error) else exc
+    if not isinstance(cause, sqlite3.Error):
+        return None
+    try:
+        # The extended code (SQLITE_BUSY_RECOVERY, ...); its low byte is the primary one.
+        return cause.sqlite_errorcode & 0xFF
+    except AttributeError:  # sqlite3 sets the code only on the errors SQLite reports
+        return None
 
 
 def damaged(path: str | Path, exc: BaseException) -> BaseException:
     """The exception to raise for an SQLite failure ``exc`` (sqlite3's or pandas' wrapper
     of it) on the store ``path``: one line (:class:`InputError`) naming what happened, or
     ``KeyboardInterrupt`` for a statement that Ctrl-C stopped."""
+    code = sqlite_code(exc)
     cause = exc.__cause__ if isinstance(exc.__cause__, sqlite3.Error) else exc
-    code = getattr(cause, "sqlite_errorcode", None)
+    # shown, never compared: the code decides (pandas puts the SQL before "': ")
     reason = " ".join(str(cause).split()).rsplit("': ", 1)[-1] or type(cause).__name__
-    if code == sqlite3.SQLITE_INTERRUPT or reason == "interrupted":
+    if code == sqlite3.SQLITE_INTERRUPT:
         bound = take_tripped()
         if bound is None:
             return KeyboardInterrupt()  # Ctrl-C landed in SQLite's progress handler
@@ -40,7 +55,7 @@ def damaged(path: str | Path, exc: BaseException) -> BaseException:
             f"--db {path}: refused: a statement would have run SQL the store brings along "
             f"({reason}); a store's own SQL never runs"
         )
-    if code == sqlite3.SQLITE_FULL or "disk is full" in reason:
+    if code == sqlite3.SQLITE_FULL:
         folder = Path(path).resolve().parent
         return InputError(
             f"--db {path}: the disk is full (no room left in {folder}); free some space and "

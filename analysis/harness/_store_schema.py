@@ -15,7 +15,7 @@ from planners.validation import InputError, shown
 
 from ._claims_record import CLAIMS_SQL
 from ._store_connect import BoundedConnection, connect
-from ._store_errors import damaged
+from ._store_errors import damaged, sqlite_code
 
 __all__ = ["SCHEMA", "SCHEMA_SQL", "check_store", "connect_read", "open_read"]
 
@@ -155,6 +155,11 @@ def check_store(con: sqlite3.Connection, path: Any) -> set[str]:
     return {n for t, n in _ours() if t == "table" and ("table", n) not in entries}
 
 
+#: SQLite's codes for a statement stopped (Ctrl-C, the CPU bound) and for a lock another
+#: connection holds (a writer in another process: BUSY; in this one: LOCKED).
+_STOPPED_OR_LOCKED = (sqlite3.SQLITE_INTERRUPT, sqlite3.SQLITE_BUSY, sqlite3.SQLITE_LOCKED)
+_LOCKED = (sqlite3.SQLITE_BUSY, sqlite3.SQLITE_LOCKED)
+
 #: Seconds a reader waits for a lock another process holds on a store before it says so.
 READ_LOCK_WAIT_S = 10.0
 
@@ -169,7 +174,7 @@ def connect_read(path: Path) -> BoundedConnection:
     except sqlite3.OperationalError as exc:
         con.close()
         # Ctrl-C, or another process holds the file: never read past its lock
-        if exc.sqlite_errorcode in (sqlite3.SQLITE_INTERRUPT, sqlite3.SQLITE_BUSY):
+        if sqlite_code(exc) in _STOPPED_OR_LOCKED:
             raise
     except BaseException:
         con.close()
@@ -196,7 +201,7 @@ def open_read(path: str | Path) -> BoundedConnection:
     try:
         con = connect_read(path)
     except sqlite3.DatabaseError as exc:
-        if "locked" in str(exc):
+        if sqlite_code(exc) in _LOCKED:
             raise InputError(f"--db {path}: the store is locked by a writer; retry") from None
         raise damaged(path, exc) from None
     try:

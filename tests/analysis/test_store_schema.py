@@ -408,11 +408,55 @@ def test_a_full_disk_is_called_a_full_disk(base, tmp_path, tmpfs, capsys):
     assert "not a readable" not in line
 
 
-def test_the_disk_full_message_without_a_tmpfs(base, tmp_path):
+def _full(db: Path) -> sqlite3.OperationalError:
+    """The error SQLite reports when a store cannot grow (``max_page_count`` reached: the
+    same SQLITE_FULL as a full disk, without a tmpfs)."""
+    with closing(sqlite3.connect(db)) as con:
+        con.execute("CREATE TABLE t (x)")
+        con.execute(f"PRAGMA max_page_count = {con.execute('PRAGMA page_count').fetchone()[0]}")
+        with pytest.raises(sqlite3.OperationalError) as err:
+            con.execute("INSERT INTO t VALUES (?)", (b"x" * 100_000,))
+    return err.value
+
+
+def test_the_disk_full_message_without_a_tmpfs(tmp_path):
     from analysis.harness import damaged
 
-    err = damaged(tmp_path / "s.db", sqlite3.OperationalError("database or disk is full"))
+    err = damaged(tmp_path / "s.db", _full(tmp_path / "full.db"))
     assert f"the disk is full (no room left in {tmp_path.resolve()})" in str(err)
+
+
+def test_the_sqlite_code_decides_not_the_text(tmp_path):
+    import pandas as pd
+
+    from analysis.harness import damaged
+    from analysis.harness._store_errors import sqlite_code
+
+    assert sqlite_code(_full(tmp_path / "full.db")) == sqlite3.SQLITE_FULL == 13
+    # pandas wraps sqlite3's error; the code is read from the one it wraps
+    with closing(sqlite3.connect(":memory:")) as con:
+        con.set_progress_handler(lambda: 1, 1)
+        with pytest.raises(pd.errors.DatabaseError) as wrapped:
+            pd.read_sql_query("SELECT 1", con)
+    assert sqlite_code(wrapped.value) == sqlite3.SQLITE_INTERRUPT == 9
+    # a writer holds the file: BUSY (an extended code would be masked to it)
+    db = tmp_path / "busy.db"
+    with closing(sqlite3.connect(db, isolation_level=None)) as holder:
+        holder.execute("BEGIN EXCLUSIVE")
+        with closing(sqlite3.connect(db, timeout=0)) as other:
+            with pytest.raises(sqlite3.OperationalError) as busy:
+                other.execute("SELECT 1 FROM sqlite_master").fetchone()
+    assert sqlite_code(busy.value) == sqlite3.SQLITE_BUSY == 5
+    # sqlite3's own errors carry no code, nor one made by hand: its words decide nothing
+    con = sqlite3.connect(":memory:")
+    con.close()
+    with pytest.raises(sqlite3.ProgrammingError) as closed:
+        con.execute("SELECT 1")
+    assert sqlite_code(closed.value) is None and sqlite_code(ValueError("locked")) is None
+    made = sqlite3.OperationalError("database or disk is full")
+    assert sqlite_code(made) is None
+    line = str(damaged(tmp_path / "s.db", made))
+    assert line.endswith("s.db: not a readable study store (database or disk is full)"), line
 
 
 def test_a_complete_store_on_read_only_media_is_read_and_studied(base, tmp_path, tmpfs, capsys):
