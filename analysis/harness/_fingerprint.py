@@ -21,6 +21,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from planners import Polished
 from planners.validation import InputError, read_limited
 
 __all__ = ["code_fingerprint", "current_fingerprint", "swarmpath_version"]
@@ -87,7 +88,8 @@ def _fingerprint(packages: list[str]) -> str | None:
 def code_fingerprint(solver: Any, kind: Any) -> str:
     """The fingerprint of runs of ``solver`` on problems of ``kind`` (see the module
     docstring)."""
-    objs = [solver, getattr(solver, "base", None), kind]
+    # a polished solver declares its base (planners.Polished): that code computed it too
+    objs = [solver, solver.base if isinstance(solver, Polished) else None, kind]
     tops = [type(o).__module__.split(".")[0] for o in objs if o is not None]
     return _fingerprint(tops) or swarmpath_version()
 
