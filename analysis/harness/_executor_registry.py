@@ -146,7 +146,8 @@ def _published(name: str) -> _Entry:
 def _load(ep: metadata.EntryPoint) -> None:
     """Register the factory an entry point names (``takes`` both options: the factory
     decides); one line if it cannot be loaded."""
-    dist = getattr(ep.dist, "name", None) or "an installed package"
+    # dist is None for an entry point not read from an installed distribution's metadata
+    dist = (ep.dist.name if ep.dist is not None else None) or "an installed package"
     try:
         factory = ep.load()
     except Exception as exc:  # a broken plugin is reported when its name is used

@@ -47,6 +47,7 @@ from typing import Any, Protocol, runtime_checkable
 from planners.validation import InputError, shown
 
 from ._executor_registry import Executor, ExecutorOptions, make_executor, register_executor
+from ._task_failures import cancelled, describe, failure, killed_worker
 from ._workers import pool_initializer, sigint_held, terminate
 
 __all__ = ["WorkerLost", "Executor", "Serial", "Processes", "Dask", "executor_for"]
@@ -183,7 +184,7 @@ def _pool_result(fut: Any) -> list[dict]:
         raise WorkerLost("a worker process died") from None
     except Exception as exc:  # the task never ran (pickling, import): run() catches the rest
         log.debug("task failed in a worker process", exc_info=True)
-        raise WorkerLost(f"a task failed in a worker process ({_failure(exc)})") from None
+        raise WorkerLost(f"a task failed in a worker process ({failure(exc)})") from None
 
 
 # ----------------------------------------------------------------------------- Dask
@@ -288,7 +289,7 @@ def _ship_local_solvers(client: Any, tasks: Sequence[Any]) -> None:
             except Exception as exc:  # the upload, or the import on a worker
                 raise InputError(
                     f"solver module {top!r} ({where}): cannot ship it to the Dask workers "
-                    f"({_failure(exc)}); {how}"
+                    f"({failure(exc)}); {how}"
                 ) from None
     for top in installed:
         found = client.run(_importable, top)
@@ -320,7 +321,7 @@ def _connect(scheduler: str) -> Any:
     try:
         return Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
     except (OSError, TimeoutError, ValueError, TypeError) as exc:
-        raise InputError(f"{where}: cannot connect ({_describe(exc)})") from None
+        raise InputError(f"{where}: cannot connect ({describe(exc)})") from None
 
 
 def _probe(address: str, seconds: float) -> str | None:
@@ -356,7 +357,7 @@ def _probe(address: str, seconds: float) -> str | None:
         return None
     if isinstance(exc, TimeoutError | asyncio.TimeoutError):
         return f"no answer within {seconds:g} s"
-    return _describe(exc)
+    return describe(exc)
 
 
 def _dask_results(client: Any, futures: list[Any], scheduler: str) -> Iterator[list[dict]]:
@@ -369,7 +370,7 @@ def _dask_results(client: Any, futures: list[Any], scheduler: str) -> Iterator[l
         try:
             done, pending = _dask_wait(dask_wait, pending)
         except (OSError, CancelledError) as exc:
-            raise WorkerLost(f"the Dask scheduler {scheduler} failed ({_cancelled(exc)})") from None
+            raise WorkerLost(f"the Dask scheduler {scheduler} failed ({cancelled(exc)})") from None
         for fut in done:
             yield _dask_result(fut, scheduler)
         if done or not pending:
@@ -399,15 +400,15 @@ def _dask_result(fut: Any, scheduler: str) -> list[dict]:
     try:
         return fut.result()
     except CancelledError as exc:
-        reason = _cancelled(exc)
+        reason = cancelled(exc)
         raise WorkerLost(f"the Dask scheduler {scheduler} cancelled a task ({reason})") from None
     except OSError as exc:
-        raise WorkerLost(f"the Dask scheduler {scheduler} failed ({_describe(exc)})") from None
+        raise WorkerLost(f"the Dask scheduler {scheduler} failed ({describe(exc)})") from None
     except Exception as exc:  # a worker died, or the task could not run there
         log.debug("task failed on a Dask worker", exc_info=True)
-        if type(exc).__name__ == "KilledWorker":
-            raise WorkerLost(f"Dask workers died running a task ({_describe(exc)})") from None
-        raise WorkerLost(f"a task failed on a Dask worker ({_failure(exc)})") from None
+        if killed_worker(exc):
+            raise WorkerLost(f"Dask workers died running a task ({describe(exc)})") from None
+        raise WorkerLost(f"a task failed on a Dask worker ({failure(exc)})") from None
 
 
 def _n_workers(client: Any, scheduler: str) -> int:
@@ -419,19 +420,4 @@ def _n_workers(client: Any, scheduler: str) -> int:
             info = client.scheduler_info()
         return len(info.get("workers", {}))
     except (OSError, TimeoutError, CancelledError) as exc:
-        raise WorkerLost(f"the Dask scheduler {scheduler} failed ({_describe(exc)})") from None
-
-
-def _describe(exc: BaseException) -> str:
-    return " ".join(str(exc).split())[:300] or type(exc).__name__
-
-
-def _cancelled(exc: BaseException) -> str:
-    """Why Dask cancelled futures, without the list of every future's key."""
-    reason = getattr(exc, "reason", None)
-    text = _describe(exc).split(" Futures: [")[0]
-    return f"cancelled: {reason}" if reason and len(text) > 200 else text[:200]
-
-
-def _failure(exc: BaseException) -> str:
-    return f"{type(exc).__name__}: {_describe(exc)}"
+        raise WorkerLost(f"the Dask scheduler {scheduler} failed ({describe(exc)})") from None
