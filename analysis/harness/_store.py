@@ -147,6 +147,9 @@ class Store:
     """
 
     def __init__(self, path: str | Path, *, wait: bool = False) -> None:
+        # defined before anything can fail: _release and close read them, never probe
+        self._con: sqlite3.Connection | None = None
+        self._lock: int | None = None
         self.path = Path(path)
         if self.path.is_dir():
             raise InputError(f"--db {self.path}: is a directory")
@@ -160,7 +163,6 @@ class Store:
         #: A store on read-only media, or a read-only file or folder: read, never written
         #: (a study on it runs only if every run is stored).
         self.read_only = existed and not _writable(self.path)
-        self._con = None
         self._lock = self._take_lock(wait)
         try:
             self._con = self._connect(existed)
@@ -208,9 +210,8 @@ class Store:
         return con
 
     def _release(self) -> None:
-        con = getattr(self, "_con", None)
-        if con is not None:
-            con.close()
+        if self._con is not None:
+            self._con.close()
             self._con = None
         if self._lock is not None:
             os.close(self._lock)  # releases the flock
@@ -222,7 +223,7 @@ class Store:
         With ``failing`` (the study is ending on an error, which says what went wrong: a
         full disk, say), a checkpoint that fails too is not reported a second time.
         """
-        if getattr(self, "_con", None) is not None and not self.read_only:
+        if self._con is not None and not self.read_only:
             try:
                 self._con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
                 self._con.execute("PRAGMA journal_mode=DELETE")

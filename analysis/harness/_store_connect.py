@@ -25,13 +25,21 @@ MAX_STATEMENT_CPU_S = 60.0
 #: about a microsecond; SQLite runs some 10**8 steps a second).
 _STEPS = 20_000
 
-_tripped = threading.local()
+
+class _Tripped(threading.local):
+    """Per thread: the bound that stopped the last statement, if one did (a class
+    attribute is every thread's default, so ``bound`` is always defined)."""
+
+    bound: float | None = None
+
+
+_tripped = _Tripped()
 
 
 def take_tripped() -> float | None:
     """The bound (s) if the last statement aborted in this thread was stopped by it, else
     None (it was stopped by Ctrl-C); the mark is cleared."""
-    bound = getattr(_tripped, "bound", None)
+    bound = _tripped.bound
     _tripped.bound = None
     return bound
 

@@ -45,11 +45,12 @@ def pool_initializer() -> tuple[Callable[..., None], tuple[Any, ...]]:
 
 def terminate(pool: ProcessPoolExecutor) -> None:
     """Stop a pool's workers at once (their running tasks are lost) and reap them."""
-    stop = getattr(pool, "terminate_workers", None)  # Python >= 3.14
-    if stop is not None:
-        stop()
+    if sys.version_info >= (3, 14):  # the pool can do it itself
+        pool.terminate_workers()
         return
-    processes = list((getattr(pool, "_processes", None) or {}).values())
+    # private, but set on every pool of Python 3.11 to 3.13 ({} until started, None once
+    # shut down); nothing public names the worker processes before 3.14
+    processes = list((pool._processes or {}).values())
     pool.shutdown(wait=False, cancel_futures=True)
     for p in processes:
         p.terminate()
@@ -108,7 +109,7 @@ def sigint_held() -> Iterator[None]:
     inherits the blocked signal, so a Ctrl-C to the process group cannot reach a worker
     still starting (before its initializer ignores SIGINT, it would print a traceback of
     its own), and here the signal waits, then is delivered as usual when the block ends."""
-    if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - not POSIX
+    if os.name != "posix":  # pragma: no cover - pthread_sigmask is POSIX only
         yield
         return
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})

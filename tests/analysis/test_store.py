@@ -160,3 +160,17 @@ def test_foreign_and_old_files_are_refused_untouched(tmp_path):
         assert {r[0] for r in con.execute("SELECT name FROM sqlite_master")} == {"people"}
     with pytest.raises(InputError, match="not a swarmpath study store"):
         read_runs(other)
+
+
+def test_a_closed_store_closes_again_and_a_refused_one_holds_nothing(tmp_path):
+    db = tmp_path / "c.db"
+    store = Store(db)
+    store.close()
+    store.close()  # nothing left to release: a no-op, not an error
+    (tmp_path / "d").mkdir()
+    with pytest.raises(InputError, match="is a directory"):
+        Store(tmp_path / "d")  # refused before the lock: no file opened, none to close
+    with Store(db), pytest.raises(InputError, match="another swarmpath study is writing"):
+        Store(db)  # refused at the lock: its connection was never made, the lock is held
+    with Store(db):  # and released by the first store on leaving
+        pass

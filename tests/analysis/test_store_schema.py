@@ -277,6 +277,18 @@ def test_a_statement_over_the_bound_is_one_line(base, tmp_path, monkeypatch):
     assert 0.2 <= spent < 5, spent  # CPU time (of this process), not wall time
 
 
+def test_the_bound_that_stopped_a_statement_is_marked_in_its_thread_only():
+    # a thread that never ran a statement reads no mark (the class default), and taking
+    # the mark clears it
+    _store_connect._tripped.bound = 0.2
+    seen: list = []
+    other = threading.Thread(target=lambda: seen.append(_store_connect.take_tripped()))
+    other.start()
+    other.join()
+    assert seen == [None]
+    assert _store_connect.take_tripped() == 0.2 and _store_connect.take_tripped() is None
+
+
 def test_ctrl_c_inside_a_long_statement_is_a_keyboard_interrupt(base, tmp_path):
     # sqlite3 swallows an exception raised in the progress handler; the reader raises
     # Ctrl-C again instead of calling it a damaged store.
