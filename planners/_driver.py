@@ -47,6 +47,10 @@ class Run(abc.ABC):
 
     nit: int
     keeps_best: ClassVar[bool] = False
+    #: True when the step just told lies inside one of the method's iterations (a run that
+    #: evaluates a point at a time: Nelder-Mead, scipy's polish of DE): the driver then
+    #: checks only the run's own stop and the budgets, not the target, callback or stall.
+    between: bool = False
     best_x: np.ndarray
     best_f: np.ndarray
 
@@ -236,12 +240,13 @@ class Driven:
             self._trail[nit % self._trail.shape[0]] = self.best
         # The callback also sees a run that reaches its target at this step.
         live = ~self.done if self._callback is not None and nit >= 1 else None
-        for c in self._targets:
-            self._stop(c.met(self), c)
-        if live is not None:
-            self._call_back(live)
-        for c in self._stalls:
-            self._stop(c.met(self), c)
+        if not self.run.between:
+            for c in self._targets:
+                self._stop(c.met(self), c)
+            if live is not None:
+                self._call_back(live)
+            for c in self._stalls:
+                self._stop(c.met(self), c)
         if self._halts and not self._all_done:
             own = self.run.halted()
             if own is not None:

@@ -189,11 +189,26 @@ def test_cmaes_nfev_is_what_the_problem_saw():
     assert res.message == "maximum number of iterations reached" and not res.success
 
 
-def test_nelder_mead_history_per_evaluation():
+def test_nelder_mead_history_is_evaluation_exact():
+    # The driver's history: one point per improving evaluation and one at the last; the
+    # best value after every evaluation (what it was before the driver) is its step function.
     counted = Counted(benchmark("sphere", 3, 1))
-    res = NelderMead(maxiter=30).solve(counted, rng=0)
+    values = []
+
+    class Logged:
+        name, dim, lower, upper = counted.name, counted.dim, counted.lower, counted.upper
+
+        def evaluate(self, X):
+            f = counted.evaluate(X)
+            values.extend(f.tolist())
+            return f
+
+    res = NelderMead(maxiter=30).solve(Logged(), rng=0)
     _honest(res, counted)
-    np.testing.assert_array_equal(res.history_nfev, np.arange(1, res.nfev + 1))
+    dense = np.minimum.accumulate(values)
+    at = np.searchsorted(res.history_nfev, np.arange(1, res.nfev + 1), side="right") - 1
+    np.testing.assert_array_equal(res.history[at], dense)
+    assert res.history_nfev.tolist()[:2] == [1, 2] and res.history_nfev[-1] == res.nfev == 62
     assert res.nit == 30 and not res.success
 
 

@@ -204,7 +204,9 @@ def test_callback_sees_each_iteration_and_stops_on_a_prefix(name, kind, problems
     if hasattr(solver, "solve_many"):  # the callback stops one run of a batch
         batch = solver.solve_many(problem, [5, 6], callback=lambda r: r.run == 1 and r.nit >= 1)
         _same(batch[0], full)
-        assert STOPPED_BY_CALLBACK in batch[1].message and batch[1].nit == 1
+        # (stopped at its first callback: nit 2 for Nelder-Mead, whose initial simplex is
+        # scipy's iteration 1)
+        assert STOPPED_BY_CALLBACK in batch[1].message and batch[1].nit == seen[0].nit
 
 
 def test_user_solver_through_the_polish(problems):
