@@ -258,29 +258,33 @@ def nelder_mead(
     calls = [0]
     try:
         for k in range(N + 1):
-            fsim[k] = yield from _point(sim[k], calls, maxfev)
+            _spend(calls, maxfev)
+            fsim[k] = yield sim[k].copy()
     except _MaxFev:
         pass
-    ind = np.argsort(fsim)
-    sim, fsim = np.take(sim, ind, 0), np.take(fsim, ind, 0)
-    ind = np.argsort(fsim)
-    fsim, sim = np.take(fsim, ind, 0), np.take(sim, ind, 0)
+    # (numpy's functions called as methods: the same code, without their wrappers)
+    ind = fsim.argsort()
+    sim, fsim = sim.take(ind, 0), fsim.take(ind, 0)
+    ind = fsim.argsort()
+    fsim, sim = fsim.take(ind, 0), sim.take(ind, 0)
     iterations = progress.nit = 1
     while calls[0] < maxfev and iterations < maxiter:
-        with np.errstate(invalid="ignore"):  # inf - inf: no convergence
-            if (
-                np.max(np.ravel(np.abs(sim[1:] - sim[0]))) <= xatol
-                and np.max(np.abs(fsim[0] - fsim[1:])) <= fatol
-            ):
-                break
+        # (scipy's test; with fsim[0] = +inf, and so every value +inf, scipy's inf - inf
+        # is NaN, never <= fatol: no convergence, without the RuntimeWarning)
+        if (
+            np.abs(sim[1:] - sim[0]).max() <= xatol
+            and fsim[0] < np.inf
+            and np.abs(fsim[0] - fsim[1:]).max() <= fatol
+        ):
+            break
         try:
             yield from _iteration(sim, fsim, lower, upper, coefficients, calls, maxfev)
             iterations += 1
             progress.nit = iterations
         except _MaxFev:
             pass
-        ind = np.argsort(fsim)
-        sim, fsim = np.take(sim, ind, 0), np.take(fsim, ind, 0)
+        ind = fsim.argsort()
+        sim, fsim = sim.take(ind, 0), fsim.take(ind, 0)
         yield None
     if calls[0] >= maxfev:
         return 1
@@ -309,12 +313,11 @@ def _initial_simplex(
     return np.clip(sim, lower, upper)
 
 
-def _point(x: np.ndarray, calls: list[int], maxfev: float) -> Generator[np.ndarray, Any, Any]:
-    """Evaluate ``x`` (a copy is yielded), unless that would exceed ``maxfev``."""
+def _spend(calls: list[int], maxfev: float) -> None:
+    """Count the next evaluation, unless it would exceed ``maxfev`` (scipy's wrapper)."""
     if calls[0] >= maxfev:
         raise _MaxFev
     calls[0] += 1
-    return (yield np.copy(x))
 
 
 def _iteration(sim, fsim, lower, upper, coefficients, calls, maxfev) -> Steps:  # noqa: ANN001
@@ -322,11 +325,13 @@ def _iteration(sim, fsim, lower, upper, coefficients, calls, maxfev) -> Steps:  
     rho, chi, psi, sigma = coefficients
     N = sim.shape[1]
     xbar = np.add.reduce(sim[:-1], 0) / N
-    xr = np.clip((1 + rho) * xbar - rho * sim[-1], lower, upper)
-    fxr = yield from _point(xr, calls, maxfev)
+    xr = ((1 + rho) * xbar - rho * sim[-1]).clip(lower, upper)
+    _spend(calls, maxfev)
+    fxr = yield xr  # (a new array: the points yielded are never changed after)
     if fxr < fsim[0]:
-        xe = np.clip((1 + rho * chi) * xbar - rho * chi * sim[-1], lower, upper)
-        fxe = yield from _point(xe, calls, maxfev)
+        xe = ((1 + rho * chi) * xbar - rho * chi * sim[-1]).clip(lower, upper)
+        _spend(calls, maxfev)
+        fxe = yield xe
         if fxe < fxr:
             sim[-1], fsim[-1] = xe, fxe
         else:
@@ -336,17 +341,20 @@ def _iteration(sim, fsim, lower, upper, coefficients, calls, maxfev) -> Steps:  
         sim[-1], fsim[-1] = xr, fxr
         return
     if fxr < fsim[-1]:  # contraction
-        xc = np.clip((1 + psi * rho) * xbar - psi * rho * sim[-1], lower, upper)
-        fxc = yield from _point(xc, calls, maxfev)
+        xc = ((1 + psi * rho) * xbar - psi * rho * sim[-1]).clip(lower, upper)
+        _spend(calls, maxfev)
+        fxc = yield xc
         if fxc <= fxr:
             sim[-1], fsim[-1] = xc, fxc
             return
     else:  # inside contraction
-        xcc = np.clip((1 - psi) * xbar + psi * sim[-1], lower, upper)
-        fxcc = yield from _point(xcc, calls, maxfev)
+        xcc = ((1 - psi) * xbar + psi * sim[-1]).clip(lower, upper)
+        _spend(calls, maxfev)
+        fxcc = yield xcc
         if fxcc < fsim[-1]:
             sim[-1], fsim[-1] = xcc, fxcc
             return
     for j in range(1, N + 1):  # shrink towards the best vertex
-        sim[j] = np.clip(sim[0] + sigma * (sim[j] - sim[0]), lower, upper)
-        fsim[j] = yield from _point(sim[j], calls, maxfev)
+        sim[j] = (sim[0] + sigma * (sim[j] - sim[0])).clip(lower, upper)
+        _spend(calls, maxfev)
+        fsim[j] = yield sim[j].copy()
