@@ -25,7 +25,13 @@ def test_random_search_is_stepped_by_the_driver(capsys):
     assert line == "callback: yes  ask/tell: yes  stopping rules: iterations, max_nfev, target"
 
 
-@pytest.mark.parametrize("name", ["de", "cmaes", "nelder-mead", "pso+ipopt"])
+def test_de_is_stepped_by_the_driver(capsys):
+    line = _stepping_line(capsys, "de")
+    rules = "maxiter, max_nfev, target, tol, atol"
+    assert line == f"callback: yes  ask/tell: yes  stopping rules: {rules}"
+
+
+@pytest.mark.parametrize("name", ["cmaes", "nelder-mead", "pso+ipopt"])
 def test_the_others_take_a_callback(capsys, name):
     assert _stepping_line(capsys, name).startswith("callback: yes  ask/tell: no  ")
 
