@@ -9,7 +9,8 @@ timed in one process on the same problem and seed, alternately, by CPU time
 scipy called directly on the bare problem (its ``differential_evolution`` vectorised,
 ``minimize(method="Nelder-Mead")``): the floor any adapter pays on top of. It prints each
 ratio after / before (target: <= 1.03) and checks that both give the same ``x``, ``fun``,
-``nfev`` and ``nit``.
+``nfev`` and ``nit``. ``--handover`` also times what a helper thread's hand-over costs (DE
+stepped by hand; scipy's own Nelder-Mead loop in a thread, the option not taken).
 """
 
 from __future__ import annotations
@@ -96,6 +97,73 @@ def _direct(cls: str, params: dict, problem) -> None:
     )
 
 
+def _by_hand(driven, problem) -> None:
+    while not driven.finished:
+        X = driven.ask()
+        driven.tell(X, problem.evaluate(X))
+
+
+def _nm_threaded(params: dict, problem) -> None:
+    """Option (b), not taken: scipy's own Nelder-Mead loop in a helper thread, each point
+    handed over (:class:`~planners._loop_run.LoopRun`), stepped by the driver."""
+    from scipy.optimize import Bounds, minimize
+
+    from planners._driver import Driven, drive
+    from planners._loop_run import LoopRun
+    from planners._termination import MaxEvaluations
+
+    lower, upper = problem.lower, problem.upper
+    options = {"maxfev": params["max_nfev"], "xatol": 0.0, "fatol": 0.0}
+
+    def loop(objective):
+        return minimize(
+            lambda x: float(objective(x[None, :])[0]),
+            lower + 0.5 * (upper - lower),
+            method="Nelder-Mead",
+            bounds=Bounds(lower, upper),
+            options=options,
+        )
+
+    class Points(LoopRun):
+        def told(self, f):
+            self.nit += 1
+
+    driven = Driven(
+        "nm-thread",
+        problem,
+        lambda p, gens: Points(loop, threaded=True),
+        [0],
+        MaxEvaluations(params["max_nfev"]),
+    )
+    try:
+        drive(driven, problem)
+    finally:
+        driven.run.close()
+
+
+def _handover(problems: dict, repeats: int) -> None:
+    """What a thread hand-over costs: DE stepped by hand (scipy's loop in a helper thread,
+    one round trip per generation) and option (b) for Nelder-Mead, against ``solve``."""
+    head = f"{'hand-over (a thread round trip per call)':<42} {'solve s':>9} {'thread s':>9}"
+    print(f"\n{head} {'ratio':>9}")
+    for key, cls, params in CASES:
+        f = problems[key]
+        if cls == "DifferentialEvolution":
+            solver = planners.DifferentialEvolution(**params)
+            threaded = lambda: _by_hand(solver.start(f, rng=0), f)  # noqa: E731
+        elif "start" not in params:
+            solver = planners.NelderMead(**params)
+            threaded = lambda: _nm_threaded(params, f)  # noqa: E731
+        else:
+            continue
+        inline = threaded_s = np.inf
+        for _ in range(repeats):
+            inline = min(inline, _cpu(lambda: solver.solve(f, rng=0), 1))
+            threaded_s = min(threaded_s, _cpu(threaded, 1))
+        name = f"{cls} {key}"[:42]
+        print(f"{name:<42} {inline:9.3f} {threaded_s:9.3f} {threaded_s / inline:9.3f}")
+
+
 def _cpu(fn, repeats: int) -> float:
     best = np.inf
     for _ in range(repeats):
@@ -110,6 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--before", default=BEFORE)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--only", default="", help="run the cases whose name contains this")
+    parser.add_argument("--handover", action="store_true", help="also time the thread hand-over")
     args = parser.parse_args(argv)
     problems = _problems()
     worst = 0.0
@@ -132,6 +201,8 @@ def main(argv: list[str] | None = None) -> int:
             flag = "" if same else "  DIFFERENT RESULT"
             print(f"{name:<42} {before:9.3f} {after:9.3f} {direct:9.3f} {ratio:13.3f}{flag}")
     print(f"worst ratio {worst:.3f} (target <= 1.03)")
+    if args.handover:
+        _handover(problems, args.repeats)
     return 0
 
 
