@@ -259,11 +259,13 @@ class DifferentialEvolution:
             spent = 0
 
             def batch(x: np.ndarray) -> np.ndarray:  # scipy's layout: (dim, S)
+                # (scipy < 1.15 hands its polish's points over one by one, as (dim,))
+                X = x.T if x.ndim == 2 else x[None, :]
                 nonlocal spent
-                if cap is not None and spent + x.shape[1] > cap:
+                if cap is not None and spent + X.shape[0] > cap:
                     raise _PolishBudget  # only in the polish: the generations fit
-                spent += x.shape[1]
-                return objective(x.T)
+                spent += X.shape[0]
+                return objective(X)
 
             try:
                 return differential_evolution(batch, bounds, **options)

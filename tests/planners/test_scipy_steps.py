@@ -17,6 +17,7 @@ import warnings
 
 import numpy as np
 import pytest
+import scipy
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -160,19 +161,39 @@ def _random_nm_case(seed: int):
     return problem, x0, options
 
 
-def _check_nm(seed: int) -> None:
+# The generator is scipy >= 1.13's loop; scipy 1.11 (checked) does not yet reflect an initial
+# simplex that sticks out above the box into it (it only clips): there the cases where that
+# reflection moves a vertex are left out.
+REFLECTS = tuple(int(p) for p in scipy.__version__.split(".")[:2]) >= (1, 13)
+
+
+def _sticks_out(problem, x0, options) -> bool:
+    """Whether the initial simplex (before scipy's reflection) has a vertex above the box."""
+    sim = options.get("initial_simplex")
+    if sim is None:
+        sim = np.tile(x0, (x0.size + 1, 1))
+        sim[1:] = np.where(np.diag(x0) != 0, 1.05 * np.diag(x0), 0.00025)
+        sim[1:] = np.where(np.eye(x0.size, dtype=bool), sim[1:], x0)
+    return bool((sim > problem.upper).any())
+
+
+def _check_nm(seed: int) -> bool:
+    """Compare the generator with scipy on case ``seed``; False if left out (see REFLECTS)."""
     problem, x0, options = _random_nm_case(seed)
+    if not REFLECTS and _sticks_out(problem, x0, options):
+        return False
     res, expected = _scipy_nm(problem, x0, options)
     status, nit, points = _generator_nm(problem, x0, options)
     assert (status, nit) == (res.status, res.nit), seed
     assert len(points) == len(expected) == res.nfev, seed
     np.testing.assert_array_equal(np.array(points), np.array(expected), err_msg=str(seed))
+    return True
 
 
 def test_nelder_mead_generator_is_scipy_step_for_step():
     """300 random problems, starts and options: the same points as scipy, bit for bit."""
-    for seed in range(300):
-        _check_nm(seed)
+    compared = sum(_check_nm(seed) for seed in range(300))
+    assert compared >= (300 if REFLECTS else 100)  # 120 of 300 on scipy 1.11.1
 
 
 @settings(max_examples=60, deadline=None)
@@ -254,8 +275,9 @@ def _scipy_de(solver: DifferentialEvolution, problem, seed: int, gens: int):
     batches = []
 
     def f(x):
-        batches.append(np.array(x.T))
-        v = np.asarray(problem.evaluate(x.T), dtype=float)
+        X = x.T if x.ndim == 2 else x[None, :]  # scipy < 1.15 polishes point by point
+        batches.append(np.array(X))
+        v = np.asarray(problem.evaluate(X), dtype=float)
         return np.where(np.isfinite(v), v, np.inf)
 
     res = differential_evolution(
