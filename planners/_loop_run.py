@@ -45,8 +45,9 @@ class _Cancelled(BaseException):
     ``except Exception`` swallows it)."""
 
 
-class _Over(Exception):
-    """Raised inside the loop's objective when the driver has stopped the run (inline)."""
+class _Over(BaseException):
+    """Raised inside the loop's objective when the driver has stopped the run (inline; a
+    BaseException too)."""
 
 
 _CANCEL = object()  # handed to the loop's objective instead of values: stop
@@ -75,7 +76,7 @@ class LoopRun(Run):
         # The thread holds the queues and the loop, not the run: a run dropped by its
         # caller is collected, and its finaliser stops the thread.
         self._thread = t = threading.Thread(
-            target=_serve, args=(self._loop, to_loop, to_run), daemon=True
+            target=_serve, args=(self._loop, to_loop, to_run), daemon=True, name="swarmpath-loop"
         )
         t.start()
         self._finaliser = weakref.finalize(self, _stop_thread, t, to_loop)

@@ -175,7 +175,14 @@ class _Simplex(Run):
     runs the generator on to its next point, so an iteration's end (``between`` False)
     and scipy's own end (:meth:`halted`) are known when the driver checks the step."""
 
-    def __init__(self, solver: NelderMead, x0, lower, upper, simplex) -> None:  # noqa: ANN001
+    def __init__(
+        self,
+        solver: NelderMead,
+        x0: np.ndarray,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        simplex: np.ndarray | None,
+    ) -> None:
         maxiter, maxfev = solver.budgets(x0.size)
         self.nit, self.between, self._status = 0, True, None
         self._steps = nelder_mead(
@@ -320,7 +327,15 @@ def _spend(calls: list[int], maxfev: float) -> None:
     calls[0] += 1
 
 
-def _iteration(sim, fsim, lower, upper, coefficients, calls, maxfev) -> Steps:  # noqa: ANN001
+def _iteration(
+    sim: np.ndarray,
+    fsim: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    coefficients: tuple[float, float, float, float],
+    calls: list[int],
+    maxfev: float,
+) -> Steps:
     """One iteration of scipy's loop on the sorted simplex ``sim``, values ``fsim`` (in place)."""
     rho, chi, psi, sigma = coefficients
     N = sim.shape[1]

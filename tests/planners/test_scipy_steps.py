@@ -307,6 +307,8 @@ DE_CASES += [
     {"polish": True},
     {"polish": True, "maxiter": 4},
     {"max_nfev": 200},
+    {"max_nfev": 20},  # one population of 15 only: no generation
+    {"max_nfev": 20, "polish": True},  # and a polish of the 5 evaluations left
     {"tol": 0.2},
     {"tol": 0.0, "atol": 5.0},
 ]
