@@ -9,8 +9,10 @@ timed in one process on the same problem and seed, alternately, by CPU time
 scipy called directly on the bare problem (its ``differential_evolution`` vectorised,
 ``minimize(method="Nelder-Mead")``): the floor any adapter pays on top of. It prints each
 ratio after / before (target: <= 1.03) and checks that both give the same ``x``, ``fun``,
-``nfev`` and ``nit``. ``--handover`` also times what a helper thread's hand-over costs (DE
-stepped by hand; scipy's own Nelder-Mead loop in a thread, the option not taken).
+``nfev`` and ``nit``. The ratio is the median of the ratios of back-to-back pairs (the
+ratio of the best times beside it), with the wall times. ``--handover`` also times what a
+helper thread's hand-over costs (DE stepped by hand; scipy's own Nelder-Mead loop in a
+thread, the option not taken).
 """
 
 from __future__ import annotations
@@ -173,6 +175,13 @@ def _cpu(fn, repeats: int) -> float:
     return best
 
 
+def _both(fn) -> tuple[float, float]:
+    """``(cpu, wall)`` seconds of one call."""
+    c, w = time.process_time(), time.perf_counter()
+    fn()
+    return time.process_time() - c, time.perf_counter() - w
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--before", default=BEFORE)
@@ -190,16 +199,26 @@ def main(argv: list[str] | None = None) -> int:
             new_s, old_s = getattr(planners, cls)(**params), getattr(old, cls)(**params)
             a, b = new_s.solve(f, rng=0), old_s.solve(f, rng=0)
             same = (a.fun, a.nfev, a.nit) == (b.fun, b.nfev, b.nit) and np.array_equal(a.x, b.x)
-            before = after = direct = np.inf
+            before = after = direct = wall_before = wall_after = np.inf
+            pairs = []
             for _ in range(args.repeats):  # alternate, so a busy spell hits both
-                before = min(before, _cpu(lambda: old_s.solve(f, rng=0), 1))
-                after = min(after, _cpu(lambda: new_s.solve(f, rng=0), 1))
+                c0, w = _both(lambda: old_s.solve(f, rng=0))
+                before, wall_before = min(before, c0), min(wall_before, w)
+                c1, w = _both(lambda: new_s.solve(f, rng=0))
+                after, wall_after = min(after, c1), min(wall_after, w)
+                pairs.append(c1 / c0)
                 direct = min(direct, _cpu(lambda: _direct(cls, params, f), 1))
-            ratio = after / before
+            # The median of the back-to-back pairs' ratios: steadier than the ratio of the
+            # best times when the machine is busy (both are printed).
+            ratio = float(np.median(pairs))
             worst = max(worst, ratio)
             name = f"{cls} {key} {params}"[:42]
             flag = "" if same else "  DIFFERENT RESULT"
-            print(f"{name:<42} {before:9.3f} {after:9.3f} {direct:9.3f} {ratio:13.3f}{flag}")
+            print(
+                f"{name:<42} {before:9.3f} {after:9.3f} {direct:9.3f} {ratio:13.3f}"
+                f"   (best {after / before:.3f}, paired median {np.median(pairs):.3f};"
+                f" wall {wall_before:.3f} -> {wall_after:.3f}){flag}"
+            )
     print(f"worst ratio {worst:.3f} (target <= 1.03)")
     if args.handover:
         _handover(problems, args.repeats)
