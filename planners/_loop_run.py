@@ -101,6 +101,8 @@ class LoopRun(Run):
     # -- Run -------------------------------------------------------------------------
     def ask(self) -> np.ndarray:
         if self._X is None:
+            if self._thread is None and not self.over:
+                raise RuntimeError("an unthreaded LoopRun is stepped by drive_inline only")
             raise RuntimeError("the loop asks for no more points")
         return self._X[None]
 

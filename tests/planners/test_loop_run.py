@@ -93,3 +93,9 @@ def test_close_stops_a_waiting_thread():
     driven.run.close()
     driven.run.close()  # idempotent
     assert threading.active_count() == before
+
+
+def test_an_unthreaded_loop_is_stepped_inline_only():
+    driven, problem = _driven(walk, False)
+    with pytest.raises(RuntimeError, match="stepped by drive_inline only"):
+        drive(driven, problem)
