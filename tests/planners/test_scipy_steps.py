@@ -234,6 +234,7 @@ def test_nelder_mead_result_is_scipys(params):
     # by maxfev may be better and not in it)
     assert res.fun == min(values) <= ref.fun
     np.testing.assert_array_equal(res.x, points[int(np.argmin(values))])
+    np.testing.assert_array_equal(res.initial_swarm, points[:1])  # the driver's first batch
     reason = {0: "Optimization terminated successfully.", 1: "evaluations", 2: "iterations"}
     assert reason[ref.status] in res.message
 
@@ -456,3 +457,23 @@ def test_bad_input_is_one_line_and_starts_no_thread():
             build()
         assert "\n" not in str(error.value)
     assert threading.active_count() == before
+
+
+@pytest.mark.parametrize("how", ["target", "callback"])
+def test_a_de_run_stopped_early_is_not_polished(how):
+    """The driver stops a run where its target or callback says (scipy would still
+    polish after a callback's stop): no evaluation after that generation."""
+    problem = benchmark("sphere", 3, 1)
+    members = DifferentialEvolution(popsize=5).population(3)
+    if how == "target":
+        solver, callback = DifferentialEvolution(popsize=5, polish=True, target=50.0), None
+    else:
+        solver, callback = DifferentialEvolution(popsize=5, polish=True), lambda r: r.nit >= 5
+    res = solver.solve(problem, rng=0, callback=callback)
+    assert res.nfev == members * (res.nit + 1)  # whole generations: no polish point
+    if how == "target":
+        assert res.success and res.fun <= 50.0 and res.message == "target 50 reached"
+    else:
+        assert res.nit == 5 and res.message == "stopped by callback"
+    unpolished = DifferentialEvolution(popsize=5, maxiter=res.nit, polish=False)
+    np.testing.assert_array_equal(unpolished.solve(problem, rng=0).x, res.x)
