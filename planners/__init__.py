@@ -6,11 +6,13 @@
   (random search, differential evolution, CMA-ES, Nelder-Mead), and the composite
   :class:`Polished` (any solver, then the problem's polish: ``NAME+ipopt``);
 - stepping a solver: ``solve(..., callback=f)`` with :class:`IntermediateResult`, the
-  swarms' ask/tell runs (:class:`SwarmRun`), declared :func:`capabilities`;
+  ask/tell runs (``solver.ask_tell(problem, rng=...)``; the swarms' :class:`SwarmRun`),
+  declared :func:`capabilities`;
 - the one run loop (:func:`drive` over a solver's :class:`Run`, stepped as :class:`Driven`),
   termination criteria as data (:class:`MaxIterations`, :class:`MaxEvaluations`,
   :class:`Target`, :class:`Stall`, :class:`Time`; one :func:`verdict`) and
-  :class:`AskTellSolver`, a solver that writes only its ``ask``;
+  :class:`DrivenSolver`, the base of a solver that writes only its ``begin`` (a ``Run``)
+  and its ``termination``, and :class:`AskTellSolver`, one that writes only its ``ask``;
 - the contract every result meets (:func:`check_result`) and the problem wrappers that
   count evaluations (:class:`Counted`) and record the evaluation-exact history
   (:class:`Recorded`, through which a wrapped library needs no history code);
@@ -45,7 +47,7 @@ from ._kernels import (
 )
 from ._kinds import Metric, ProblemKind
 from ._polish import GlobalStarts, Polish, Polishable, Polished, Refinable, StartBounds
-from ._polish_records import PolishBudget
+from ._polish_records import Budget, PolishBudget
 from ._problem import MultiStart, Problem, check_problem, resolve_rng
 from ._pso import PSO, VPSO
 from ._registry import (
@@ -70,13 +72,18 @@ from ._registry import (
 )
 from ._result import OptimizeResult
 from ._scipy_baselines import DifferentialEvolution, NelderMead
-from ._solver import BatchSolver, Configurable, params_of, solve_batch
-from ._stepping import (
-    STOPPED_BY_CALLBACK,
+from ._solver import (
+    BatchSolver,
     Capabilities,
-    IntermediateResult,
+    Configurable,
+    Declares,
+    DrivenSolver,
+    Terminates,
     capabilities,
+    params_of,
+    solve_batch,
 )
+from ._stepping import STOPPED_BY_CALLBACK, IntermediateResult
 from ._swarm import RouteParticles, SwarmRun
 from ._termination import (
     MaxEvaluations,
@@ -87,13 +94,19 @@ from ._termination import (
     Termination,
     Time,
     any_of,
+    rules,
     verdict,
 )
 from .validation import InputError
 
 __all__ = [
     "AskTellSolver",
+    "Budget",
+    "Declares",
     "Driven",
+    "DrivenSolver",
+    "Terminates",
+    "rules",
     "MaxEvaluations",
     "MaxIterations",
     "Run",

@@ -6,29 +6,28 @@ run's Generator ``rng`` and the best point so far ``best`` (None before the firs
 The driver (:mod:`planners._driver`) does the rest: the loop, the seed, the evaluation count
 and history, the callback, the stopping rules of :meth:`AskTellSolver.termination`
 (``iterations``, ``max_nfev``, ``target``), the verdict and the result; ``solve``,
-``solve_many``, ``start`` (ask/tell by hand) and the studies come with it.
+``solve_many``, ``ask_tell``/``start`` (ask/tell by hand) and the studies come with it
+(from :class:`~planners._solver.DrivenSolver`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
-from ._driver import Driven, Run, drive
+from ._driver import Run
 from ._problem import Problem
-from ._result import OptimizeResult
-from ._stepping import Callback, for_run
-from ._termination import MaxEvaluations, MaxIterations, Target, Termination, any_of
+from ._solver import DrivenSolver
+from ._termination import Termination, rules
 from .validation import integer, real
 
 __all__ = ["AskTellSolver"]
 
 
 @dataclass(frozen=True)
-class AskTellSolver:
+class AskTellSolver(DrivenSolver):
     """Base of a solver that writes ``ask(problem, rng, best)`` only (see the module doc).
 
     Parameters
@@ -46,9 +45,6 @@ class AskTellSolver:
     target: float | None = None
 
     name: ClassVar[str] = "ask-tell"
-    supports_callback: ClassVar[bool] = True
-    supports_ask_tell: ClassVar[bool] = True
-    stopping_rules: ClassVar[tuple[str, ...]] = ("iterations", "max_nfev", "target")
 
     def __post_init__(self) -> None:
         integer(self.iterations, self.name, "iterations", minimum=1)
@@ -61,51 +57,12 @@ class AskTellSolver:
         """The next points ``(n, dim)`` of a run (what a subclass writes)."""
         raise NotImplementedError(f"{type(self).__name__} writes no ask()")
 
-    def params(self) -> dict[str, Any]:
-        """The configuration as a plain dict (for stores and reports)."""
-        return asdict(self)
-
     def termination(self) -> Termination:
         """The configuration's stopping rules: ``target``, ``iterations``, ``max_nfev``."""
-        return any_of(
-            None if self.target is None else Target(self.target),
-            MaxIterations(self.iterations),
-            None if self.max_nfev is None else MaxEvaluations(self.max_nfev),
-        )
+        return rules(target=self.target, iterations=self.iterations, max_nfev=self.max_nfev)
 
-    def start(
-        self, problem: Problem, *, rng: int | np.random.Generator | None = None, **how: Any
-    ) -> Driven:
-        """One run to step by hand: ``X = run.ask()``, ``run.tell(X, f)``, ``run.result()``."""
-
-        def begin(problem: Problem, gens: tuple[np.random.Generator, ...]) -> _Steps:
-            return _Steps(self, problem, gens[0])
-
-        driven = Driven(self.name, problem, begin, [rng], self.termination(), single=True, **how)
-        driven.run.driven = driven
-        return driven
-
-    def solve(
-        self,
-        problem: Problem,
-        *,
-        rng: int | np.random.Generator | None = None,
-        callback: Callback | None = None,
-    ) -> OptimizeResult:
-        """Minimise ``problem`` (same seed, same result); ``callback`` after each step."""
-        return drive(self.start(problem, rng=rng, callback=callback), problem)[0]
-
-    def solve_many(
-        self,
-        problem: Problem,
-        seeds: Sequence[int | np.random.Generator | None],
-        *,
-        callback: Callback | None = None,
-    ) -> list[OptimizeResult]:
-        """One run per seed (run ``r`` is ``solve(problem, rng=seeds[r])``)."""
-        return [
-            self.solve(problem, rng=s, callback=for_run(callback, r)) for r, s in enumerate(seeds)
-        ]
+    def begin(self, problem: Problem, gens: tuple[np.random.Generator, ...]) -> _Steps:
+        return _Steps(self, problem, gens[0])
 
 
 class _Steps(Run):
@@ -113,11 +70,10 @@ class _Steps(Run):
 
     def __init__(self, solver: AskTellSolver, problem: Problem, rng: np.random.Generator):
         self._solver, self._problem, self._rng = solver, problem, rng
-        self.driven: Driven | None = None
         self.nit = 0
 
     def ask(self) -> np.ndarray:
-        best = None if self.nit == 0 else self.driven.best_x[0]
+        best = None if self.nit == 0 else self.driver.best_x[0]
         X = np.asarray(self._solver.ask(self._problem, self._rng, best), dtype=float)
         return X.reshape(1, -1, np.asarray(self._problem.lower).size)
 

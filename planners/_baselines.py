@@ -37,24 +37,23 @@ import math
 import time
 import warnings
 from collections.abc import Iterator, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
-from ._driver import Driven, Run, drive
+from ._driver import Run
 from ._history import BestSoFar
 from ._problem import Problem, check_problem
 from ._pso import MAX_ITERATIONS, MAX_PARTICLES
 from ._result import OptimizeResult
-from ._stepping import STOPPED_BY_CALLBACK, Callback
+from ._solver import DrivenSolver
+from ._stepping import STOPPED_BY_CALLBACK
 from ._swarm import _BLOCK_DOUBLES
-from ._termination import MaxEvaluations, MaxIterations, Stop, Target, Termination, any_of, verdict
+from ._termination import Stop, Termination, rules, verdict
 from .validation import integer, real
 
 __all__ = ["RandomSearch"]
-
-Seeds = Sequence[int | np.random.Generator | None]
 
 #: Where a local method starts: the box centre or a uniform point of the box.
 START_MODES = ("center", "random")
@@ -192,7 +191,7 @@ def _start(
 
 # ----------------------------------------------------------------------------- random search
 @dataclass(frozen=True)
-class RandomSearch:
+class RandomSearch(DrivenSolver):
     """Uniform random search: batches of uniform points in the box, the best one kept.
 
     Parameters
@@ -210,7 +209,8 @@ class RandomSearch:
     -----
     Random search has no convergence criterion: ``success`` is True only when a
     ``target`` is reached. Each run draws ``particles * dim`` uniforms per batch from its
-    own generator, in order, so a run of :meth:`solve_many` equals :meth:`solve`.
+    own generator, in order, so a run of :meth:`solve_many` (all runs' batches in one
+    ``evaluate`` call per iteration) equals :meth:`solve`.
     """
 
     particles: int = 20
@@ -219,9 +219,7 @@ class RandomSearch:
     target: float | None = None
 
     name: ClassVar[str] = "random-search"
-    supports_callback: ClassVar[bool] = True
-    supports_ask_tell: ClassVar[bool] = True
-    stopping_rules: ClassVar[tuple[str, ...]] = ("iterations", "max_nfev", "target")
+    vectorised: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         n = self.name
@@ -230,64 +228,15 @@ class RandomSearch:
         _optional(self.max_nfev, n, "max_nfev", minimum=self.particles, maximum=_MAX_NFEV)
         _check_target(self)
 
-    def params(self) -> dict[str, Any]:
-        """The configuration as a plain dict (for stores and reports)."""
-        return asdict(self)
-
-    def solve(
-        self,
-        problem: Problem,
-        *,
-        rng: int | np.random.Generator | None = None,
-        callback: Callback | None = None,
-    ) -> OptimizeResult:
-        """Minimise ``problem`` by uniform sampling (same seed, same result).
-
-        ``callback(intermediate_result)`` is called after each batch (``nit`` batches
-        done); returning True stops the run there.
-        """
-        return self.solve_many(problem, [rng], callback=callback)[0]
-
-    def solve_many(
-        self,
-        problem: Problem,
-        seeds: Sequence[int | np.random.Generator | None],
-        *,
-        callback: Callback | None = None,
-    ) -> list[OptimizeResult]:
-        """One run per seed, all runs' batches in one ``evaluate`` call per iteration.
-
-        Result ``r`` is bit-identical to ``solve(problem, rng=seeds[r])``. The reported
-        ``wall_time_s`` is the batch's time divided by the runs. A ``callback`` is called
-        for each run still going, in order (``intermediate_result.run`` its index in
-        ``seeds``); returning True stops that run.
-        """
-        if len(seeds) == 0:
-            return []
-        return drive(self._driven(problem, seeds, callback=callback), problem)
-
-    def start(self, problem: Problem, *, rng: int | np.random.Generator | None = None) -> Driven:
-        """One run to step by hand: ``X = run.ask()`` (``(particles, dim)``),
-        ``run.tell(X, f)``, ``run.result()`` (what :meth:`solve` returns, bit for bit)."""
-        return self._driven(problem, [rng], single=True)
-
     def termination(self) -> Termination:
         """The configuration's stopping rules: ``target``, ``iterations``, ``max_nfev``."""
-        return any_of(
-            None if self.target is None else Target(self.target),
-            MaxIterations(self.iterations),
-            None if self.max_nfev is None else MaxEvaluations(self.max_nfev),
-        )
+        return rules(target=self.target, iterations=self.iterations, max_nfev=self.max_nfev)
 
-    def _driven(self, problem: Problem, seeds: Seeds, **how: Any) -> Driven:
+    def begin(self, problem: Problem, gens: tuple[np.random.Generator, ...]) -> _Uniform:
         n_iter = self.iterations
         if self.max_nfev is not None:
             n_iter = min(n_iter, self.max_nfev // self.particles)
-
-        def start(problem: Problem, gens: tuple[np.random.Generator, ...]) -> _Uniform:
-            return _Uniform(self.particles, problem, gens, n_iter)
-
-        return Driven(self.name, problem, start, seeds, self.termination(), **how)
+        return _Uniform(self.particles, problem, gens, n_iter)
 
 
 class _Uniform(Run):

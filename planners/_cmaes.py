@@ -4,18 +4,17 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
 from ._baselines import _MAX_NFEV, START_MODES, _check_target, _optional, _quiet, _start
-from ._driver import Driven, Run, drive
+from ._driver import Run
 from ._problem import Problem, check_problem
 from ._pso import MAX_ITERATIONS, MAX_PARTICLES
-from ._result import OptimizeResult
-from ._stepping import Callback
-from ._termination import MaxEvaluations, MaxIterations, Stop, Target, Termination, any_of
+from ._solver import DrivenSolver
+from ._termination import Stop, Termination, rules
 from .validation import InputError, choice, fail, real
 
 __all__ = ["CMAES"]
@@ -27,7 +26,7 @@ _CMA_MISSING = "cmaes needs the optional extra: pip install 'swarmpath[baselines
 
 # ----------------------------------------------------------------------------- CMA-ES
 @dataclass(frozen=True)
-class CMAES:
+class CMAES(DrivenSolver):
     """CMA-ES: the ``cma`` package's ask-and-tell loop, one batch per generation.
 
     Parameters
@@ -53,6 +52,8 @@ class CMAES:
     from numpy's global generator: each run seeds it with an integer drawn from the run's
     generator (cma's ``seed`` option) and restores the global state afterwards (so runs
     in concurrent threads would interfere). cma is silent and writes no files.
+    Stepped by hand with :meth:`ask_tell` (``start`` is the field above, hashed into stores:
+    it keeps its name, so CMA-ES, unlike the others, has no ``start`` method).
     ``success``: cma's convergence criteria (``tolfun``, ``tolfunhist``, ``tolfunrel``,
     ``tolx``) or the target; its budget criteria and its trouble criteria
     (``tolstagnation``, ``tolflatfitness``, ``conditioncov``, ...) give False.
@@ -66,11 +67,6 @@ class CMAES:
     start: str = "random"
 
     name: ClassVar[str] = "cmaes"
-    supports_callback: ClassVar[bool] = True
-    # ``start`` is a field (the initial mean): a start() method would need it renamed,
-    # which changes every store's configuration hash; solve is the driver's all the same.
-    supports_ask_tell: ClassVar[bool] = False
-    stopping_rules: ClassVar[tuple[str, ...]] = ("iterations", "max_nfev", "target")
 
     def __post_init__(self) -> None:
         n = self.name
@@ -80,10 +76,6 @@ class CMAES:
         _optional(self.max_nfev, n, "max_nfev", minimum=1, maximum=_MAX_NFEV)
         choice(self.start, START_MODES, n, "start")
         _check_target(self)
-
-    def params(self) -> dict[str, Any]:
-        """The configuration as a plain dict (for stores and reports)."""
-        return asdict(self)
 
     def _options(self, lower: np.ndarray, upper: np.ndarray, seed: int) -> dict[str, Any]:
         """cma's options: the box, the ranges as scales, the seed, silence, the budgets."""
@@ -103,42 +95,16 @@ class CMAES:
             opts["ftarget"] = self.target
         return opts
 
-    def solve(
-        self,
-        problem: Problem,
-        *,
-        rng: int | np.random.Generator | None = None,
-        callback: Callback | None = None,
-    ) -> OptimizeResult:
-        """Minimise ``problem`` with CMA-ES (same seed, same result).
-
-        ``callback(intermediate_result)`` is called after each generation (``nit`` cma's
-        ``countiter``); returning True stops the run.
-        """
-        driven = self._driven(problem, rng, callback=callback)
-        try:
-            return drive(driven, problem)[0]
-        finally:
-            driven.run.restore()
-
     def termination(self) -> Termination:
         """The configuration's stopping rules (cma's own are checked after each generation)."""
-        return any_of(
-            None if self.target is None else Target(self.target),
-            None if self.iterations is None else MaxIterations(self.iterations),
-            None if self.max_nfev is None else MaxEvaluations(self.max_nfev),
-        )
+        return rules(target=self.target, iterations=self.iterations, max_nfev=self.max_nfev)
 
-    def _driven(self, problem: Problem, rng: Any, **how: Any) -> Driven:
+    def begin(self, problem: Problem, gens: tuple[np.random.Generator, ...]) -> _Generations:
         try:
             import cma
         except ImportError:
             raise InputError(_CMA_MISSING) from None
-
-        def start(problem: Problem, gens: tuple[np.random.Generator, ...]) -> _Generations:
-            return _Generations(self, cma, problem, gens[0])
-
-        return Driven(self.name, problem, start, [rng], self.termination(), **how)
+        return _Generations(self, cma, problem, gens[0])
 
 
 class _Generations(Run):
@@ -146,8 +112,8 @@ class _Generations(Run):
 
     cma samples from numpy's global generator, which it seeds: the caller's global state is
     kept when the run starts and put back when it stops (:meth:`stopped`, or
-    :meth:`restore` if the run ends by an error), as one uninterrupted cma loop would (so
-    a run is driven to its end before another starts: ``solve`` does)."""
+    :meth:`restore`, its ``close``, if the run ends by an error), as one uninterrupted cma
+    loop would (so a run is driven to its end before another starts: ``solve_many`` does)."""
 
     def __init__(self, solver: CMAES, cma: Any, problem: Problem, gen: np.random.Generator):
         lower, upper = check_problem(problem)
@@ -195,6 +161,8 @@ class _Generations(Run):
 
     def stopped(self, runs: np.ndarray) -> None:
         self.restore()
+
+    close = restore
 
 
 def _why(stop: dict[str, Any]) -> Stop:

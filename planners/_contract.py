@@ -22,11 +22,13 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from ._history import BestSoFar
+from ._problem import name_of
 from ._result import OptimizeResult
 from .validation import InputError
 
 __all__ = ["Counted", "Recorded", "check_result", "recorded_history", "solve_checked"]
-__all__ += ["FUN_RTOL", "FinerPoints", "check_fun", "fun_tolerance"]
+__all__ += ["FUN_RTOL", "FinerPoints", "KnownOptimum", "check_fun", "fun_tolerance"]
+__all__ += ["known_optimum"]
 
 #: Relative tolerance of :func:`check_fun` on a reported ``fun`` (see :func:`fun_tolerance`).
 FUN_RTOL = 1e-9
@@ -270,6 +272,20 @@ def fun_tolerance(value: float) -> float:
     return FUN_RTOL * max(1.0, abs(value)) if math.isfinite(value) else 0.0
 
 
+@runtime_checkable
+class KnownOptimum(Protocol):
+    """A problem that knows its optimal value (``f_opt``, optional in the Problem protocol:
+    a benchmark function's; None: unknown)."""
+
+    f_opt: float | None
+
+
+def known_optimum(problem: Any) -> float | None:
+    """The optimal value ``problem`` declares (:class:`KnownOptimum`), or None: the one place
+    that reads this optional attribute of a user's problem."""
+    return problem.f_opt if isinstance(problem, KnownOptimum) else None
+
+
 def check_fun(result: OptimizeResult, problem: Any, *, where: str = "") -> OptimizeResult:
     """Check that a result's ``fun`` is the value of its ``x``; return the result with
     ``extra["fun_check"]`` (that value) or raise :class:`InputError` (one line).
@@ -302,7 +318,7 @@ def check_fun(result: OptimizeResult, problem: Any, *, where: str = "") -> Optim
     else:
         skipped = "the answer is the result's solution, not x: fun is the solution's value"
         note = {"fun_check": None, "fun_check_skipped": skipped}
-    f_opt = getattr(problem, "f_opt", None)  # optional in the Problem protocol
+    f_opt = known_optimum(problem)
     if f_opt is not None:
         floor = float(f_opt) - fun_tolerance(float(f_opt))
         lowest = np.nanmin(result.history, initial=np.inf) if result.history.size else np.inf
@@ -373,7 +389,7 @@ def solve_checked(solver: Any, problem: Any, *, rng: Any = None, where: str = ""
     is evaluated through a :class:`Recorded`, whose history the result gets when it has
     none or one that disagrees with it (:func:`recorded_history`); its ``fun`` is checked
     against its ``x`` (:func:`check_fun`)."""
-    who = where or f"solver {getattr(solver, 'name', type(solver).__name__)!r}"
+    who = where or f"solver {name_of(solver)!r}"
     recorded = Recorded(problem)
     try:
         result = solver.solve(recorded, rng=rng)

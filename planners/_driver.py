@@ -42,8 +42,13 @@ class Run(abc.ABC):
     ``keeps_best`` declares that ``best_x (R, d)`` and ``best_f (R,)`` are the run's own
     (else the driver keeps them); ``stopped(runs)`` hears which runs stopped; ``halted()``
     is the method's own stop (its convergence), checked after the stall rule; ``fields(r)``
-    gives run ``r``'s extra result fields (``population``, ...) where it stops.
+    gives run ``r``'s extra result fields (``population``, ...) where it stops; ``close()``
+    releases what the run holds when :func:`drive` ends it (by its end or an error).
+    ``driver`` is the :class:`Driven` stepping it (set by the driver): a run that keeps no
+    best of its own reads the best so far there (``driver.best_x``).
     """
+
+    driver: Driven
 
     nit: int
     keeps_best: ClassVar[bool] = False
@@ -69,6 +74,10 @@ class Run(abc.ABC):
     def fields(self, r: int) -> dict[str, Any]:
         """Extra :class:`OptimizeResult` fields of run ``r`` as it is now."""
         return {}
+
+    def close(self) -> None:
+        """Release what the run holds (nothing by default)."""
+        return None
 
 
 class _Frozen:
@@ -106,6 +115,7 @@ class Driven:
         gens, self._seeds = zip(*(resolve_rng(s) for s in seeds), strict=True)
         self.name, self._problem_name, self._callback = name, str(problem.name), callback
         self.run = start(problem, gens)
+        self.run.driver = self
         self._R = R = len(gens)
         termination = any_of(termination)
         self._targets, self._stalls, self._budgets = termination.ordered()
@@ -330,7 +340,10 @@ class Driven:
 def drive(driven: Driven, problem: Problem) -> list[OptimizeResult]:
     """Run ``driven`` to its end with ``problem.evaluate`` between ask and tell."""
     evaluate = problem.evaluate
-    while not driven.finished:
-        X = driven.ask()
-        driven.tell(X, evaluate(X.reshape(-1, X.shape[-1])))
+    try:
+        while not driven.finished:
+            X = driven.ask()
+            driven.tell(X, evaluate(X.reshape(-1, X.shape[-1])))
+    finally:
+        driven.run.close()
     return driven.results()

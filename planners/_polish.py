@@ -35,10 +35,11 @@ The polish's own evaluations (for IPOPT, its evaluations of the model's objectiv
 counted: ``nfev`` is the base's, the polish's (with the value of a point of a finer problem)
 and one evaluation of each polished point; the history gains the best after it, at ``nfev``.
 
-A base solver with an evaluation budget (``max_nfev``) leaves the polish what it did not
-spend, one :class:`PolishBudget` handed to each start's polish, the refinement and (through
-the polish) its retry: the polish is skipped when fewer than 2 evaluations are left, is
-handed its settings capped to what is left, and one that spent more anyway is rejected, so
+A base solver with an evaluation budget (a :class:`~planners.MaxEvaluations` in its declared
+termination, ``max_nfev``) leaves the polish what it did not spend, one :class:`Budget`
+handed to each start's polish, the refinement and (through the polish) its retry: the
+polish is skipped when fewer than 2 evaluations are left, is handed its settings capped to
+what is left, and one that spent more anyway is rejected, so
 a study never stores more than its budget. The result's ``polish_nfev`` (a field) is what
 the problem itself did not see; :class:`Spent` records whether the budget stopped it.
 Records (a start, the budget, the spending, the best): :mod:`planners._polish_records`.
@@ -70,19 +71,20 @@ from typing import Any
 import numpy as np
 
 from ._polish_protocols import GlobalStarts, Polishable, Refinable, StartBounds
-from ._polish_records import Best, Polish, PolishBudget, Spent, Start, rejection
+from ._polish_records import Best, Budget, Polish, Spent, Start, rejection
 from ._polish_starts import labelled_starts, ordered
 from ._problem import Problem, check_problem
 from ._result import OptimizeResult
-from ._solver import params_of, solve_batch
-from ._stepping import Callback, capabilities
+from ._solver import OneOfMany, capabilities, params_of, solve_batch
+from ._stepping import Callback
+from ._termination import Termination
 from .validation import InputError
 
 __all__ = ["GlobalStarts", "Polish", "Polishable", "Polished", "Refinable", "StartBounds"]
 
 
 @dataclass(frozen=True)
-class Polished:
+class Polished(OneOfMany):
     """Any solver followed by the problem's polish, with scipy's acceptance rule.
 
     Parameters
@@ -117,32 +119,17 @@ class Polished:
 
     @property
     def supports_callback(self) -> bool:
-        """The base's: a callback is passed to the base solver."""
+        """The base's: a callback is passed to the base solver (a base run it stops is still
+        polished, as scipy's ``differential_evolution`` polishes after its callback)."""
         return capabilities(self.base).callback
 
-    @property
-    def stopping_rules(self) -> tuple[str, ...]:
-        """The base's stopping rules."""
-        return capabilities(self.base).stopping_rules
+    def termination(self) -> Termination | None:
+        """The base's stopping rules (what the polish may spend is what they leave)."""
+        return capabilities(self.base).termination
 
     def params(self) -> dict[str, Any]:
         """The base solver's parameters and the polish settings, as one flat dict."""
         return {**params_of(self.base), **dataclasses.asdict(self.settings)}
-
-    def solve(
-        self,
-        problem: Problem,
-        *,
-        rng: int | np.random.Generator | None = None,
-        callback: Callback | None = None,
-    ) -> OptimizeResult:
-        """Run the base solver, then polish its best point (same seed, same result).
-
-        ``callback`` goes to the base solver (when it declares ``supports_callback``); a
-        base run it stops is still polished, as scipy's ``differential_evolution`` polishes
-        after its callback stops it.
-        """
-        return self.solve_many(problem, [rng], callback=callback)[0]
 
     def solve_many(
         self,
@@ -157,16 +144,9 @@ class Polished:
         runs = solve_batch(self.base, problem, seeds, callback=callback)
         return [self._polish(problem, run) for run in runs]
 
-    def _budget(self, run: OptimizeResult) -> PolishBudget:
-        """What the base left of its evaluation budget, when it declares one (``max_nfev``)."""
-        budget = None
-        if "max_nfev" in capabilities(self.base).stopping_rules:
-            budget = None if self.base.max_nfev is None else int(self.base.max_nfev)
-        return PolishBudget.after(budget, run.nfev)
-
     def _polish(self, problem: Problem, run: OptimizeResult) -> OptimizeResult:
         extra = {**run.extra, "base_fun": run.fun, "base_time_s": run.wall_time_s}
-        budget = self._budget(run)
+        budget = Budget.after_run(self.termination(), run.nfev)
         if not isinstance(problem, Polishable) or not budget.allows(2):
             return self._skipped(problem, run, extra, budget)
         t0 = time.perf_counter()
@@ -254,9 +234,7 @@ class Polished:
         counted = dataclasses.replace(spent, starts=len(starts) - skipped, pruned=pruned)
         return best, first, reasons, counted
 
-    def _refine(
-        self, problem: Any, best: Best, spent: Spent, room: PolishBudget
-    ) -> tuple[Best, Spent]:
+    def _refine(self, problem: Any, best: Best, spent: Spent, room: Budget) -> tuple[Best, Spent]:
         """The best accepted point refined (:class:`Refinable`), and the spending with the
         refinement's. A refinement is kept when it is in a finer problem and its value
         there (one evaluation, counted as the polish's own: the problem seen is the coarse
@@ -280,7 +258,7 @@ class Polished:
             return best, spent  # its figures would describe the finer x
         return dataclasses.replace(best, refined=ref), spent
 
-    def _skipped(self, problem, run, extra, budget: PolishBudget) -> OptimizeResult:
+    def _skipped(self, problem, run, extra, budget: Budget) -> OptimizeResult:
         """The base result, unpolished: the problem offers no polish or the budget is spent."""
         extra |= {"polish_accepted": False, "polish_nfev": 0, "polish_nit": 0}
         reason = f"skipped: problem {problem.name!r} offers no polish"

@@ -5,9 +5,11 @@ polish returns.
 - :class:`Start`: where a polish starts (``label``: ``"swarm"`` for the base's, else the
   problem's own, :class:`planners.GlobalStarts`), and ``cover``, the index of a start of the
   same kind.
-- :class:`PolishBudget`: the evaluations the polish may spend (what the base left of its
-  ``max_nfev``), the one place where the budget is subtracted and where a method's settings
-  are capped to it; handed to the problem's polish, its refinement and its retry.
+- :class:`Budget` (``PolishBudget``, its earlier name): the evaluations the polish may spend,
+  what the base's run left of the :class:`~planners.MaxEvaluations` of its termination (the
+  one the driver stopped it by), the one place where the budget is subtracted and where a
+  method's settings are capped to it; handed to the problem's polish, its refinement and
+  its retry.
 - :class:`Spent`: what the polish spent, and whether its budget stopped it (a fact the retry
   reads, not a guess from ``max_iter``).
 - :class:`Best`: the accepted point, its value, the polish that found it, its start, and the
@@ -23,7 +25,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Best", "Polish", "PolishBudget", "Spent", "Start", "rejection"]
+from ._termination import Termination
+
+__all__ = ["Best", "Budget", "Polish", "PolishBudget", "Spent", "Start", "rejection"]
 
 
 @dataclass(frozen=True)
@@ -72,10 +76,14 @@ class Start:
 
 
 @dataclass(frozen=True)
-class PolishBudget:
+class Budget:
     """What a polish may spend: ``evaluations`` left of the base's budget ``of`` (None: the
     base declared no budget, the polish is unbounded), and whether its settings were lowered
     to fit (``capped``: the budget, not the user's settings, set the polish's own cap).
+
+    :meth:`after_run` reads the budget from the base's declared termination (its
+    :class:`~planners.MaxEvaluations`, what the driver stopped the run by), so nothing
+    guesses it from a parameter's name.
 
     The polish of one start is handed ``left(spent, reserve)`` of it (``reserve``: the
     evaluation of the polished point it must leave), its settings through :meth:`cap`.
@@ -86,15 +94,21 @@ class PolishBudget:
     capped: bool = False
 
     @classmethod
-    def after(cls, budget: int | None, nfev: int) -> PolishBudget:
+    def after(cls, budget: int | None, nfev: int) -> Budget:
         """What a base with the evaluation budget ``budget`` leaves after ``nfev``."""
         return cls(None if budget is None else int(budget) - int(nfev), budget)
+
+    @classmethod
+    def after_run(cls, termination: Termination | None, nfev: int) -> Budget:
+        """What a run stopped by ``termination`` (None: it declares none, unbounded) leaves
+        after ``nfev`` evaluations."""
+        return cls.after(None if termination is None else termination.max_evaluations, nfev)
 
     @property
     def bounded(self) -> bool:
         return self.evaluations is not None
 
-    def left(self, spent: int, reserve: int = 0) -> PolishBudget:
+    def left(self, spent: int, reserve: int = 0) -> Budget:
         """The budget after ``spent`` evaluations, ``reserve`` more kept back."""
         if self.evaluations is None:
             return self
@@ -104,7 +118,7 @@ class PolishBudget:
         """Whether ``n`` evaluations fit in it."""
         return self.evaluations is None or n <= self.evaluations
 
-    def cap(self, settings: Any) -> tuple[Any, PolishBudget]:
+    def cap(self, settings: Any) -> tuple[Any, Budget]:
         """``settings`` with the method's own cap no higher than the evaluations left: its
         evaluation cap when it declares one (a field ``max_nfev``), else its iteration cap
         (``max_iter``; an iteration costs at least one evaluation, so this bounds it loosely
@@ -122,6 +136,10 @@ class PolishBudget:
                     return lowered, dataclasses.replace(self, capped=True)
                 return settings, self
         return settings, self
+
+
+#: The earlier name of :class:`Budget` (the path polish and its tests use it).
+PolishBudget = Budget
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ import numpy as np
 
 from .validation import InputError
 
-__all__ = ["MultiStart", "Problem", "check_problem", "resolve_rng"]
+__all__ = ["MultiStart", "Named", "Problem", "check_problem", "name_of", "resolve_rng"]
 
 
 @runtime_checkable
@@ -57,6 +57,19 @@ class MultiStart(Protocol):
     def select_starts(self, X: np.ndarray, f: np.ndarray, k: int) -> list[int]: ...
 
 
+@runtime_checkable
+class Named(Protocol):
+    """An object that names itself (a problem, a solver, a problem kind)."""
+
+    name: str
+
+
+def name_of(obj: Any) -> str:
+    """``obj.name`` for a :class:`Named` object, else its type's name (for a message about
+    an object that may lack the very attribute it is refused for)."""
+    return str(obj.name) if isinstance(obj, Named) else type(obj).__name__
+
+
 def check_problem(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     """Validate a problem's bounds and return them as float arrays.
 
@@ -65,7 +78,7 @@ def check_problem(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     InputError
         If the bounds have the wrong shape, are not finite, or are empty.
     """
-    name = getattr(problem, "name", type(problem).__name__)
+    name = name_of(problem)
     lower = np.asarray(problem.lower, dtype=float)
     upper = np.asarray(problem.upper, dtype=float)
     dim = int(problem.dim)

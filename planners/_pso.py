@@ -16,7 +16,8 @@ seed, and why the block can shrink as the batch grows (to stay in cache).
 
 Stepping: :meth:`PSO.start` gives a :class:`~planners.SwarmRun` to drive by ``ask`` and
 ``tell`` (:mod:`._swarm`), and ``solve_many`` is that same loop with ``problem.evaluate``
-in the middle, so there is one code path; ``solve`` takes a scipy-style ``callback``.
+in the middle (:class:`~planners._solver.DrivenSolver`), so there is one code path;
+``solve`` takes a scipy-style ``callback``.
 """
 
 from __future__ import annotations
@@ -27,12 +28,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ._driver import drive
 from ._kernels import BOUNDARY_MODES, _reset_scaled, clamp_velocity
 from ._problem import Problem
-from ._result import OptimizeResult
-from ._stepping import Callback
-from ._swarm import SwarmRun
+from ._solver import DrivenSolver
+from ._swarm import SwarmRun, SwarmState
+from ._termination import Termination, rules
 from .validation import InputError, choice, integer, real, real_pair
 
 __all__ = ["PSO", "SwarmParameters", "VPSO", "MAX_PARTICLES", "MAX_ITERATIONS"]
@@ -107,7 +107,7 @@ class SwarmParameters:
 
 
 @dataclass(frozen=True)
-class PSO(SwarmParameters):
+class PSO(SwarmParameters, DrivenSolver):
     __doc__ = f"""Standard particle swarm optimisation with the velocity clamped to ``+-Vmax``.
 
     Parameters
@@ -128,14 +128,7 @@ class PSO(SwarmParameters):
     """
 
     name: ClassVar[str] = "pso"
-    supports_callback: ClassVar[bool] = True
-    supports_ask_tell: ClassVar[bool] = True
-    stopping_rules: ClassVar[tuple[str, ...]] = (
-        "iterations",
-        "max_nfev",
-        "target",
-        "stall_iterations",
-    )
+    vectorised: ClassVar[bool] = True
     # Uniform arrays per iteration that the velocity rule needs beyond r1, r2.
     _rule_uniforms: ClassVar[int] = 0
 
@@ -190,79 +183,20 @@ class PSO(SwarmParameters):
             del params["init_routes"]
         return params
 
-    def solve(
-        self,
-        problem: Problem,
-        *,
-        rng: int | np.random.Generator | None = None,
-        callback: Callback | None = None,
-    ) -> OptimizeResult:
-        """Minimise ``problem`` from a seeded random swarm.
+    def termination(self) -> Termination:
+        """The stopping rules: ``target``, the stall rule, ``iterations`` and ``max_nfev``
+        (whole swarms: ``max_nfev // particles - 1`` iterations)."""
+        stall = (self.stall_iterations, self.stall_tol)
+        return rules(
+            target=self.target, iterations=self.iterations, max_nfev=self.max_nfev, stall=stall
+        )
 
-        Parameters
-        ----------
-        problem : Problem
-            Any object with ``name``, ``dim``, ``lower``, ``upper``, ``evaluate``.
-        rng : int, numpy.random.Generator or None
-            Seed or generator. The same seed gives a bit-identical result.
-        callback : callable, optional
-            ``callback(intermediate_result)`` after every iteration, with an
-            :class:`~planners.IntermediateResult` (``x``, ``fun``, ``nit``, ``nfev``);
-            returning True (or raising StopIteration) stops the run there, with
-            ``success=False`` and the message ``"stopped by callback"``.
-        """
-        return self.solve_many(problem, [rng], callback=callback)[0]
+    def begin(self, problem: Problem, gens: tuple[np.random.Generator, ...]) -> SwarmState:
+        return SwarmState(self, problem, gens)
 
-    def solve_many(
-        self,
-        problem: Problem,
-        seeds: Sequence[int | np.random.Generator | None],
-        *,
-        callback: Callback | None = None,
-    ) -> list[OptimizeResult]:
-        """Run one independent run per seed in a single vectorised pass.
-
-        Result ``r`` is bit-identical to ``solve(problem, rng=seeds[r])``: every
-        run draws from its own generator, in the same order as a single run.
-        The reported ``wall_time_s`` is the batch's time divided by the runs.
-        A ``callback`` is called for each run still going, in order, its
-        ``intermediate_result.run`` the run's index in ``seeds``; returning True stops that
-        run only.
-        """
-        if len(seeds) == 0:
-            return []
-        return drive(SwarmRun(self, problem, seeds, callback=callback), problem)
-
-    def start(self, problem: Problem, *, rng: int | np.random.Generator | None = None) -> SwarmRun:
-        """One run to step by hand: ``X = run.ask()`` (``(n, d)``), ``run.tell(X, f)``.
-
-        The first ``ask`` gives the initial swarm; ``run.finished`` says when the budget or
-        a stopping rule ended the run; ``run.result()`` is what :meth:`solve` returns when
-        ``f`` holds the problem's values (bit for bit). ``problem`` gives the bounds and the
-        name; its ``evaluate`` is not called.
-
-        Examples
-        --------
-        >>> from planners import PSO
-        >>> from scenarios import benchmark
-        >>> f = benchmark("sphere", 5)
-        >>> run = PSO(iterations=200).start(f, rng=1)
-        >>> while not run.finished:
-        ...     X = run.ask()
-        ...     run.tell(X, f.evaluate(X))
-        >>> run.result().fun == PSO(iterations=200).solve(f, rng=1).fun
-        True
-        """
-        return SwarmRun(self, problem, [rng], single=True)
-
-    def start_many(
-        self, problem: Problem, seeds: Sequence[int | np.random.Generator | None]
-    ) -> SwarmRun:
-        """A batch of runs to step by hand: ``ask`` gives ``(R, n, d)``, ``tell`` takes
-        ``(R, n)`` values and ``results()`` is what :meth:`solve_many` returns."""
-        if len(seeds) == 0:
-            raise InputError(f"{self.name}: start_many needs at least one seed")
-        return SwarmRun(self, problem, seeds)
+    def driven(self, problem: Problem, seeds: Sequence[Any], **how: Any) -> SwarmRun:
+        """The swarm's driver (:class:`~planners.SwarmRun`: the driver, and ``X``)."""
+        return SwarmRun(self, problem, seeds, **how)
 
     def _schedule(self) -> tuple[int, np.ndarray]:
         """Iterations allowed by the budget, and the inertia weight of each."""

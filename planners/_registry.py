@@ -42,7 +42,7 @@ import numpy as np
 
 from ._plugins import add_solver_path, import_solver, solver_factory
 from ._polish import Polished
-from ._problem import Problem
+from ._problem import Named, Problem
 from ._result import OptimizeResult
 from .validation import InputError, shown
 
@@ -56,6 +56,7 @@ __all__ = [
     "solver_parameters",
     "solver_description",
     "compose",
+    "Composite",
     "solver_factory",
     "add_solver_path",
     "solver_origin",
@@ -83,6 +84,13 @@ class Solver(Protocol):
     def solve(
         self, problem: Problem, *, rng: int | np.random.Generator | None = None
     ) -> OptimizeResult: ...
+
+
+@runtime_checkable
+class _Solves(Protocol):
+    """What a factory must return: an object with ``solve`` (its name may be a property)."""
+
+    def solve(self, problem: Problem, *, rng: Any = None) -> OptimizeResult: ...
 
 
 @dataclass(frozen=True)
@@ -121,7 +129,7 @@ def _load_plugins(group: str) -> None:
         return
     _LOADED.add(group)
     for ep in _entry_points(group):
-        dist = getattr(ep.dist, "name", None) or "an installed package"
+        dist = (None if ep.dist is None else ep.dist.name) or "an installed package"
         origin = "built-in" if dist == "swarmpath" else f"plugin {ep.value} of {dist}"
         try:
             obj = ep.load()
@@ -189,7 +197,7 @@ def register_solver(
     if name in _SOLVERS and not overwrite:
         raise ValueError(f"solver {name!r} is already registered (pass overwrite=True)")
     if description is None:
-        description = _summary(factory)
+        description = factory.description if isinstance(factory, Composite) else _summary(factory)
     _SOLVERS[name] = _Entry(factory, description, dict(defaults or {}))
     _resolve.cache_clear()
 
@@ -218,7 +226,9 @@ def register_polisher(method: str, settings: type) -> None:
     ``settings`` is a frozen dataclass with a class attribute ``method`` equal to
     ``method``; a problem offering the capability receives an instance in ``polish``.
     """
-    if getattr(settings, "method", None) != method or not dataclasses.is_dataclass(settings):
+    if not (dataclasses.is_dataclass(settings) and isinstance(settings, _Method)) or (
+        settings.method != method
+    ):
         raise ValueError(f"polish settings for {method!r} must be a dataclass with method = ...")
     _POLISHERS[method] = settings
     _resolve.cache_clear()
@@ -246,10 +256,10 @@ def _resolve(name: str) -> tuple[Callable[..., Any], dict[str, Any], str]:
     if "+" in name:
         base, _, method = name.rpartition("+")
         polisher(method)  # fail early for an unknown method or base
-        if getattr(_resolve(base)[0], "_composite", None) is not None:
+        if isinstance(_resolve(base)[0], Composite):
             raise InputError(f"solver {shown(name)}: {base} already ends in a polish; polish once")
-        factory = _composite(base, method)
-        return factory, {}, factory.__doc__ or ""
+        factory = Composite(base, method)
+        return factory, {}, factory.description
     if ":" in name:
         factory = import_solver(name)
         return factory, {}, _summary(factory)
@@ -261,26 +271,37 @@ def _resolve(name: str) -> tuple[Callable[..., Any], dict[str, Any], str]:
     )
 
 
-def _composite(base: str, method: str) -> Callable[..., Polished]:
+@runtime_checkable
+class _Method(Protocol):
+    """Polish settings: a class naming its method."""
+
+    method: str
+
+
+@dataclass(frozen=True)
+class Composite:
     """The factory of ``base+method``: splits the parameters between the two parts (the
     polish method is looked up when the factory is called, so registering is cheap)."""
 
-    def factory(**params: Any) -> Polished:
-        settings = polisher(method)
+    base: str
+    method: str
+
+    @property
+    def description(self) -> str:
+        return f"{self.base}, then the {self.method} polish (scipy's acceptance rule)."
+
+    def __call__(self, **params: Any) -> Polished:
+        settings = polisher(self.method)
         fields = {f.name for f in dataclasses.fields(settings)}
         own = {k: v for k, v in params.items() if k in fields}
         rest = {k: v for k, v in params.items() if k not in fields}
-        return Polished(make_solver(base, **rest), settings(**own))
-
-    factory.__doc__ = f"{base}, then the {method} polish (scipy's acceptance rule)."
-    factory._composite = (base, method)  # type: ignore[attr-defined]
-    return factory
+        return Polished(make_solver(self.base, **rest), settings(**own))
 
 
-def compose(base: str, method: str) -> Callable[..., Polished]:
+def compose(base: str, method: str) -> Composite:
     """A factory of solver ``base`` followed by the polish ``method``, for
     :func:`register_solver` (e.g. with other defaults)."""
-    return _composite(base, method)
+    return Composite(base, method)
 
 
 def solver_parameters(name: str) -> list[Parameter]:
@@ -289,9 +310,8 @@ def solver_parameters(name: str) -> list[Parameter]:
     A factory whose signature takes ``**kwargs`` reports the parameters it names only.
     """
     factory, defaults, _ = _resolve(name)
-    comp = getattr(factory, "_composite", None)
-    if comp is not None:
-        base, method = comp
+    if isinstance(factory, Composite):
+        base, method = factory.base, factory.method
         settings = polisher(method)
         params = solver_parameters(base)
         params += [
@@ -348,7 +368,7 @@ def make_solver(name: str, **params: Any) -> Any:
         plugin that fails to import or build, in one line naming the solver.
     """
     factory, defaults, _ = _resolve(name)
-    comp = getattr(factory, "_composite", None)
+    comp = factory if isinstance(factory, Composite) else None
     if comp is None and not _accepts_any(factory):
         known = {p.name for p in solver_parameters(name)}
         unknown = sorted(set(params) - known)
@@ -359,7 +379,7 @@ def make_solver(name: str, **params: Any) -> Any:
             )
     elif comp is not None:
         known = {p.name for p in solver_parameters(name)}
-        base_accepts_any = _accepts_any(_resolve(comp[0])[0])
+        base_accepts_any = _accepts_any(_resolve(comp.base)[0])
         unknown = sorted(set(params) - known)
         if unknown and not base_accepts_any:
             raise InputError(
@@ -377,7 +397,7 @@ def make_solver(name: str, **params: Any) -> Any:
         raise InputError(
             f"solver {name!r}: building it failed: {type(exc).__name__}: {exc}"
         ) from None
-    if not callable(getattr(solver, "solve", None)):
+    if not isinstance(solver, _Solves):
         raise InputError(f"solver {name!r}: the factory returned an object without solve()")
     return solver
 
@@ -385,7 +405,7 @@ def make_solver(name: str, **params: Any) -> Any:
 # ----------------------------------------------------------------------------- problem kinds
 def register_problem_kind(kind: Any, *, overwrite: bool = False) -> None:
     """Register a problem kind (an object with ``name``; see :class:`planners.ProblemKind`)."""
-    name = getattr(kind, "name", None)
+    name = kind.name if isinstance(kind, Named) else None
     if not isinstance(name, str) or not name:
         raise ValueError(f"a problem kind needs a name, got {kind!r}")
     if name in _KINDS and not overwrite and _KINDS[name] is not kind:

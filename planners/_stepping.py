@@ -10,12 +10,8 @@ part of the configuration: a solver stays data (study files and stores never car
 callable), and a pure-data stopping rule (``stall_iterations`` of the swarms) is a
 parameter instead.
 
-A solver declares what it supports as class attributes, read by :func:`capabilities`
-(``swarmpath solvers NAME`` prints them); a solver that declares nothing supports none of it:
-
-- ``supports_callback``: ``solve`` (and ``solve_many``, when it has one) takes ``callback``;
-- ``supports_ask_tell``: ``start(problem, *, rng)`` returns a run with ``ask``/``tell``;
-- ``stopping_rules``: the names of its parameters that stop a run.
+What a solver declares it supports (a callback, ask/tell, its stopping rules) is read by
+:func:`planners.capabilities` (:mod:`planners._solver`).
 """
 
 from __future__ import annotations
@@ -26,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Callback", "Capabilities", "IntermediateResult", "STOPPED_BY_CALLBACK", "capabilities"]
+__all__ = ["Callback", "IntermediateResult", "STOPPED_BY_CALLBACK", "for_run", "wants_stop"]
 
 #: The ``message`` of a run stopped by its callback.
 STOPPED_BY_CALLBACK = "stopped by callback"
@@ -79,38 +75,3 @@ def for_run(callback: Callback | None, run: int) -> Callback | None:
         return callback(IntermediateResult(result.x, result.fun, result.nit, result.nfev, run=run))
 
     return shifted
-
-
-@dataclass(frozen=True)
-class Capabilities:
-    """What a solver declares it supports (see the module docstring).
-
-    Attributes
-    ----------
-    callback : bool
-        ``solve(..., callback=f)`` is supported.
-    ask_tell : bool
-        ``solver.start(problem, rng=...)`` gives a run to step with ``ask``/``tell``.
-    stopping_rules : tuple of str
-        The parameters that stop a run (budgets, ``target``, user rules).
-    """
-
-    callback: bool = False
-    ask_tell: bool = False
-    stopping_rules: tuple[str, ...] = ()
-
-
-def capabilities(solver: Any) -> Capabilities:
-    """The capabilities ``solver`` (a class or an instance) declares; none if it declares none.
-
-    Examples
-    --------
-    >>> from planners import PSO, capabilities
-    >>> capabilities(PSO()).ask_tell
-    True
-    """
-    return Capabilities(
-        callback=bool(getattr(solver, "supports_callback", False)),
-        ask_tell=bool(getattr(solver, "supports_ask_tell", False)),
-        stopping_rules=tuple(getattr(solver, "stopping_rules", ())),
-    )

@@ -5,7 +5,7 @@
 ``ask()`` moves the swarm one iteration (velocity update, the solver's velocity limit, move,
 bounds) and returns the positions to evaluate; ``tell(X, f)`` updates the bests. The first
 ``ask()`` returns the initial swarm. Everything else (the evaluation-exact history, the
-callback, the stopping rules of :func:`swarm_termination`, the results) is the driver's:
+callback, the stopping rules of ``PSO.termination()``, the results) is the driver's:
 :class:`SwarmRun` is :class:`~planners._driver.Driven` over that state, and
 ``PSO.solve_many`` is :func:`~planners._driver.drive` of it, so a run stepped by hand with
 the same values is bit-identical to ``solve``.
@@ -31,10 +31,9 @@ from ._driver import Driven, Run
 from ._kernels import apply_bounds, velocity_update
 from ._problem import Problem, check_problem
 from ._stepping import Callback
-from ._termination import MaxEvaluations, MaxIterations, Stall, Target, Termination, any_of
 from .validation import InputError
 
-__all__ = ["SwarmRun", "SwarmState", "RouteParticles", "swarm_termination"]
+__all__ = ["SwarmRun", "SwarmState", "RouteParticles"]
 
 
 @runtime_checkable
@@ -51,19 +50,6 @@ class RouteParticles(Protocol):
 
 # Uniforms drawn for the whole batch per block of iterations (4 MiB of doubles).
 _BLOCK_DOUBLES = 1 << 19
-
-
-def swarm_termination(solver: Any) -> Termination:
-    """The stopping rules of a swarm's configuration: its ``target``, its stall rule, its
-    iterations and its ``max_nfev`` (whole swarms: ``max_nfev // particles - 1`` iterations)."""
-    return any_of(
-        None if solver.target is None else Target(solver.target),
-        None
-        if solver.stall_iterations is None
-        else Stall(solver.stall_iterations, solver.stall_tol),
-        MaxIterations(solver.iterations),
-        None if solver.max_nfev is None else MaxEvaluations(solver.max_nfev),
-    )
 
 
 class SwarmRun(Driven):
@@ -102,11 +88,10 @@ class SwarmRun(Driven):
         single: bool = False,
         callback: Callback | None = None,
     ) -> None:
-        def start(problem: Problem, gens: tuple[np.random.Generator, ...]) -> SwarmState:
-            return SwarmState(solver, problem, gens)
-
-        term = swarm_termination(solver)
-        super().__init__(solver.name, problem, start, seeds, term, single=single, callback=callback)
+        term = solver.termination()
+        super().__init__(
+            solver.name, problem, solver.begin, seeds, term, single=single, callback=callback
+        )
 
     @property
     def X(self) -> np.ndarray:

@@ -23,7 +23,7 @@ from ._stepping import STOPPED_BY_CALLBACK
 from .validation import integer, real
 
 __all__ = ["MaxEvaluations", "MaxIterations", "Stall", "Stop", "Target", "Termination", "Time"]
-__all__ += ["any_of", "verdict"]
+__all__ += ["any_of", "rules", "verdict"]
 
 #: Stop kinds that spend a budget (the iterations, the evaluations, the time).
 BUDGETS = frozenset({"iterations", "evaluations", "time"})
@@ -187,6 +187,12 @@ class Termination:
         return min(values) if values else None
 
     @property
+    def max_evaluations(self) -> int | None:
+        """The lowest evaluation budget (:class:`MaxEvaluations`), or None: what a polish
+        after the run may spend is what the run left of it (:class:`planners.Budget`)."""
+        return min((c.n for c in self.first(MaxEvaluations)), default=None)
+
+    @property
     def longest_stall(self) -> int:
         """The most iterations a :class:`Stall` looks back (0 without one)."""
         return max((c.iterations for c in self.first(Stall)), default=0)
@@ -197,6 +203,27 @@ class Termination:
         groups = ((Target,), (Stall,), (Time, MaxIterations, MaxEvaluations))
         ranked = sorted(self.criteria, key=lambda c: _ORDER.index(type(c)))
         return tuple(tuple(c for c in ranked if type(c) in g) for g in groups)
+
+    def __str__(self) -> str:
+        return " | ".join(map(repr, self.criteria)) or "none"
+
+
+def rules(
+    *,
+    target: float | None = None,
+    iterations: int | None = None,
+    max_nfev: int | None = None,
+    stall: tuple[int | None, float] = (None, 0.0),
+) -> Termination:
+    """The stopping rules of a configuration's usual fields, each None when not set:
+    ``target``, ``stall`` (``(iterations, tol)`` of a :class:`Stall`), ``iterations``,
+    ``max_nfev``."""
+    return any_of(
+        None if target is None else Target(target),
+        None if stall[0] is None else Stall(stall[0], stall[1]),
+        None if iterations is None else MaxIterations(iterations),
+        None if max_nfev is None else MaxEvaluations(max_nfev),
+    )
 
 
 def any_of(*parts: Termination | Criterion | None) -> Termination:

@@ -161,7 +161,8 @@ def _stepping(name: str) -> str:
         caps = capabilities(make_solver(name))
     except InputError:
         return "callback, ask/tell, stopping rules: unknown (it needs parameters to be built)"
-    rules = ", ".join(caps.stopping_rules) or "none declared"
+    term = caps.termination  # of the default configuration; the method may stop on its own
+    rules = "none declared" if term is None else str(term) if term.criteria else "its own"
     yes = {True: "yes", False: "no"}
     return (
         f"callback: {yes[caps.callback]}  ask/tell: {yes[caps.ask_tell]}  stopping rules: {rules}"

@@ -16,16 +16,20 @@ def _stepping_line(capsys, name: str) -> str:
 @pytest.mark.parametrize("name", ["pso", "vpso", "planners:PSO"])
 def test_the_swarms_can_be_stepped(capsys, name):
     line = _stepping_line(capsys, name)
-    assert line.startswith("callback: yes  ask/tell: yes  stopping rules: ")
-    assert "stall_iterations" in line and "target" in line
+    assert line == "callback: yes  ask/tell: yes  stopping rules: MaxIterations(n=1000)"
 
 
 def test_random_search_is_stepped_by_the_driver(capsys):
     line = _stepping_line(capsys, "random-search")
-    assert line == "callback: yes  ask/tell: yes  stopping rules: iterations, max_nfev, target"
+    assert line == "callback: yes  ask/tell: yes  stopping rules: MaxIterations(n=1000)"
 
 
-@pytest.mark.parametrize("name", ["de", "cmaes", "nelder-mead", "pso+ipopt"])
+def test_cmaes_steps_with_cma_s_own_rules(capsys):
+    line = _stepping_line(capsys, "cmaes")
+    assert line == "callback: yes  ask/tell: yes  stopping rules: its own"
+
+
+@pytest.mark.parametrize("name", ["de", "nelder-mead", "pso+ipopt"])
 def test_the_others_take_a_callback(capsys, name):
     assert _stepping_line(capsys, name).startswith("callback: yes  ask/tell: no  ")
 

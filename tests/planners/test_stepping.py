@@ -5,7 +5,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planners import PSO, STOPPED_BY_CALLBACK, VPSO, InputError, capabilities, make_solver
+from planners import (
+    PSO,
+    STOPPED_BY_CALLBACK,
+    VPSO,
+    InputError,
+    MaxEvaluations,
+    MaxIterations,
+    Stall,
+    Target,
+    Termination,
+    capabilities,
+    make_solver,
+)
 from scenarios import benchmark
 
 SWARMS = [PSO, VPSO]
@@ -221,7 +233,14 @@ def test_swarms_declare_what_they_support():
     for cls in SWARMS:
         caps = capabilities(cls(particles=4))
         assert caps.callback and caps.ask_tell
-        assert "stall_iterations" in caps.stopping_rules and "target" in caps.stopping_rules
+        assert caps.termination == Termination((MaxIterations(1000),))
+        ruled = cls(particles=4, target=0.5, stall_iterations=7, stall_tol=0.1, max_nfev=100)
+        assert capabilities(ruled).termination.criteria == (
+            Target(0.5),
+            Stall(7, 0.1),
+            MaxIterations(1000),
+            MaxEvaluations(100),
+        )
 
 
 def test_the_polish_passes_the_callback_to_its_base():
@@ -232,7 +251,9 @@ def test_the_polish_passes_the_callback_to_its_base():
     de = DifferentialEvolution(popsize=4, maxiter=10)
     solver = Polished(de, IpoptSettings(max_iter=10, rounds=1))
     assert capabilities(solver).callback and not capabilities(solver).ask_tell
-    assert capabilities(solver).stopping_rules == capabilities(de).stopping_rules
+    assert capabilities(solver).termination == capabilities(de).termination
+    budgeted = Polished(PSO(max_nfev=500), IpoptSettings())
+    assert capabilities(budgeted).termination.max_evaluations == 500
     # de has no solve_many: one solve per seed, each callback told its run's index
     runs = solver.solve_many(f, [1, 2], callback=lambda r: r.run == 1 and r.nit == 3)
     assert runs[0].nit == de.solve(f, rng=1).nit and STOPPED_BY_CALLBACK not in runs[0].message
@@ -274,7 +295,7 @@ def test_stall_rule_in_a_batch_is_the_single_run(cls):
 def test_stepping_docstring_examples():
     import doctest
 
-    import planners._stepping
+    import planners._solver
 
-    failures, tried = doctest.testmod(planners._stepping)
+    failures, tried = doctest.testmod(planners._solver)
     assert tried > 0 and failures == 0
