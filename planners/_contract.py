@@ -190,7 +190,7 @@ def check_result(
     """Check a solver's result; return it or raise :class:`InputError` (one line).
 
     Checks: it is an :class:`OptimizeResult`; ``nfev`` equals ``seen`` (the evaluations
-    the problem saw) plus the polish's own ``extra["polish_nfev"]``; ``history_nfev`` is
+    the problem saw) plus the polish's own ``polish_nfev`` (a field); ``history_nfev`` is
     given, non-decreasing and ends at ``nfev``; ``fun`` is a number, not NaN. Given the
     ``problem`` solved, also :func:`check_fun` (the result returned is then its: with
     ``extra["fun_check"]``).
