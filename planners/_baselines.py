@@ -251,7 +251,7 @@ class _Uniform(Run):
         self._block = max(1, min(n_iter, _BLOCK_DOUBLES // (R * n * d)))
         self._U = np.empty((R, self._block, n, d))
         self._going = np.ones(R, dtype=bool)
-        self._live = np.arange(R)
+        self._live, self._every = np.arange(R), True
         self.nit = 0
 
     def ask(self) -> np.ndarray:
@@ -263,8 +263,7 @@ class _Uniform(Run):
                 self._gens[r].random(out=U[r, :size])
             U[:, :size] *= self._span
             U[:, :size] += self._lower
-        X = U[:, k]
-        return X if self._live.size == U.shape[0] else X[self._live]
+        return U[:, k] if self._every else U[self._live, k]
 
     def tell(self, X: np.ndarray, f: np.ndarray) -> None:
         self.nit += 1
@@ -272,3 +271,4 @@ class _Uniform(Run):
     def stopped(self, runs: np.ndarray) -> None:
         self._going &= ~runs
         self._live = np.flatnonzero(self._going)
+        self._every = False  # (a run stopped: the others are asked)

@@ -25,7 +25,17 @@ from ._history import BestSoFar
 from ._problem import Problem, check_problem, resolve_rng
 from ._result import OptimizeResult
 from ._stepping import Callback, IntermediateResult, wants_stop
-from ._termination import BY_CALLBACK, Criterion, Stop, Termination, any_of, verdict
+from ._termination import (
+    BY_CALLBACK,
+    Criterion,
+    MaxEvaluations,
+    MaxIterations,
+    Stop,
+    Termination,
+    Time,
+    any_of,
+    verdict,
+)
 
 __all__ = ["Driven", "Run", "drive"]
 
@@ -118,8 +128,13 @@ class Driven:
         self.run.driver = self
         self._R = R = len(gens)
         termination = any_of(termination)
-        self._targets, self._stalls, self._budgets = termination.ordered()
+        self._targets, self._stalls, budgets = termination.ordered()
         self._target = termination.target
+        self._timed = termination.first(Time)
+        # The iteration and evaluation caps as numbers (inf: none), checked inline.
+        self._max_nit = min((c.n for c in termination.first(MaxIterations)), default=math.inf)
+        self._max_nfev = termination.max_evaluations or math.inf
+        self._cap_stop = MaxIterations(0).stop(), MaxEvaluations(1).stop()
         K = termination.longest_stall
         self._trail = np.full((K + 1, R), np.inf) if K else None  # inf: no best yet
         self.log, self.nfev, self.batch, self.t0 = BestSoFar(R), 0, 0, self._t0
@@ -132,6 +147,10 @@ class Driven:
         self._initial: np.ndarray | None = None
         if not self._own:
             self._best_f, self._best_x = np.full(R, np.inf), None
+        # One run whose best the driver keeps, stopped by its iteration and evaluation caps
+        # only (no target, stall, own stop, time or callback): drive() runs _run_lean.
+        judged = self._targets or self._stalls or self._timed or self._halts
+        self.lean = R == 1 and not self._own and not judged and callback is None
 
     # -- what the criteria read (planners._termination.Progress) ----------------------
     @property
@@ -164,6 +183,52 @@ class Driven:
             self._pending = X[0] if self._single else X
         return self._pending
 
+    def _run_lean(self, evaluate: Callable[[np.ndarray], Any]) -> None:
+        """:func:`drive` of a ``lean`` run: the steps of :meth:`_told_one` and
+        :meth:`_check` with the driver's state in locals (the per-step cost of a cheap
+        problem is the driver's). Values of another shape go through :meth:`_told`."""
+        run, log, isfinite = self.run, self.log, math.isfinite
+        max_nit, max_nfev, nfev = self._max_nit, self._max_nfev, self.nfev
+        first = self._initial is None
+        best = math.inf if first else float(self._best_f[0])
+        try:
+            while not self._all_done:
+                self._raw = X = run.ask()
+                f = np.asarray(evaluate(X[0]), dtype=float)
+                n = X.shape[1]
+                if f.shape != (n,):
+                    self.nfev = nfev
+                    self._told(X, f)
+                    first, nfev, best = False, self.nfev, float(self._best_f[0])
+                    continue
+                j = int(f.argmin())  # a NaN or -inf is the argmin if there is one
+                v = f[j]
+                if not isfinite(v):
+                    f = np.where(np.isfinite(f), f, np.inf)
+                    j = int(f.argmin())
+                    v = f[j]
+                f = f[None]
+                run.tell(X, f)
+                log.add(f)
+                nfev += n
+                if first:
+                    self._initial = np.array(X, dtype=float)
+                    self._best_x = np.empty((1, X.shape[-1]))
+                if first or v < best:
+                    best = self._best_f[0] = v
+                    self._best_x[0] = X[0, j]
+                    first = False
+                if run.nit >= max_nit or nfev + n > max_nfev:
+                    self.batch, self.nfev = n, nfev
+                    self._stop(True, self._cap_stop[run.nit < max_nit])
+        finally:  # what was spent, also when the problem raises
+            self.nfev = nfev
+
+    def _ask_rows(self) -> np.ndarray:
+        """:meth:`ask` as rows ``(L * n, d)``, for :func:`drive` (which tells ``_raw``)."""
+        self._raw = X = self.run.ask()
+        return X[0] if X.shape[0] == 1 else X.reshape(-1, X.shape[-1])
+
     def tell(self, X: np.ndarray, f: np.ndarray) -> None:
         """The values ``f`` (``(n,)``, or ``(L, n)`` for a batch) of the points ``X``
         returned by :meth:`ask` (``X`` may be that array or a copy of it)."""
@@ -177,8 +242,15 @@ class Driven:
             if X.shape != asked.shape:
                 raise ValueError(f"tell: X has shape {X.shape}, asked for {asked.shape}")
             X = X.reshape(self._raw.shape)
+        self._told(X, f)
+
+    def _told(self, X: np.ndarray, f: np.ndarray) -> None:
+        """:meth:`tell` of the run's own array ``X`` (what :func:`drive` calls)."""
         L, n = X.shape[:2]
         f = np.asarray(f, dtype=float)
+        if L == 1 and not self._own and f.shape == (n,):
+            self._told_one(X, f)
+            return
         if f.shape != (L, n):
             if f.shape != (L * n,):
                 raise ValueError(
@@ -186,39 +258,58 @@ class Driven:
                     f"expected {(L * n,)}"
                 )
             f = f.reshape(L, n)
-        j = i = None
-        if L == 1 and not self._own:  # one run: its argmin finds a NaN or -inf too
-            j = int(f[0].argmin())
-            if not math.isfinite(f[0, j]):
-                f = np.where(np.isfinite(f), f, np.inf)
-                j = int(f[0].argmin())
-        elif not self._own:  # each run's argmin: a NaN or -inf is there if anywhere
+        if L == 1 and not self._own:
+            self._told_one(X, f[0])
+            return
+        i = fi = None
+        if not self._own:  # each run's argmin: a NaN or -inf is there if anywhere
+            k = self._rows if L == self._R else np.arange(L)
             i = np.argmin(f, axis=1)
-            if not math.isfinite(f[np.arange(L), i].sum()):
+            fi = f[k, i]
+            if not math.isfinite(fi.sum()):
                 f = np.where(np.isfinite(f), f, np.inf)
                 i = np.argmin(f, axis=1)
+                fi = f[k, i]
         # One cheap reduction detects NaN/inf (a finite overflow only takes the slow path).
         elif not math.isfinite(f.sum()):
             f = np.where(np.isfinite(f), f, np.inf)
         self._pending = None
         rows = None if L == self._R else np.flatnonzero(~self.done)
         self.run.tell(X, f)
-        self._count(X, f, rows, j, i)
+        self._count(X, f, rows, i, fi)
         self._check()
 
-    def _count(
-        self,
-        X: np.ndarray,
-        f: np.ndarray,
-        rows: np.ndarray | None,
-        j: int | None,
-        i: np.ndarray | None,
-    ) -> None:
-        """Evaluations, history, the first batch and the driver's best so far (``j``: the
-        argmin of a single run's values, ``i`` each run's of a batch)."""
+    def _told_one(self, X: np.ndarray, f: np.ndarray) -> None:
+        """The values ``f (n,)`` of one live run whose best the driver keeps: the same
+        bookkeeping as a batch's, in scalars (the fewest numpy calls a step can make)."""
+        j = int(f.argmin())  # a NaN or -inf is the argmin if there is one
+        v = f[j]
+        if not math.isfinite(v):
+            f = np.where(np.isfinite(f), f, np.inf)
+            j = int(f.argmin())
+            v = f[j]
+        f = f.reshape(1, -1)
+        self._pending = None
+        rows = None if self._R == 1 else np.flatnonzero(~self.done)
+        self.run.tell(X, f)
         self.log.add(f, rows)
         self.batch = n = f.shape[1]
         self.nfev += n
+        r = 0 if rows is None else int(rows[0])
+        if self._initial is None:
+            self._initial = np.array(X, dtype=float)
+            self._best_x = np.empty((self._R, X.shape[-1]))
+            self._best_f[r], self._best_x[r] = v, X[0, j]
+        elif v < self._best_f[r]:
+            self._best_f[r], self._best_x[r] = v, X[0, j]
+        self._check()
+
+    def _count(self, X: np.ndarray, f: np.ndarray, rows: Any, i: Any, fi: Any) -> None:
+        """Evaluations, history, the first batch and the driver's best so far of a batch
+        (``i``: each run's argmin, ``fi`` its value; None when the run keeps its best)."""
+        self.log.add(f, rows)
+        self.batch = f.shape[1]
+        self.nfev += f.shape[1]
         first = self._initial is None
         if first:
             self._initial = np.array(X, dtype=float)
@@ -226,22 +317,32 @@ class Driven:
                 self._best_x = np.empty((self._R, X.shape[-1]))
         if self._own:
             return
-        if j is not None:  # one run: scalar bookkeeping (fewer numpy calls)
-            r = 0 if rows is None else int(rows[0])
-            if first or f[0, j] < self._best_f[r]:
-                self._best_f[r], self._best_x[r] = f[0, j], X[0, j]
-            return
-        k = np.arange(f.shape[0])
-        fi = f[k, i]
         live = self._rows if rows is None else rows
-        better = np.ones(k.size, dtype=bool) if first else fi < self._best_f[live]
+        if first:
+            self._best_f[live], self._best_x[live] = fi, X[np.arange(fi.size), i]
+            return
+        better = fi < self._best_f[live]
         if better.any():
-            self._best_f[live[better]] = fi[better]
-            self._best_x[live[better]] = X[k[better], i[better]]
+            (k,) = np.nonzero(better)
+            self._best_f[live[k]] = fi[k]
+            self._best_x[live[k]] = X[k, i[k]]
 
     def _check(self) -> None:
-        """The stopping rules after a step, in their order (see planners._termination)."""
+        """The stopping rules after a step, in their order (see planners._termination):
+        the budgets last, the iterations and evaluations as numbers (whole batches: every
+        live run has spent the same)."""
         nit = self.run.nit
+        if self._targets or self._stalls or self._halts or self._callback is not None:
+            self._check_runs(nit)
+        for c in self._timed:
+            self._stop(c.met(self), c)
+        if nit >= self._max_nit:
+            self._stop(True, self._cap_stop[0])
+        elif self.nfev + self.batch > self._max_nfev:
+            self._stop(True, self._cap_stop[1])
+
+    def _check_runs(self, nit: int) -> None:
+        """The rules that judge each run: its target, the callback, its stall, its method."""
         if self._trail is not None:
             self._trail[nit % self._trail.shape[0]] = self.best
         # The callback also sees a run that reaches its target at this step.
@@ -256,10 +357,6 @@ class Driven:
             own = self.run.halted()
             if own is not None:
                 self._stop(True, own)
-        for c in self._budgets:
-            met = c.met(self)
-            if met is not False:
-                self._stop(met, c)
 
     def _call_back(self, live: np.ndarray) -> None:
         """The callback for each run that was going; stop those it asks to."""
@@ -339,11 +436,13 @@ class Driven:
 
 def drive(driven: Driven, problem: Problem) -> list[OptimizeResult]:
     """Run ``driven`` to its end with ``problem.evaluate`` between ask and tell."""
-    evaluate = problem.evaluate
+    evaluate, ask, told = problem.evaluate, driven._ask_rows, driven._told
     try:
-        while not driven.finished:
-            X = driven.ask()
-            driven.tell(X, evaluate(X.reshape(-1, X.shape[-1])))
+        if driven.lean:
+            driven._run_lean(evaluate)
+        while not driven._all_done:
+            X = ask()
+            told(driven._raw, evaluate(X))
     finally:
         driven.run.close()
     return driven.results()

@@ -63,8 +63,9 @@ class BestSoFar:
         self._spent = np.zeros(runs, dtype=np.int64)
         self._parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self._joined: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self._buffer: np.ndarray | None = None  # (block, R, n) batches not yet logged
-        self._k = 0
+        self._buffer: np.ndarray | None = None  # (size, R, n) batches not yet logged
+        self._shape: tuple[int, ...] | None = None  # of a batch in the buffer
+        self._k = self._size = 0
 
     @property
     def best(self) -> np.ndarray:
@@ -84,14 +85,14 @@ class BestSoFar:
             self._flush()
             self._log(f, rows)
             return
-        buffer = self._buffer
-        if buffer is None or buffer.shape[1:] != f.shape:
+        if f.shape != self._shape:  # (the first batch, or another size: a new buffer)
             self._flush()
-            size = max(1, min(64, _BUFFER_DOUBLES // max(f.size, 1)))
-            buffer = self._buffer = np.empty((size, *f.shape))
-        buffer[self._k] = f
-        self._k += 1
-        if self._k == buffer.shape[0]:
+            self._size = max(1, min(64, _BUFFER_DOUBLES // max(f.size, 1)))
+            self._buffer, self._shape = np.empty((self._size, *f.shape)), f.shape
+        k = self._k
+        self._buffer[k] = f
+        self._k = k = k + 1
+        if k == self._size:
             self._flush()
 
     def _flush(self) -> None:

@@ -34,8 +34,9 @@ CASES = [
     ("sphere", "VPSO", {"particles": 20, "iterations": 2000}, "solve"),
     ("sphere", "PSO", {"particles": 20, "iterations": 500}, "solve_many"),
     ("sphere", "VPSO", {"particles": 20, "iterations": 500}, "solve_many"),
-    ("sphere", "RandomSearch", {"particles": 20, "iterations": 3000}, "solve"),
-    ("sphere", "RandomSearch", {"particles": 20, "iterations": 500}, "solve_many"),
+    # 30 000 steps (~0.2 s): a case of a few ms is noise on a shared machine.
+    ("sphere", "RandomSearch", {"particles": 20, "iterations": 30000}, "solve"),
+    ("sphere", "RandomSearch", {"particles": 20, "iterations": 5000}, "solve_many"),
     ("sphere", "CMAES", {"iterations": 300}, "solve"),
     ("bbob20", "RandomSearch", {"particles": 20, "iterations": 300}, "solve"),
     ("path", "RandomSearch", {"particles": 20, "iterations": 300}, "solve"),
@@ -92,6 +93,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--before", default=BEFORE)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--only", default="", help="run the cases whose solver has this name")
     args = ap.parse_args()
     problems = _problems()
     seeds = list(range(20))
@@ -100,6 +102,8 @@ def main() -> None:
         print(f"{'problem':<8}{'solver':<14}{'call':<12}{'before s':>10}{'after s':>10}", end="")
         print(f"{'ratio':>8}  same")
         for pname, name, kw, call in CASES:
+            if args.only and name != args.only:
+                continue
             f = problems[pname]
             old, new = getattr(old_pkg, name)(**kw), getattr(planners, name)(**kw)
             if call == "solve":

@@ -296,3 +296,71 @@ def test_non_finite_values_rank_worst_one_run_or_a_batch(seeds):
         ok = np.isfinite(f)
         assert r.fun == f[ok].min() and np.array_equal(r.x, X[ok][np.argmin(f[ok])])
         assert r.history[-1] == r.fun and not np.isnan(r.history).any()
+
+
+class _Awkward:
+    """Values that test the one-run loop of ``drive``: all +inf for the first two steps (the
+    first best is the first point, not a later one), NaN and -inf rows, a list in step 3
+    and a (1, n) array in step 4 (other shapes the driver accepts)."""
+
+    name, dim = "awkward", 2
+    lower, upper = np.zeros(2), np.ones(2)
+
+    def __init__(self):
+        self.calls = 0
+
+    def evaluate(self, X):
+        self.calls += 1
+        f = np.sum(X**2, axis=1)
+        if self.calls <= 2:
+            return np.full(len(X), np.inf)
+        f = np.where(X[:, 0] < 0.2, np.nan, np.where(X[:, 0] > 0.95, -np.inf, f))
+        if self.calls == 3:
+            return f.tolist()
+        return f[None] if self.calls == 4 else f
+
+
+@pytest.mark.parametrize("budget", [{"iterations": 25}, {"iterations": 40, "max_nfev": 90}])
+def test_the_one_run_loop_of_drive_is_the_step_by_hand(budget):
+    from planners import RandomSearch
+
+    solver = RandomSearch(particles=4, **budget)
+    driven = solver.driven(_Awkward(), [9])
+    assert driven.lean  # solve takes the one-run loop
+    a = drive(driven, _Awkward())[0]
+    by_hand, f = solver.start(_Awkward(), rng=9), _Awkward()
+    while not by_hand.finished:
+        X = by_hand.ask()
+        by_hand.tell(X, f.evaluate(X))
+    b = by_hand.result()
+    for key in ("x", "history", "history_nfev", "initial_swarm"):
+        np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
+    keys = ("fun", "nfev", "nit", "message", "last_fun")
+    assert [getattr(a, k) for k in keys] == [getattr(b, k) for k in keys]
+    X = np.random.default_rng(9).random((a.nit, 4, 2))
+    v, rows = _values(X[2:]), X[2:].reshape(-1, 2)  # the first two steps are all +inf
+    assert np.array_equal(a.x, rows[np.argmin(np.where(np.isfinite(v), v, np.inf))])
+    cap = min(budget["iterations"], budget.get("max_nfev", 10**9) // 4)
+    assert a.nfev == 4 * a.nit and a.nit == cap
+
+
+def _values(X):
+    rows = X.reshape(-1, 2)
+    f = np.sum(rows**2, axis=1)
+    return np.where(rows[:, 0] < 0.2, np.nan, np.where(rows[:, 0] > 0.95, -np.inf, f))
+
+
+def test_the_first_of_all_infinite_steps_is_the_best_point():
+    from planners import RandomSearch
+
+    class Flat:
+        name, dim = "flat", 2
+        lower, upper = np.zeros(2), np.ones(2)
+
+        def evaluate(self, X):
+            return np.full(len(X), np.inf)
+
+    res = RandomSearch(particles=3, iterations=5).solve(Flat(), rng=1)
+    first = np.random.default_rng(1).random((3, 2))[0]
+    assert res.fun == np.inf and np.array_equal(res.x, first)
+    assert res.message == "no finite objective value found"
