@@ -69,13 +69,16 @@ class _Steps(Run):
     """One run of an :class:`AskTellSolver`: its ``ask``, the driver's best so far."""
 
     def __init__(self, solver: AskTellSolver, problem: Problem, rng: np.random.Generator):
-        self._solver, self._problem, self._rng = solver, problem, rng
+        self._ask, self._problem, self._rng = solver.ask, problem, rng
+        self._d = np.asarray(problem.lower).size
+        self._best: np.ndarray | None = None  # the driver's best point, once there is one
         self.nit = 0
 
     def ask(self) -> np.ndarray:
-        best = None if self.nit == 0 else self.driver.best_x[0]
-        X = np.asarray(self._solver.ask(self._problem, self._rng, best), dtype=float)
-        return X.reshape(1, -1, np.asarray(self._problem.lower).size)
+        if self._best is None and self.nit:  # the driver keeps it in place from now on
+            self._best = self.driver.best_x[0]
+        X = np.asarray(self._ask(self._problem, self._rng, self._best), dtype=float)
+        return X[None] if X.ndim == 2 and X.shape[1] == self._d else X.reshape(1, -1, self._d)
 
     def tell(self, X: np.ndarray, f: np.ndarray) -> None:
         self.nit += 1

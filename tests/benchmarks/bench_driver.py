@@ -1,6 +1,7 @@
 """Speed of the solvers on the one run driver against the code before it, in the same run.
 
-Run: ``.venv/bin/python tests/benchmarks/bench_driver.py [--before COMMIT] [--repeats 5]``
+Run: ``.venv/bin/python tests/benchmarks/bench_driver.py [--before COMMIT] [--repeats 5]
+[--only NAME]``
 
 The planners package of ``COMMIT`` (default: the last commit before the driver) is
 extracted with ``git archive`` into a temporary directory and imported as
@@ -8,6 +9,12 @@ extracted with ``git archive`` into a temporary directory and imported as
 same problem and seeds, alternately, by CPU time (``time.process_time``: the machine is
 shared), the best of ``--repeats``. It prints each solver's ratio after / before (target:
 <= 1.03) and checks that both give the same ``x``, ``fun``, ``nfev`` and history.
+
+Every solver of the driver's part is timed: PSO, VPSO, random search, CMA-ES, ``Polished``
+over PSO on a function (no polish: what the wrapper costs), and the ask/tell example
+(``examples/ask_tell_solver.py``), which did not exist before: its "before" is the minimal
+numpy loop of the same draws (no history, no count, no stopping rules: the floor), as is
+random search's second row ``RS-loop``; those compare ``x`` and ``fun`` only.
 """
 
 from __future__ import annotations
@@ -18,8 +25,11 @@ import sys
 import tarfile
 import tempfile
 import time
+from dataclasses import dataclass
 from io import BytesIO
 from pathlib import Path
+from types import SimpleNamespace
+from typing import ClassVar
 
 import numpy as np
 
@@ -41,7 +51,69 @@ CASES = [
     ("bbob20", "RandomSearch", {"particles": 20, "iterations": 300}, "solve"),
     ("path", "RandomSearch", {"particles": 20, "iterations": 300}, "solve"),
     ("path", "PSO", {"particles": 20, "iterations": 300}, "solve"),
+    ("sphere", "Polished", {"particles": 20, "iterations": 2000}, "solve"),
+    ("sphere", "RS-loop", {"particles": 20, "iterations": 30000}, "solve"),
+    ("sphere", "GaussianWalk", {"points": 10, "iterations": 20000}, "solve"),
 ]
+
+
+@dataclass(frozen=True)
+class _NoPolish:
+    """Settings of a polish no function offers: ``Polished`` returns the base's result."""
+
+    method: ClassVar[str] = "none"
+
+
+def _rs_loop(f, seed: int, particles: int, iterations: int) -> SimpleNamespace:
+    """Random search as the minimal numpy loop: the same draws, the first best kept."""
+    rng, lo, span = np.random.default_rng(seed), f.lower, f.upper - f.lower
+    best, x = np.inf, None
+    for _ in range(iterations):
+        X = lo + rng.random((particles, lo.size)) * span
+        v = f.evaluate(X)
+        j = int(v.argmin())
+        if x is None or v[j] < best:
+            best, x = v[j], X[j].copy()
+    return SimpleNamespace(x=x, fun=best)
+
+
+def _walk_loop(f, seed: int, points: int, iterations: int, sigma: float = 0.1):
+    """The ask/tell example (GaussianWalk) as the minimal numpy loop."""
+    rng, lo, hi = np.random.default_rng(seed), f.lower, f.upper
+    best, x = np.inf, None
+    for _ in range(iterations):
+        if x is None:
+            X = lo + rng.random((points, lo.size)) * (hi - lo)
+        else:
+            X = np.clip(x + sigma * (hi - lo) * rng.standard_normal((points, lo.size)), lo, hi)
+        v = f.evaluate(X)
+        j = int(v.argmin())
+        if x is None or v[j] < best:
+            best, x = v[j], X[j].copy()
+    return SimpleNamespace(x=x, fun=best)
+
+
+def _pair(old_pkg, name: str, kw: dict, f):
+    """``(before, after, compare)``: the two calls of ``solve(f, rng=1)`` and the check."""
+    if name == "RS-loop":
+        new = planners.RandomSearch(**kw)
+        return (lambda: _rs_loop(f, 1, **kw)), (lambda: new.solve(f, rng=1)), _same_point
+    if name == "GaussianWalk":
+        sys.path.insert(0, str(ROOT))
+        from examples.ask_tell_solver import GaussianWalk
+
+        new = GaussianWalk(**kw)
+        return (lambda: _walk_loop(f, 1, **kw)), (lambda: new.solve(f, rng=1)), _same_point
+    if name == "Polished":
+        old = old_pkg.Polished(old_pkg.PSO(**kw), _NoPolish())
+        new = planners.Polished(planners.PSO(**kw), _NoPolish())
+    else:
+        old, new = getattr(old_pkg, name)(**kw), getattr(planners, name)(**kw)
+    return (lambda: old.solve(f, rng=1)), (lambda: new.solve(f, rng=1)), _same
+
+
+def _same_point(a, b) -> bool:
+    return np.array_equal(a.x, b.x) and a.fun == b.fun
 
 
 def _problems() -> dict:
@@ -105,14 +177,11 @@ def main() -> None:
             if args.only and name != args.only:
                 continue
             f = problems[pname]
-            old, new = getattr(old_pkg, name)(**kw), getattr(planners, name)(**kw)
             if call == "solve":
-                run_old, run_new = (
-                    (lambda s=old: s.solve(f, rng=1)),
-                    (lambda s=new: s.solve(f, rng=1)),
-                )
-                same = _same(run_old(), run_new())
+                run_old, run_new, check = _pair(old_pkg, name, kw, f)
+                same = check(run_old(), run_new())
             else:
+                old, new = getattr(old_pkg, name)(**kw), getattr(planners, name)(**kw)
                 run_old = lambda s=old: s.solve_many(f, seeds)  # noqa: E731
                 run_new = lambda s=new: s.solve_many(f, seeds)  # noqa: E731
                 same = all(map(_same, run_old(), run_new()))
