@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Protocol
+from typing import ClassVar, Protocol
 
 import numpy as np
 
@@ -127,35 +127,40 @@ class Time(_Criterion):
 
 
 @dataclass(frozen=True)
-class MaxIterations(_Criterion):
-    """Stop after ``n`` iterations."""
+class _Cap(_Criterion):
+    """A budget of ``n`` (iterations or evaluations), at least ``least``; its stop is a
+    budget's (``kind``), the same for every ``n``."""
 
     n: int
+    where: ClassVar[str]
+    least: ClassVar[int]
+    kind: ClassVar[str]
 
     def __post_init__(self) -> None:
-        integer(self.n, "max_iterations", "n", minimum=0)
+        integer(self.n, self.where, "n", minimum=self.least)
+
+    def stop(self) -> Stop:
+        return Stop(self.kind, f"maximum number of {self.kind} reached")
+
+
+@dataclass(frozen=True)
+class MaxIterations(_Cap):
+    """Stop after ``n`` iterations."""
+
+    where, least, kind = "max_iterations", 0, "iterations"
 
     def met(self, p: Progress) -> np.ndarray | bool:
         return p.nit >= self.n
 
-    def stop(self) -> Stop:
-        return Stop("iterations", "maximum number of iterations reached")
-
 
 @dataclass(frozen=True)
-class MaxEvaluations(_Criterion):
+class MaxEvaluations(_Cap):
     """Stop before a step would spend more than ``n`` evaluations (whole steps only)."""
 
-    n: int
-
-    def __post_init__(self) -> None:
-        integer(self.n, "max_evaluations", "n", minimum=1)
+    where, least, kind = "max_evaluations", 1, "evaluations"
 
     def met(self, p: Progress) -> np.ndarray | bool:
         return p.nfev + p.batch > self.n
-
-    def stop(self) -> Stop:
-        return Stop("evaluations", "maximum number of evaluations reached")
 
 
 Criterion = Target | Stall | Time | MaxIterations | MaxEvaluations

@@ -48,13 +48,7 @@ def _pull_kernel(p: TrackingParams) -> Callable[[np.ndarray, np.ndarray], np.nda
 
         def pull(Xi: np.ndarray, X: np.ndarray) -> np.ndarray:
             d = Xi[:, :, None] - X[:, None, :]  # (2, rows, M), d[:, i, j] = x_i - x_j
-            dx, dy = d
-            r2 = dx * dx
-            r2 += dy * dy
-            w = np.exp(r2 * nc)
-            w *= -br_m
-            w += a_m
-            return np.einsum("ij,kij->ki", w, d)
+            return np.einsum("ij,kij->ki", _default_weights(d, a_m, br_m, nc), d)
 
     else:
 
@@ -79,18 +73,25 @@ def make_layouts_rhs(p: TrackingParams, layouts: int) -> Rhs:
     def rhs(S: np.ndarray, F: np.ndarray) -> np.ndarray:
         X = S[:2].reshape(2, layouts, -1)
         d = X[:, :, :, None] - X[:, :, None, :]  # (2, L, M, M), d[:, l, i, j] = x_i - x_j
-        dx, dy = d
-        r2 = dx * dx
-        r2 += dy * dy
-        w = np.exp(r2 * nc)
-        w *= -br_m
-        w += a_m
+        w = _default_weights(d, a_m, br_m, nc)
         D = A @ S
         D += F
         D[2:] -= np.einsum("lij,klij->kli", w, d).reshape(2, -1)
         return D
 
     return rhs
+
+
+def _default_weights(d: np.ndarray, a_m: float, br_m: float, nc: float) -> np.ndarray:
+    """The default kernel's pair weights ``a/m - (b_r/m) exp(-|d|^2 / c)`` of the offsets
+    ``d (2, ...)``, in place where it can (what every default-kernel path shares)."""
+    dx, dy = d
+    r2 = dx * dx
+    r2 += dy * dy
+    w = np.exp(r2 * nc)
+    w *= -br_m
+    w += a_m
+    return w
 
 
 def make_rhs(p: TrackingParams, chunk: int | None = None) -> Rhs:
@@ -105,18 +106,13 @@ def make_rhs(p: TrackingParams, chunk: int | None = None) -> Rhs:
     pull = _pull_kernel(p)
 
     if chunk is None and p.default_interaction:
-        # The hot path of small swarms: the default kernel of _pull_kernel, inlined (a
-        # function call and a view less per stage, 2% of a 10-robot run).
+        # The hot path of small swarms: the default kernel of _pull_kernel, inlined but for
+        # its weights (a call and a view less per stage than the kernel).
         a_m, br_m, nc = p.a / p.mass, p.b_r / p.mass, -1.0 / p.c
 
         def rhs(S: np.ndarray, F: np.ndarray) -> np.ndarray:
             d = S[:2, :, None] - S[:2, None, :]  # (2, M, M), d[:, i, j] = x_i - x_j
-            dx, dy = d
-            r2 = dx * dx
-            r2 += dy * dy
-            w = np.exp(r2 * nc)
-            w *= -br_m
-            w += a_m
+            w = _default_weights(d, a_m, br_m, nc)
             D = A @ S
             D += F
             D[2:] -= np.einsum("ij,kij->ki", w, d)
