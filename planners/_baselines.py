@@ -151,15 +151,12 @@ def _result(
     """The result of a tracked run (x, fun, nfev and history from the tracker)."""
     if track.x is None:  # nothing evaluated (a library that stopped at once)
         raise RuntimeError(f"{solver.name}: the run evaluated no point")
-    history, axis = track.log.points(0, track.nfev)
-    return OptimizeResult(
+    return track.log.result(
+        0,
+        track.nfev,
         x=track.x,
         fun=track.best,
-        nfev=track.nfev,
         nit=int(nit),
-        history=history,
-        history_nfev=axis,
-        last_fun=float(track.log.last[0]),
         wall_time_s=time.perf_counter() - t0,
         solver=solver.name,
         problem=str(problem.name),

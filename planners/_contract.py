@@ -134,21 +134,18 @@ class Recorded(Counted):
         other fields of the result (``extra``, ...)."""
         if self.x is None:
             raise InputError(f"{solver}: the run evaluated no point")
-        history, axis = self.history()
-        return OptimizeResult(
+        return self._log.result(
+            0,
+            self.seen,
             x=self.x.copy(),
             fun=self.best,
-            nfev=self.seen,
             nit=int(nit),
-            history=history,
-            history_nfev=axis,
             wall_time_s=time.perf_counter() - self._t0,
             solver=solver,
             problem=str(self._problem.name),
             success=bool(success),
             message=message,
             seed=seed,
-            last_fun=self.last,
             **more,
         )
 

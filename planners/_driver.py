@@ -408,21 +408,19 @@ class Driven:
         return [self._result(r, wall) for r in range(self._R)]
 
     def _result(self, r: int, wall: float) -> OptimizeResult:
-        """The one place that builds an :class:`OptimizeResult` from a run."""
+        """Run ``r``'s :class:`OptimizeResult` (built by the log, ``BestSoFar.result``)."""
         rec = self._frozen[r]
         if rec is None:
             why = Stop("caller", f"stopped by the caller after {self.run.nit} iterations")
             rec = self._record(r, why)
         success, message = verdict(rec.fun, self._target, rec.stop)
-        history, axis = self.log.points(r, rec.nfev)
-        return OptimizeResult(
+        return self.log.result(
+            r,
+            rec.nfev,
+            last=rec.last,
             x=rec.x,
             fun=rec.fun,
-            nfev=rec.nfev,
             nit=rec.nit,
-            history=history,
-            history_nfev=axis,
-            last_fun=rec.last,
             wall_time_s=wall,
             solver=self.name,
             problem=self._problem_name,

@@ -19,7 +19,11 @@ never depend on the other runs of its batch.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+
+from ._result import OptimizeResult
 
 __all__ = ["BestSoFar", "improvements"]
 
@@ -117,6 +121,18 @@ class BestSoFar:
         else:
             self._best[rows], self._last[rows] = new, f[:, -1]
             self._spent[rows] += f.shape[1]
+
+    def result(
+        self, run: int, nfev: int, *, last: float | None = None, **fields: Any
+    ) -> OptimizeResult:
+        """The one place an :class:`OptimizeResult` is built from a run: run ``run``'s
+        history after ``nfev`` evaluations (:meth:`points`), ``last_fun`` its last value
+        (``last``: where it stopped, when the log has gone on), and the other ``fields``."""
+        history, axis = self.points(run, nfev)
+        last_fun = float(self.last[run]) if last is None else last
+        return OptimizeResult(
+            nfev=nfev, history=history, history_nfev=axis, last_fun=last_fun, **fields
+        )
 
     def points(self, run: int, nfev: int) -> tuple[np.ndarray, np.ndarray]:
         """``(history, history_nfev)`` of run ``run`` after ``nfev`` evaluations: its
