@@ -28,6 +28,7 @@ from ._problem import Problem, check_problem, resolve_rng
 from ._pso import MAX_ITERATIONS, MAX_PARTICLES
 from ._result import OptimizeResult
 from ._stepping import STOPPED_BY_CALLBACK, Callback, IntermediateResult, wants_stop
+from ._termination import Termination, rules
 from .validation import boolean, choice, fail, integer, real, real_pair
 
 __all__ = ["DifferentialEvolution", "NelderMead", "DE_STRATEGIES", "DE_INITS"]
@@ -140,6 +141,10 @@ class DifferentialEvolution:
     def params(self) -> dict[str, Any]:
         """The configuration as a plain dict (for stores and reports)."""
         return asdict(self)
+
+    def termination(self) -> Termination:
+        """The declared stopping rules (what a polish after the run may spend reads them)."""
+        return rules(target=self.target, iterations=self.maxiter, max_nfev=self.max_nfev)
 
     def population(self, dim: int) -> int:
         """Members of scipy's population in ``dim`` dimensions (evaluations per generation)."""
@@ -294,6 +299,10 @@ class NelderMead:
     def params(self) -> dict[str, Any]:
         """The configuration as a plain dict (for stores and reports)."""
         return asdict(self)
+
+    def termination(self) -> Termination:
+        """The declared stopping rules (what a polish after the run may spend reads them)."""
+        return rules(target=self.target, iterations=self.maxiter, max_nfev=self.max_nfev)
 
     def _simplex(self, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
         step = self.initial_step * (upper - lower)

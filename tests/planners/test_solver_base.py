@@ -18,10 +18,12 @@ from planners import (
     PSO,
     VPSO,
     Budget,
+    DifferentialEvolution,
     DrivenSolver,
     InputError,
     MaxEvaluations,
     MaxIterations,
+    NelderMead,
     PolishBudget,
     Polished,
     RandomSearch,
@@ -150,6 +152,10 @@ def test_the_budget_is_what_the_declared_termination_leaves():
     assert PolishBudget is Budget
     polished = Polished(PSO(particles=10, max_nfev=600), IpoptSettings())
     assert Budget.after_run(polished.termination(), 590) == Budget(10, 600)
+    for base in (DifferentialEvolution(max_nfev=300), NelderMead(max_nfev=300)):
+        assert Budget.after_run(Polished(base, IpoptSettings()).termination(), 250) == Budget(
+            50, 300
+        )
 
 
 def test_capabilities_are_declared():
