@@ -128,12 +128,13 @@ class Driven:
         self.run.driver = self
         self._R = R = len(gens)
         termination = any_of(termination)
-        self._targets, self._stalls, budgets = termination.ordered()
+        self._targets, self._stalls, _ = termination.ordered()  # the budgets: below
         self._target = termination.target
         self._timed = termination.first(Time)
         # The iteration and evaluation caps as numbers (inf: none), checked inline.
         self._max_nit = min((c.n for c in termination.first(MaxIterations)), default=math.inf)
-        self._max_nfev = termination.max_evaluations or math.inf
+        cap = termination.max_evaluations
+        self._max_nfev = math.inf if cap is None else cap
         self._cap_stop = MaxIterations(0).stop(), MaxEvaluations(1).stop()
         K = termination.longest_stall
         self._trail = np.full((K + 1, R), np.inf) if K else None  # inf: no best yet
