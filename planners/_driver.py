@@ -208,9 +208,8 @@ class Driven:
                     f = np.where(np.isfinite(f), f, np.inf)
                     j = int(f.argmin())
                     v = f[j]
-                f = f[None]
-                run.tell(X, f)
-                log.add(f)
+                run.tell(X, f[None])
+                log.add_one(f)
                 nfev += n
                 if first:
                     self._initial = np.array(X, dtype=float)

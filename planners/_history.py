@@ -70,6 +70,7 @@ class BestSoFar:
         self._buffer: np.ndarray | None = None  # (size, R, n) batches not yet logged
         self._shape: tuple[int, ...] | None = None  # of a batch in the buffer
         self._k = self._size = 0
+        self._one = -1
 
     @property
     def best(self) -> np.ndarray:
@@ -90,14 +91,29 @@ class BestSoFar:
             self._log(f, rows)
             return
         if f.shape != self._shape:  # (the first batch, or another size: a new buffer)
-            self._flush()
-            self._size = max(1, min(64, _BUFFER_DOUBLES // max(f.size, 1)))
-            self._buffer, self._shape = np.empty((self._size, *f.shape)), f.shape
+            self._new_buffer(f.shape)
         k = self._k
         self._buffer[k] = f
         self._k = k = k + 1
         if k == self._size:
             self._flush()
+
+    def add_one(self, f: np.ndarray) -> None:
+        """:meth:`add` of the values ``f (n,)`` of a log of one run (a view less a batch)."""
+        if f.shape[0] != self._one:
+            self._new_buffer((1, f.shape[0]))
+        k = self._k
+        self._buffer[k, 0] = f
+        self._k = k = k + 1
+        if k == self._size:
+            self._flush()
+
+    def _new_buffer(self, shape: tuple[int, ...]) -> None:
+        """Log what is buffered, then buffer batches of ``shape`` (as many as fit)."""
+        self._flush()
+        self._size = max(1, min(1024, _BUFFER_DOUBLES // max(int(np.prod(shape)), 1)))
+        self._buffer, self._shape = np.empty((self._size, *shape)), shape
+        self._one = shape[1] if shape[0] == 1 else -1  # the n of a one-run buffer
 
     def _flush(self) -> None:
         k, buffer = self._k, self._buffer

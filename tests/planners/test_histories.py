@@ -158,3 +158,26 @@ def test_recorded_history_keeps_an_exact_one_and_a_polished_one():
     assert recorded_history(res, recorded) is res  # exact already: kept as it is
     more = dataclasses.replace(res, nfev=res.nfev + 3, history_nfev=res.history_nfev + 0)
     assert recorded_history(more, recorded) is more  # evaluations the recorder did not see
+
+
+def test_a_one_run_log_by_rows_equals_the_log_by_batches():
+    """BestSoFar.add_one (the driver's one-run loop) logs what add does, mixed with it, across
+    buffer flushes and a change of batch size."""
+    from planners._history import BestSoFar
+
+    rng = np.random.default_rng(5)
+    batches = [rng.random(7) for _ in range(1500)] + [rng.random(3) for _ in range(40)]
+    batches[3][2] = np.inf
+    one, many = BestSoFar(), BestSoFar()
+    for k, f in enumerate(batches):
+        many.add(f[None])
+        if k % 3:
+            one.add_one(f)
+        else:
+            one.add(f[None])
+    nfev = sum(f.size for f in batches)
+    got, want = one.points(0, nfev), many.points(0, nfev)
+    assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
+    flat = np.concatenate(batches)
+    assert want[0][-1] == flat.min() and want[1][-2] == np.argmin(flat) + 1
+    assert one.last[0] == many.last[0] == batches[-1][-1]
