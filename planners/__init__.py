@@ -30,10 +30,12 @@ from ._contract import (
     FUN_RTOL,
     Counted,
     FinerPoints,
+    KnownOptimum,
     Recorded,
     check_fun,
     check_result,
     fun_tolerance,
+    known_optimum,
     recorded_history,
     solve_checked,
 )
@@ -48,7 +50,7 @@ from ._kernels import (
 from ._kinds import Metric, ProblemKind
 from ._polish import GlobalStarts, Polish, Polishable, Polished, Refinable, StartBounds
 from ._polish_records import Budget, PolishBudget
-from ._problem import MultiStart, Problem, check_problem, resolve_rng
+from ._problem import MultiStart, Named, Problem, check_problem, name_of, resolve_rng
 from ._pso import PSO, VPSO
 from ._registry import (
     Parameter,
@@ -103,6 +105,10 @@ __all__ = [
     "AskTellSolver",
     "Budget",
     "Declares",
+    "KnownOptimum",
+    "Named",
+    "known_optimum",
+    "name_of",
     "Driven",
     "DrivenSolver",
     "Terminates",
