@@ -2,8 +2,8 @@
 
 Each is a frozen dataclass configured when built (bad values raise
 :class:`~planners.validation.InputError` at once) and run by ``solve(problem, rng=...)``.
-The library ones are thin adapters (scipy's ``differential_evolution`` and
-``minimize(method="Nelder-Mead")``, the ``cma`` package); what they share with the swarms:
+The library ones are thin adapters (scipy's ``differential_evolution``, scipy's bounded
+Nelder-Mead step for step, the ``cma`` package); what they share with the swarms:
 
 - **evaluations** are counted by the adapter, one per row handed to ``problem.evaluate``
   (the libraries' own counters may differ: scipy's vectorised DE counts one per call);
@@ -24,37 +24,29 @@ Randomness comes only from the run's generator (:func:`planners.resolve_rng`), s
 same seed gives a bit-identical result.
 
 This module holds random search (a :class:`~planners._driver.Run` on the one driver, like
-CMA-ES in :mod:`planners._cmaes`) and what the scipy adapters share (the tracked objective;
-their stops go through the driver's one :func:`~planners._termination.verdict`):
-differential evolution and Nelder-Mead, in :mod:`planners._scipy_baselines`, still run
-scipy's own loop (scipy calls the objective itself: neither can be asked for points).
+CMA-ES in :mod:`planners._cmaes`, DE in :mod:`planners._de` and Nelder-Mead in
+:mod:`planners._nelder_mead`) and the small checks and start points they share.
 """
 
 from __future__ import annotations
 
 import contextlib
-import math
-import time
 import warnings
 from collections.abc import Iterator, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
-from ._driver import Driven, Run, drive
-from ._history import BestSoFar
+from ._driver import Run
 from ._problem import Problem, check_problem
 from ._pso import MAX_ITERATIONS, MAX_PARTICLES
-from ._result import OptimizeResult
-from ._stepping import STOPPED_BY_CALLBACK, Callback
+from ._solver import DrivenSolver
 from ._swarm import _BLOCK_DOUBLES
-from ._termination import MaxEvaluations, MaxIterations, Stop, Target, Termination, any_of, verdict
+from ._termination import Termination, rules
 from .validation import integer, real
 
 __all__ = ["RandomSearch"]
-
-Seeds = Sequence[int | np.random.Generator | None]
 
 #: Where a local method starts: the box centre or a uniform point of the box.
 START_MODES = ("center", "random")
@@ -63,59 +55,6 @@ _MAX_NFEV = 10**12
 
 
 # ----------------------------------------------------------------------------- shared
-def _evaluate(problem: Problem, X: np.ndarray, *, finite: bool = True) -> np.ndarray:
-    """``problem.evaluate(X)`` for ``X (n, dim)``, shape checked; with ``finite``, non-finite
-    values become +inf (without, the caller maps them when it meets one)."""
-    f = np.asarray(problem.evaluate(X), dtype=float)
-    if f.shape != (X.shape[0],):
-        raise ValueError(
-            f"problem {problem.name!r}: evaluate returned shape {f.shape}, expected ({X.shape[0]},)"
-        )
-    # One cheap reduction detects NaN/inf (a finite overflow only takes the slow path).
-    if finite and not math.isfinite(f.sum()):
-        f = _finite(f)
-    return f
-
-
-def _finite(f: np.ndarray) -> np.ndarray:
-    """``f`` with NaN and +-inf replaced by +inf (they rank worst)."""
-    return np.where(np.isfinite(f), f, np.inf)
-
-
-class _BudgetExhausted(Exception):
-    """Raised by :class:`_Tracker` instead of evaluating beyond ``max_nfev``."""
-
-
-class _Tracker:
-    """The objective of one run: evaluates batches, counts rows, records the best so far
-    at each improving evaluation (and the first batch, for ``initial_swarm``)."""
-
-    def __init__(self, problem: Problem, cap: int | None = None) -> None:
-        self.problem = problem
-        self.cap = cap
-        self.nfev = 0
-        self.best = math.inf
-        self.x: np.ndarray | None = None
-        self.first: np.ndarray | None = None
-        self.log = BestSoFar()
-        self.sizes: list[int] = []  # rows of each call
-
-    def __call__(self, X: np.ndarray) -> np.ndarray:
-        n = X.shape[0]
-        if self.cap is not None and self.nfev + n > self.cap:
-            raise _BudgetExhausted
-        f = _evaluate(self.problem, X)
-        self.nfev += n
-        self.log.add(f[None, :])
-        self.sizes.append(n)
-        i = int(np.argmin(f))
-        if f[i] < self.best or self.x is None:
-            self.best, self.x = float(f[i]), np.array(X[i], dtype=float)
-        if self.first is None:
-            self.first = np.array(X, dtype=float)
-        return f
-
-
 @contextlib.contextmanager
 def _quiet(module: str) -> Iterator[None]:
     """Silence the library's own RuntimeWarnings (its arithmetic on +inf values), not the
@@ -123,52 +62,6 @@ def _quiet(module: str) -> Iterator[None]:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", category=RuntimeWarning, module=module)
         yield
-
-
-def _verdict(fun: float, target: float | None, converged: bool, reason: str) -> tuple[bool, str]:
-    """``(success, message)`` of a library's run that stopped for ``reason``: the one
-    :func:`~planners._termination.verdict` (a budget reason reads as one)."""
-    kind = _KINDS.get(reason, "callback" if reason == STOPPED_BY_CALLBACK else "method")
-    return verdict(fun, target, Stop(kind, reason, converged))
-
-
-_KINDS = {
-    "maximum number of evaluations reached": "evaluations",
-    "maximum number of iterations reached": "iterations",
-}
-
-
-def _result(
-    solver: Any,
-    problem: Problem,
-    track: _Tracker,
-    *,
-    nit: int,
-    t0: float,
-    verdict: tuple[bool, str],
-    seed: int | None,
-    initial: np.ndarray | None = None,
-) -> OptimizeResult:
-    """The result of a tracked run (x, fun, nfev and history from the tracker)."""
-    if track.x is None:  # nothing evaluated (a library that stopped at once)
-        raise RuntimeError(f"{solver.name}: the run evaluated no point")
-    history, axis = track.log.points(0, track.nfev)
-    return OptimizeResult(
-        x=track.x,
-        fun=track.best,
-        nfev=track.nfev,
-        nit=int(nit),
-        history=history,
-        history_nfev=axis,
-        last_fun=float(track.log.last[0]),
-        wall_time_s=time.perf_counter() - t0,
-        solver=solver.name,
-        problem=str(problem.name),
-        success=verdict[0],
-        message=verdict[1],
-        seed=seed,
-        initial_swarm=initial,
-    )
 
 
 def _optional(value: Any, where: str, key: str, **limits: Any) -> int | None:
@@ -192,7 +85,7 @@ def _start(
 
 # ----------------------------------------------------------------------------- random search
 @dataclass(frozen=True)
-class RandomSearch:
+class RandomSearch(DrivenSolver):
     """Uniform random search: batches of uniform points in the box, the best one kept.
 
     Parameters
@@ -210,7 +103,8 @@ class RandomSearch:
     -----
     Random search has no convergence criterion: ``success`` is True only when a
     ``target`` is reached. Each run draws ``particles * dim`` uniforms per batch from its
-    own generator, in order, so a run of :meth:`solve_many` equals :meth:`solve`.
+    own generator, in order, so a run of :meth:`solve_many` (all runs' batches in one
+    ``evaluate`` call per iteration) equals :meth:`solve`.
     """
 
     particles: int = 20
@@ -219,9 +113,7 @@ class RandomSearch:
     target: float | None = None
 
     name: ClassVar[str] = "random-search"
-    supports_callback: ClassVar[bool] = True
-    supports_ask_tell: ClassVar[bool] = True
-    stopping_rules: ClassVar[tuple[str, ...]] = ("iterations", "max_nfev", "target")
+    vectorised: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         n = self.name
@@ -230,64 +122,15 @@ class RandomSearch:
         _optional(self.max_nfev, n, "max_nfev", minimum=self.particles, maximum=_MAX_NFEV)
         _check_target(self)
 
-    def params(self) -> dict[str, Any]:
-        """The configuration as a plain dict (for stores and reports)."""
-        return asdict(self)
-
-    def solve(
-        self,
-        problem: Problem,
-        *,
-        rng: int | np.random.Generator | None = None,
-        callback: Callback | None = None,
-    ) -> OptimizeResult:
-        """Minimise ``problem`` by uniform sampling (same seed, same result).
-
-        ``callback(intermediate_result)`` is called after each batch (``nit`` batches
-        done); returning True stops the run there.
-        """
-        return self.solve_many(problem, [rng], callback=callback)[0]
-
-    def solve_many(
-        self,
-        problem: Problem,
-        seeds: Sequence[int | np.random.Generator | None],
-        *,
-        callback: Callback | None = None,
-    ) -> list[OptimizeResult]:
-        """One run per seed, all runs' batches in one ``evaluate`` call per iteration.
-
-        Result ``r`` is bit-identical to ``solve(problem, rng=seeds[r])``. The reported
-        ``wall_time_s`` is the batch's time divided by the runs. A ``callback`` is called
-        for each run still going, in order (``intermediate_result.run`` its index in
-        ``seeds``); returning True stops that run.
-        """
-        if len(seeds) == 0:
-            return []
-        return drive(self._driven(problem, seeds, callback=callback), problem)
-
-    def start(self, problem: Problem, *, rng: int | np.random.Generator | None = None) -> Driven:
-        """One run to step by hand: ``X = run.ask()`` (``(particles, dim)``),
-        ``run.tell(X, f)``, ``run.result()`` (what :meth:`solve` returns, bit for bit)."""
-        return self._driven(problem, [rng], single=True)
-
     def termination(self) -> Termination:
         """The configuration's stopping rules: ``target``, ``iterations``, ``max_nfev``."""
-        return any_of(
-            None if self.target is None else Target(self.target),
-            MaxIterations(self.iterations),
-            None if self.max_nfev is None else MaxEvaluations(self.max_nfev),
-        )
+        return rules(target=self.target, iterations=self.iterations, max_nfev=self.max_nfev)
 
-    def _driven(self, problem: Problem, seeds: Seeds, **how: Any) -> Driven:
+    def begin(self, problem: Problem, gens: tuple[np.random.Generator, ...]) -> _Uniform:
         n_iter = self.iterations
         if self.max_nfev is not None:
             n_iter = min(n_iter, self.max_nfev // self.particles)
-
-        def start(problem: Problem, gens: tuple[np.random.Generator, ...]) -> _Uniform:
-            return _Uniform(self.particles, problem, gens, n_iter)
-
-        return Driven(self.name, problem, start, seeds, self.termination(), **how)
+        return _Uniform(self.particles, problem, gens, n_iter)
 
 
 class _Uniform(Run):
@@ -302,7 +145,7 @@ class _Uniform(Run):
         self._block = max(1, min(n_iter, _BLOCK_DOUBLES // (R * n * d)))
         self._U = np.empty((R, self._block, n, d))
         self._going = np.ones(R, dtype=bool)
-        self._live = np.arange(R)
+        self._live, self._every = np.arange(R), True
         self.nit = 0
 
     def ask(self) -> np.ndarray:
@@ -314,8 +157,7 @@ class _Uniform(Run):
                 self._gens[r].random(out=U[r, :size])
             U[:, :size] *= self._span
             U[:, :size] += self._lower
-        X = U[:, k]
-        return X if self._live.size == U.shape[0] else X[self._live]
+        return U[:, k] if self._every else U[self._live, k]
 
     def tell(self, X: np.ndarray, f: np.ndarray) -> None:
         self.nit += 1
@@ -323,3 +165,4 @@ class _Uniform(Run):
     def stopped(self, runs: np.ndarray) -> None:
         self._going &= ~runs
         self._live = np.flatnonzero(self._going)
+        self._every = False  # (a run stopped: the others are asked)

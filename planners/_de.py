@@ -4,13 +4,13 @@ How it steps. scipy's DE runs its own loop and calls the objective itself; with
 ``vectorized=True`` (hence ``updating="deferred"``) it calls it once per generation with
 the whole population, and once per point in its L-BFGS-B polish. The run is that loop as
 a :class:`~planners._loop_run.LoopRun`: ``solve`` runs it inline (the objective steps the
-driver: no thread, as fast as scipy called directly), ``start`` in a helper thread for
-``ask``/``tell`` by hand (one hand-over per generation). scipy's own code thus keeps every
-strategy, init, the dithering and the polish, across scipy versions; its private methods
-(``_mutate``, ``_scale_parameters``, ...) would not. The driver owns the rng, the counts,
-the history, the callback, the termination (``Target``, ``MaxIterations``,
-``MaxEvaluations``) and the result; scipy's convergence test (``tol``, ``atol``) is the
-run's :meth:`~_Evolution.halted`.
+driver: no thread, as fast as scipy called directly); a run stepped by hand (``ask_tell``,
+``start``) runs it in a helper thread (one hand-over per generation). scipy's own code
+thus keeps every strategy, init, the dithering and the polish, across scipy versions; its
+private methods (``_mutate``, ``_scale_parameters``, ...) would not. The driver owns the
+rng, the counts, the history, the callback, the termination (``Target``,
+``MaxIterations``, ``MaxEvaluations``) and the result; scipy's convergence test (``tol``,
+``atol``) is the run's :meth:`~_Evolution.halted`.
 
 With ``polish=True`` scipy polishes after the last generation, inside the run: the
 driver's budgets would end the run before the polish (``MaxIterations`` is met at the last
@@ -25,19 +25,19 @@ from __future__ import annotations
 import functools
 import inspect
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
 from ._baselines import _MAX_NFEV, _check_target, _optional
-from ._driver import Driven
 from ._loop_run import LoopRun, drive_inline
 from ._problem import Problem, check_problem
 from ._pso import MAX_ITERATIONS, MAX_PARTICLES
 from ._result import OptimizeResult
+from ._solver import DrivenSolver
 from ._stepping import Callback, for_run
-from ._termination import MaxEvaluations, MaxIterations, Stop, Target, Termination, any_of
+from ._termination import Stop, Termination, rules
 from .validation import boolean, choice, fail, integer, real, real_pair
 
 __all__ = ["DE_INITS", "DE_STRATEGIES", "DifferentialEvolution"]
@@ -75,7 +75,7 @@ class _PolishBudget(Exception):
 
 
 @dataclass(frozen=True)
-class DifferentialEvolution:
+class DifferentialEvolution(DrivenSolver):
     """Differential evolution: scipy's ``differential_evolution``, vectorised.
 
     Parameters
@@ -128,9 +128,6 @@ class DifferentialEvolution:
     target: float | None = None
 
     name: ClassVar[str] = "de"
-    supports_callback: ClassVar[bool] = True
-    supports_ask_tell: ClassVar[bool] = True
-    stopping_rules: ClassVar[tuple[str, ...]] = ("maxiter", "max_nfev", "target", "tol", "atol")
 
     def __post_init__(self) -> None:
         n = self.name
@@ -154,69 +151,40 @@ class DifferentialEvolution:
         boolean(self.polish, n, "polish")
         _check_target(self)
 
-    def params(self) -> dict[str, Any]:
-        """The configuration as a plain dict (for stores and reports)."""
-        return asdict(self)
-
     def population(self, dim: int) -> int:
         """Members of scipy's population in ``dim`` dimensions (evaluations per generation)."""
         size = max(5, self.popsize * dim)
         return 1 << (size - 1).bit_length() if self.init == "sobol" else size
 
-    def solve(
-        self,
-        problem: Problem,
-        *,
-        rng: int | np.random.Generator | None = None,
-        callback: Callback | None = None,
-    ) -> OptimizeResult:
-        """Minimise ``problem`` with scipy's differential evolution (same seed, same result).
-
-        ``callback(intermediate_result)`` is called after each generation; returning True
-        (or raising StopIteration) stops the run there.
-        """
-        driven = self._driven(problem, [rng], callback=callback)
-        drive_inline(driven, problem.evaluate)
-        return driven.results()[0]
-
     def solve_many(
         self, problem: Problem, seeds: Seeds, *, callback: Callback | None = None
     ) -> list[OptimizeResult]:
-        """One run per seed, one after the other: result ``r`` is ``solve(problem,
-        rng=seeds[r])`` (``intermediate_result.run`` is ``r``)."""
-        return [
-            self.solve(problem, rng=seed, callback=for_run(callback, r))
-            for r, seed in enumerate(seeds)
-        ]
-
-    def start(self, problem: Problem, *, rng: int | np.random.Generator | None = None) -> Driven:
-        """One run to step by hand: ``X = run.ask()`` (a population, ``(members, dim)``, or
-        a polish point), ``run.tell(X, f)``, ``run.result()`` (what :meth:`solve` returns,
-        bit for bit). scipy's loop waits in a helper thread between the calls; it ends
-        when the run stops, or when the run is garbage collected."""
-        return self._driven(problem, [rng], single=True, threaded=True)
+        """One run per seed, one after the other, scipy's loop in this thread (no hand-over):
+        result ``r`` is ``solve(problem, rng=seeds[r])`` (``intermediate_result.run`` is
+        ``r``). A run stepped by hand (``ask_tell``) runs the loop in a helper thread (one
+        hand-over per generation) and gives the same result."""
+        out = []
+        for r, seed in enumerate(seeds):
+            driven = self.driven(problem, [seed], callback=for_run(callback, r))
+            drive_inline(driven, problem.evaluate)
+            out.append(driven.results()[0])
+        return out
 
     def termination(self) -> Termination:
         """The configuration's stopping rules (scipy's convergence test is the run's own)."""
-        return any_of(
-            None if self.target is None else Target(self.target),
-            MaxIterations(self.maxiter),
-            None if self.max_nfev is None else MaxEvaluations(self.max_nfev),
-        )
+        return rules(target=self.target, iterations=self.maxiter, max_nfev=self.max_nfev)
 
-    def _driven(self, problem: Problem, seeds: Seeds, *, threaded: bool = False, **how) -> Driven:
+    def rules_for(self, problem: Problem) -> Termination:
+        """With ``polish``, the target only: the budgets are scipy's and the run's then (see
+        the module docstring)."""
+        return rules(target=self.target) if self.polish else self.termination()
+
+    def begin(self, problem: Problem, gens: tuple[np.random.Generator, ...]) -> _Evolution:
         lower, upper = check_problem(problem)
         members = self.population(lower.size)
-        gens = self._generations(problem, members)
-        rules = self.termination()
-        if self.polish:  # the budgets are scipy's and the run's (see the module docstring)
-            rules = any_of(None if self.target is None else Target(self.target))
-
-        def start(problem: Problem, rngs: tuple[np.random.Generator, ...]) -> _Evolution:
-            loop = self._loop(lower, upper, rngs[0], gens)
-            return _Evolution(loop, members, gens < self.maxiter, self.polish, threaded)
-
-        return Driven(self.name, problem, start, seeds, rules, **how)
+        n_gen = self._generations(problem, members)
+        loop = self._loop(lower, upper, gens[0], n_gen)
+        return _Evolution(loop, members, n_gen < self.maxiter, self.polish)
 
     def _generations(self, problem: Problem, members: int) -> int:
         """The generations allowed by ``maxiter`` and the evaluation budget."""
@@ -279,10 +247,10 @@ class _Evolution(LoopRun):
     """One DE run: scipy's loop (see :mod:`planners._de`); ``nit`` counts the generations
     (the batches of a whole population, less the initial one)."""
 
-    def __init__(self, loop: Any, members: int, cut: bool, polish: bool, threaded: bool) -> None:
+    def __init__(self, loop: Any, members: int, cut: bool, polish: bool) -> None:
         self._members, self._cut, self._polish = members, cut, polish
         self._batches = 0
-        super().__init__(loop, threaded=threaded)
+        super().__init__(loop)
 
     def told(self, f: np.ndarray) -> None:
         if f.size == self._members:

@@ -19,7 +19,11 @@ never depend on the other runs of its batch.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+
+from ._result import OptimizeResult
 
 __all__ = ["BestSoFar", "improvements"]
 
@@ -63,8 +67,10 @@ class BestSoFar:
         self._spent = np.zeros(runs, dtype=np.int64)
         self._parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self._joined: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self._buffer: np.ndarray | None = None  # (block, R, n) batches not yet logged
-        self._k = 0
+        self._buffer: np.ndarray | None = None  # (size, R, n) batches not yet logged
+        self._shape: tuple[int, ...] | None = None  # of a batch in the buffer
+        self._k = self._size = 0
+        self._one = -1
 
     @property
     def best(self) -> np.ndarray:
@@ -84,15 +90,30 @@ class BestSoFar:
             self._flush()
             self._log(f, rows)
             return
-        buffer = self._buffer
-        if buffer is None or buffer.shape[1:] != f.shape:
+        if f.shape != self._shape:  # (the first batch, or another size: a new buffer)
+            self._new_buffer(f.shape)
+        k = self._k
+        self._buffer[k] = f
+        self._k = k = k + 1
+        if k == self._size:
             self._flush()
-            size = max(1, min(64, _BUFFER_DOUBLES // max(f.size, 1)))
-            buffer = self._buffer = np.empty((size, *f.shape))
-        buffer[self._k] = f
-        self._k += 1
-        if self._k == buffer.shape[0]:
+
+    def add_one(self, f: np.ndarray) -> None:
+        """:meth:`add` of the values ``f (n,)`` of a log of one run (a view less a batch)."""
+        if f.shape[0] != self._one:
+            self._new_buffer((1, f.shape[0]))
+        k = self._k
+        self._buffer[k, 0] = f
+        self._k = k = k + 1
+        if k == self._size:
             self._flush()
+
+    def _new_buffer(self, shape: tuple[int, ...]) -> None:
+        """Log what is buffered, then buffer batches of ``shape`` (as many as fit)."""
+        self._flush()
+        self._size = max(1, min(1024, _BUFFER_DOUBLES // max(int(np.prod(shape)), 1)))
+        self._buffer, self._shape = np.empty((self._size, *shape)), shape
+        self._one = shape[1] if shape[0] == 1 else -1  # the n of a one-run buffer
 
     def _flush(self) -> None:
         k, buffer = self._k, self._buffer
@@ -116,6 +137,18 @@ class BestSoFar:
         else:
             self._best[rows], self._last[rows] = new, f[:, -1]
             self._spent[rows] += f.shape[1]
+
+    def result(
+        self, run: int, nfev: int, *, last: float | None = None, **fields: Any
+    ) -> OptimizeResult:
+        """The one place an :class:`OptimizeResult` is built from a run: run ``run``'s
+        history after ``nfev`` evaluations (:meth:`points`), ``last_fun`` its last value
+        (``last``: where it stopped, when the log has gone on), and the other ``fields``."""
+        history, axis = self.points(run, nfev)
+        last_fun = float(self.last[run]) if last is None else last
+        return OptimizeResult(
+            nfev=nfev, history=history, history_nfev=axis, last_fun=last_fun, **fields
+        )
 
     def points(self, run: int, nfev: int) -> tuple[np.ndarray, np.ndarray]:
         """``(history, history_nfev)`` of run ``run`` after ``nfev`` evaluations: its

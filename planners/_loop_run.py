@@ -9,10 +9,11 @@ and returns their ``(n,)`` values), into a run of the one driver, in one of two 
   thread and its objective steps the driver, telling each batch when the loop asks for the
   next (or returns), so the run's own stop (:meth:`LoopRun.halted`) is known when the
   driver checks it. No thread, no hand-over: as fast as the library called directly.
-- **threaded** (``LoopRun(loop, threaded=True)``, for ``ask``/``tell`` by hand): the loop
-  runs in a daemon helper thread and each objective call is handed over (one round trip,
-  ~20 us of CPU, per call: cheap for a generation of a population, too dear for a method
-  that evaluates one point at a time). The thread never outlives the run: :meth:`close`
+- **threaded** (a run stepped by ``ask``/``tell`` by hand: its first ``ask`` starts the
+  thread, or ``LoopRun(loop, threaded=True)`` at once): the loop runs in a daemon helper
+  thread and each objective call is handed over (one round trip, ~20 us of CPU, per call:
+  cheap for a generation of a population, too dear for a method that evaluates one point
+  at a time). The thread never outlives the run: :meth:`close`
   (called when the driver stops the run, by ``solve`` on an exception or Ctrl-C, and when
   the run is garbage collected) hands the loop a sentinel that raises inside its
   objective, and joins the thread.
@@ -54,7 +55,8 @@ _CANCEL = object()  # handed to the loop's objective instead of values: stop
 
 
 class LoopRun(Run):
-    """One run of ``loop`` (see the module docstring); ``threaded`` starts its thread.
+    """One run of ``loop`` (see the module docstring); ``threaded`` starts its thread now
+    (else the first ``ask`` does, unless :func:`drive_inline` drives it).
 
     ``ask`` gives the rows the loop handed to its objective, ``tell`` hands their values
     back. :attr:`over` says the loop has returned, with :attr:`outcome` its return value.
@@ -65,6 +67,7 @@ class LoopRun(Run):
         self.over, self.outcome = False, None
         self._loop, self._X = loop, None
         self._thread: threading.Thread | None = None
+        self._inline = False  # driven by drive_inline: never a thread
         if threaded:
             self._start_thread()
 
@@ -100,9 +103,9 @@ class LoopRun(Run):
 
     # -- Run -------------------------------------------------------------------------
     def ask(self) -> np.ndarray:
+        if self._X is None and self._thread is None and not self.over and not self._inline:
+            self._start_thread()  # stepped by hand: the loop goes to a helper thread
         if self._X is None:
-            if self._thread is None and not self.over:
-                raise RuntimeError("an unthreaded LoopRun is stepped by drive_inline only")
             raise RuntimeError("the loop asks for no more points")
         return self._X[None]
 
@@ -155,6 +158,7 @@ def drive_inline(driven: Driven, evaluate: Callable[[np.ndarray], np.ndarray]) -
     this thread: each objective call first tells the previous batch (the loop goes on),
     then evaluates the new one; the last batch is told once the loop has returned."""
     run: LoopRun = driven.run  # type: ignore[assignment]
+    run._inline = True
     told: list[Any] = []  # the batch evaluated, not yet told: (X, f)
 
     def objective(X: np.ndarray) -> np.ndarray:

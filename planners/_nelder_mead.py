@@ -21,17 +21,16 @@ the budgets allow, and its budget stops in scipy's order (evaluations first).
 from __future__ import annotations
 
 from collections.abc import Generator, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
 from ._baselines import _MAX_NFEV, START_MODES, _check_target, _optional, _start
-from ._driver import Driven, Run, drive
+from ._driver import Run
 from ._problem import Problem, check_problem
 from ._pso import MAX_ITERATIONS
-from ._result import OptimizeResult
-from ._stepping import Callback, for_run
+from ._solver import DrivenSolver
 from ._termination import MaxEvaluations, MaxIterations, Stop, Target, Termination, any_of
 from .validation import boolean, choice, real
 
@@ -48,7 +47,7 @@ _ENDS = {
 
 
 @dataclass(frozen=True)
-class NelderMead:
+class NelderMead(DrivenSolver):
     """Nelder-Mead simplex search: scipy's ``minimize(method="Nelder-Mead")`` with bounds.
 
     Parameters
@@ -88,11 +87,9 @@ class NelderMead:
     initial_step: float | None = None
     target: float | None = None
 
+    # ``start`` is a field (the initial point), as for CMA-ES: a run stepped by hand is
+    # ``ask_tell(problem, rng=...)``.
     name: ClassVar[str] = "nelder-mead"
-    supports_callback: ClassVar[bool] = True
-    # ``start`` is a field (the initial point), as for CMA-ES: no ``start()`` method.
-    supports_ask_tell: ClassVar[bool] = False
-    stopping_rules: ClassVar[tuple[str, ...]] = ("maxiter", "max_nfev", "target", "xatol", "fatol")
 
     def __post_init__(self) -> None:
         n = self.name
@@ -105,34 +102,6 @@ class NelderMead:
         if self.initial_step is not None:
             real(self.initial_step, n, "initial_step", minimum=0.0, strict=True, maximum=1.0)
         _check_target(self)
-
-    def params(self) -> dict[str, Any]:
-        """The configuration as a plain dict (for stores and reports)."""
-        return asdict(self)
-
-    def solve(
-        self,
-        problem: Problem,
-        *,
-        rng: int | np.random.Generator | None = None,
-        callback: Callback | None = None,
-    ) -> OptimizeResult:
-        """Minimise ``problem`` from the start point (same seed, same result).
-
-        ``callback(intermediate_result)`` is called after each simplex iteration;
-        returning True (or raising StopIteration) stops the run.
-        """
-        return drive(self._driven(problem, [rng], callback=callback), problem)[0]
-
-    def solve_many(
-        self, problem: Problem, seeds: Seeds, *, callback: Callback | None = None
-    ) -> list[OptimizeResult]:
-        """One run per seed, one after the other: result ``r`` is ``solve(problem,
-        rng=seeds[r])`` (``intermediate_result.run`` is ``r``)."""
-        return [
-            self.solve(problem, rng=seed, callback=for_run(callback, r))
-            for r, seed in enumerate(seeds)
-        ]
 
     def budgets(self, dim: int) -> tuple[float, float]:
         """scipy's ``(maxiter, maxfev)`` in ``dim`` dimensions (``inf``: unbounded)."""
@@ -151,16 +120,15 @@ class NelderMead:
             None if maxfev in (None, np.inf) else MaxEvaluations(int(maxfev)),
         )
 
-    def _driven(self, problem: Problem, seeds: Seeds, **how: Any) -> Driven:
-        dim = check_problem(problem)[0].size
+    def rules_for(self, problem: Problem) -> Termination:
+        """:meth:`termination` with scipy's defaults in the problem's dimension."""
+        return self.termination(check_problem(problem)[0].size)
 
-        def start(problem: Problem, rngs: tuple[np.random.Generator, ...]) -> _Simplex:
-            lower, upper = check_problem(problem)
-            x0 = _start(self.start, lower, upper, rngs[0])
-            simplex = None if self.initial_step is None else self._simplex(x0, lower, upper)
-            return _Simplex(self, x0, lower, upper, simplex)
-
-        return Driven(self.name, problem, start, seeds, self.termination(dim), **how)
+    def begin(self, problem: Problem, gens: tuple[np.random.Generator, ...]) -> _Simplex:
+        lower, upper = check_problem(problem)
+        x0 = _start(self.start, lower, upper, gens[0])
+        simplex = None if self.initial_step is None else self._simplex(x0, lower, upper)
+        return _Simplex(self, x0, lower, upper, simplex)
 
     def _simplex(self, x0: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
         step = self.initial_step * (upper - lower)

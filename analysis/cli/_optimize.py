@@ -50,7 +50,7 @@ def function_options(name: str, dim: int, instance: int | None = None) -> tuple[
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
-    from ..harness import known_optimum
+    from planners import known_optimum
 
     check_solver(args.solver)
     kind, options = function_options(args.function, args.dim, args.instance)

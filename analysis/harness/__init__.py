@@ -69,11 +69,9 @@ from ._store import RUN_COLUMNS, SCHEMA, Store
 from ._store_errors import check_integrity, damaged, reading, store_errors
 from ._store_values import MAX_COUNT
 from ._study import (
-    KnownOptimum,
     StudyOutcome,
     Task,
     execute_task,
-    known_optimum,
     plan_tasks,
     run_seed,
     run_study,
@@ -106,8 +104,6 @@ __all__ = [
     "plan_tasks",
     "execute_task",
     "run_study",
-    "KnownOptimum",
-    "known_optimum",
     "StudyOutcome",
     "WorkerLost",
     "Executor",

@@ -29,11 +29,19 @@ from collections.abc import Callable
 from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 
-from planners import BatchSolver, Counted, Recorded, check_result, problem_kind, recorded_history
+from planners import (
+    BatchSolver,
+    Counted,
+    Recorded,
+    check_result,
+    known_optimum,
+    problem_kind,
+    recorded_history,
+)
 from planners.validation import InputError, json_scalar
 
 from ._claims_record import claims_digest
@@ -43,24 +51,9 @@ from ._store import Store
 from ._studyfile import MAX_RUNS, ProblemSpec, SolverSpec, StudyConfig
 
 __all__ = ["run_seed", "Task", "plan_tasks", "execute_task", "run_study", "StudyOutcome"]
-__all__ += ["WorkerLost", "code_fingerprint", "KnownOptimum", "known_optimum"]
+__all__ += ["WorkerLost", "code_fingerprint"]
 
 log = logging.getLogger(__name__)
-
-
-@runtime_checkable
-class KnownOptimum(Protocol):
-    """A problem that declares its optimal value ``f_opt`` (None: not known), as the
-    benchmark functions, BBOB and the path problems do; the ``Problem`` protocol leaves it
-    optional."""
-
-    f_opt: float | None
-
-
-def known_optimum(problem: Any) -> float | None:
-    """The optimal value ``problem`` declares (:class:`KnownOptimum`), or None."""
-    f_opt = problem.f_opt if isinstance(problem, KnownOptimum) else None
-    return None if f_opt is None else float(f_opt)
 
 
 def run_seed(master: int, problem: str, run: int) -> int:

@@ -16,24 +16,29 @@ def _stepping_line(capsys, name: str) -> str:
 @pytest.mark.parametrize("name", ["pso", "vpso", "planners:PSO"])
 def test_the_swarms_can_be_stepped(capsys, name):
     line = _stepping_line(capsys, name)
-    assert line.startswith("callback: yes  ask/tell: yes  stopping rules: ")
-    assert "stall_iterations" in line and "target" in line
+    assert line == "callback: yes  ask/tell: yes  stopping rules: MaxIterations(n=1000)"
 
 
 def test_random_search_is_stepped_by_the_driver(capsys):
     line = _stepping_line(capsys, "random-search")
-    assert line == "callback: yes  ask/tell: yes  stopping rules: iterations, max_nfev, target"
+    assert line == "callback: yes  ask/tell: yes  stopping rules: MaxIterations(n=1000)"
 
 
 def test_de_is_stepped_by_the_driver(capsys):
     line = _stepping_line(capsys, "de")
-    rules = "maxiter, max_nfev, target, tol, atol"
-    assert line == f"callback: yes  ask/tell: yes  stopping rules: {rules}"
+    assert line == "callback: yes  ask/tell: yes  stopping rules: MaxIterations(n=1000)"
 
 
-@pytest.mark.parametrize("name", ["cmaes", "nelder-mead", "pso+ipopt"])
-def test_the_others_take_a_callback(capsys, name):
-    assert _stepping_line(capsys, name).startswith("callback: yes  ask/tell: no  ")
+@pytest.mark.parametrize("name", ["cmaes", "nelder-mead"])
+def test_cmaes_and_nelder_mead_step_with_their_own_rules(capsys, name):
+    # CMA-ES: cma's own stops; Nelder-Mead: scipy's 200 * dim, known once the problem is
+    line = _stepping_line(capsys, name)
+    assert line == "callback: yes  ask/tell: yes  stopping rules: its own"
+
+
+def test_a_polished_solver_takes_a_callback_but_does_not_step(capsys):
+    line = _stepping_line(capsys, "pso+ipopt")
+    assert line == "callback: yes  ask/tell: no  stopping rules: MaxIterations(n=100)"
 
 
 def test_a_solver_that_declares_nothing(capsys):

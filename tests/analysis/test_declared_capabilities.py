@@ -14,8 +14,7 @@ import pytest
 from analysis.cli import main
 from analysis.cli._options import _help_note, set_default_text
 from analysis.evidence import PlannedRun, plan_title
-from analysis.harness import KnownOptimum, known_optimum
-from planners import FinerPoints, OptimizeResult
+from planners import FinerPoints, KnownOptimum, OptimizeResult, known_optimum
 from scenarios import SplinePathProblem, benchmark, load_scenario
 
 HAS_IOH = importlib.util.find_spec("ioh") is not None

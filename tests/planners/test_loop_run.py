@@ -95,7 +95,12 @@ def test_close_stops_a_waiting_thread():
     assert threading.active_count() == before
 
 
-def test_an_unthreaded_loop_is_stepped_inline_only():
+def test_a_loop_stepped_by_hand_starts_its_thread_at_the_first_ask():
+    before = threading.active_count()
+    inline, _ = _run(False, 100)
     driven, problem = _driven(walk, False)
-    with pytest.raises(RuntimeError, match="stepped by drive_inline only"):
-        drive(driven, problem)
+    assert threading.active_count() == before  # nothing started yet
+    by_hand = drive(driven, problem)[0]  # ask/tell: the loop moved to a helper thread
+    assert threading.active_count() == before
+    for key in ("x", "fun", "nfev", "nit", "history", "history_nfev", "message"):
+        np.testing.assert_array_equal(getattr(inline, key), getattr(by_hand, key))

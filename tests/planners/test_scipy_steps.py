@@ -371,7 +371,7 @@ def test_de_stepped_by_hand_is_solve(params):
 def test_nelder_mead_stepped_by_hand_is_solve(params):
     problem = benchmark("rastrigin", 4, 1)
     solver = NelderMead(**params)
-    driven = solver._driven(problem, [3], single=True)
+    driven = solver.ask_tell(problem, rng=3)
     assert driven.ask().shape == (1, 4)
     _same(_by_hand(driven, problem), solver.solve(problem, rng=3))
 
