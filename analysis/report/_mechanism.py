@@ -55,6 +55,10 @@ class _Probe:
     def __getattr__(self, name: str) -> Any:
         return getattr(self._solver, name)
 
+    def begin(self, problem: Any, gens: tuple[np.random.Generator, ...]) -> Any:
+        """The solver's own runs, seeing this probe as their solver (its velocity limit)."""
+        return type(self._solver).begin(self, problem, gens)
+
     def limit_velocity(self, V: np.ndarray, vmax: np.ndarray, u: np.ndarray | None) -> np.ndarray:
         axes = (-2, -1)
         self.over.append(np.mean(np.abs(V) > vmax, axis=axes))
