@@ -25,6 +25,16 @@ __all__ = ["solver_factory", "add_solver_path", "import_solver"]
 
 #: The attribute :func:`solver_factory` sets on a function.
 _FACTORY_MARK = "__swarmpath_solver_factory__"
+#: Built-in solvers that moved, by the ``package.module:Name`` they had (their entry points
+#: until issue 30): a study file that named one still resolves. Names only, nothing runs.
+MOVED = {
+    "scenarios:GraphRoutes": "planners.paths:GraphRoutes",
+    "scenarios:OMPLPlanner": "planners.paths:OMPLPlanner",
+    **{
+        f"scenarios._path_solvers:{n}": f"planners.paths:{n}"
+        for n in ("GraphRoutes", "OMPLPlanner", "BITstar", "RRTstar", "InformedRRTstar", "PRMstar")
+    },
+}
 
 
 def solver_factory(func: Callable[..., Any]) -> Callable[..., Any]:
@@ -71,8 +81,8 @@ _ENV_SEEN = [""]
 
 def import_solver(name: str) -> Callable[..., Any]:
     """The solver class or marked factory ``package.module:Name``; anything else is
-    refused before it is called."""
-    module, _, attr = name.partition(":")
+    refused before it is called (a name in :data:`MOVED` is read as its new one)."""
+    module, _, attr = MOVED.get(name, name).partition(":")
     if (
         not module
         or not attr.isidentifier()

@@ -10,20 +10,21 @@
   study files, registered with ``planners`` on import.
 """
 
-from planners import compose, register_polisher, register_problem_kind, register_solver
+from planners import register_polisher, register_problem_kind
 
 from ._bbob import BBOB, BBOB_FUNCTIONS, BBOBKind, BBOBProblem, bbob_problem
 from ._clearance import ClearanceResult, clearance, clearance_where, sampled_clearance
 from ._functions import BENCHMARKS, BenchmarkFunction, benchmark
 from ._generate import GENERATED, generate_hard_scenario, generate_scenario
 from ._kinds import FUNCTION, SCENARIO, FunctionKind, ScenarioKind
-from ._ompl import PLANNER_LABELS, polyline_metrics
 from ._optimum import ShortestPath, polyline_clearance, scenario_optimum, shortest_path
 from ._path_nlp import IpoptSettings, PathNLP, path_nlp
 from ._path_polish import polish_path
 from ._path_problem import FEASIBILITY_TOL, FITNESSES, PathProblem, SplinePathProblem
 from ._path_refine import RefinedPolish, refine_certified, refine_polish
-from ._path_solvers import OMPL_SOLVERS, GraphRoutes, OMPLPlanner, result_polyline
+from ._polyline import polyline_metrics, result_polyline
+from ._route_graph import fit_spline
+from ._routes import polyline_route
 from ._scenario import (
     Scenario,
     list_scenarios,
@@ -58,10 +59,6 @@ __all__ = [
     "BenchmarkFunction",
     "ClearanceResult",
     "FunctionKind",
-    "GraphRoutes",
-    "OMPLPlanner",
-    "OMPL_SOLVERS",
-    "PLANNER_LABELS",
     "IpoptSettings",
     "PathNLP",
     "PathProblem",
@@ -76,6 +73,7 @@ __all__ = [
     "clearance_where",
     "curvature",
     "evaluate",
+    "fit_spline",
     "generate_scenario",
     "generate_hard_scenario",
     "GENERATED",
@@ -91,6 +89,7 @@ __all__ = [
     "RefinedPolish",
     "polyline_clearance",
     "polyline_metrics",
+    "polyline_route",
     "read_scenario_text",
     "result_polyline",
     "sampled_clearance",
@@ -107,11 +106,21 @@ register_problem_kind(SCENARIO)
 register_problem_kind(BBOB)
 register_problem_kind(GENERATED)
 register_polisher("ipopt", IpoptSettings)
-# The path-only solvers (graph, ompl-*) are published as entry points (pyproject.toml),
-# like a plugin's; only this composition with its own defaults is registered here.
-register_solver(
-    "graph+ipopt",
-    compose("graph", "ipopt"),
-    description="IPOPT from each of the k shortest visibility-graph routes (deterministic)",
-    defaults={"k": 4, "routes": 4},  # polish every route: their fitted splines rank poorly
-)
+# The path planners (graph, ompl-*, graph+ipopt) are in planners.paths, a layer above this
+# package (docs/architecture.md); they are published as entry points (pyproject.toml).
+
+#: Names this package exported before the path planners moved to ``planners.paths``: read
+#: on access only, with a DeprecationWarning (this package never imports that layer itself).
+MOVED = ("GraphRoutes", "OMPLPlanner", "OMPL_SOLVERS", "PLANNER_LABELS")
+
+
+def __getattr__(name: str) -> object:
+    if name not in MOVED:
+        raise AttributeError(f"module 'scenarios' has no attribute {name!r}")
+    import importlib
+    import warnings
+
+    warnings.warn(
+        f"scenarios.{name} moved to planners.paths.{name}", DeprecationWarning, stacklevel=2
+    )
+    return getattr(importlib.import_module("planners.paths"), name)

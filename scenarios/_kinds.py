@@ -28,9 +28,8 @@ from planners import Metric, OptimizeResult, ProblemKind
 from planners.validation import InputError, check_keys, choice, integer, real, string
 
 from ._functions import BENCHMARKS, MAX_DIM, benchmark
-from ._ompl import polyline_metrics
 from ._path_problem import FITNESSES, SplinePathProblem
-from ._path_solvers import result_polyline
+from ._polyline import polyline_metrics, result_polyline
 from ._route_graph import optimal_routes
 from ._routes import spline_route
 from ._scenario import (
@@ -195,7 +194,7 @@ class ScenarioKind(ProblemKind):
         """Exact figures of the run's path: the spline ``x`` (on ``problem.for_path(x)``: a
         refined polish's ``x`` has more splines), or the polyline ``result.solution`` of a
         sampling planner (measured the same way) unless a polish replaced it
-        (:func:`~scenarios._path_solvers.result_polyline`)."""
+        (:func:`~scenarios.result_polyline`)."""
         scn = problem.scenario
         polyline = result_polyline(result)
         if polyline is not None:

@@ -1,10 +1,13 @@
 """The structure the packages promise: who may import whom, and sizes a reader can hold.
 
-- ``planners`` (solvers and the problem interface) imports nothing from ``scenarios`` or
-  ``analysis``; ``scenarios`` nothing from ``analysis``.
-- No module imports another package's private module (``scenarios._spline`` from
-  ``analysis``, ``planners._result`` from ``scenarios``, ...): packages talk through their
-  public names.
+- Four layers, each importing only the ones below it: ``planners`` (solvers and the
+  problem interface; every module of it but ``planners.paths``) imports nothing from
+  ``scenarios``, ``planners.paths`` or ``analysis``; ``scenarios`` nothing from
+  ``planners.paths`` or ``analysis``; ``planners.paths`` (the path planners, on the
+  scenarios' geometry) nothing from ``analysis``.
+- No module imports another layer's private module (``scenarios._spline`` from
+  ``analysis``, ``planners._result`` from ``scenarios``, ``planners._driver`` from
+  ``planners.paths``, ...): layers talk through their public names.
 - Inside ``analysis``, three rooms with one direction: ``harness`` (study files,
   execution, store) imports no other room; ``evidence`` (statistics, tables, figures,
   exports) imports the harness; ``report`` (claims, verdicts, text) imports both; ``cli``
@@ -15,17 +18,22 @@
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("planners", "scenarios", "analysis")
-#: Which packages each package may import.
+#: The layer above scenarios inside ``planners`` (a subpackage, a layer of its own).
+PATHS = "planners.paths"
+#: Which layers each layer may import.
 ALLOWED = {
     "planners": {"planners"},
     "scenarios": {"planners", "scenarios"},
-    "analysis": {"planners", "scenarios", "analysis"},
+    PATHS: {"planners", "scenarios", PATHS},
+    "analysis": {"planners", "scenarios", PATHS, "analysis"},
 }
 #: Which rooms of ``analysis`` each room may import.
 ROOMS = {
@@ -77,19 +85,66 @@ def _imports(path: Path) -> list[tuple[int, str]]:
 MODULES = _modules()
 
 
+def _layer(module: str) -> str | None:
+    """The layer of a dotted module name (None: not one of ours)."""
+    if module == PATHS or module.startswith(PATHS + "."):
+        return PATHS
+    top = module.split(".")[0]
+    return top if top in PACKAGES else None
+
+
+def _layer_violations(module: str, imports: list[tuple[int, str]]) -> list[str]:
+    """The imports of ``module`` that go up a layer, or into another layer's private module."""
+    here, bad = _layer(module), []
+    for line, name in imports:
+        there = _layer(name)
+        if there is None:
+            continue
+        if there not in ALLOWED[here]:
+            bad.append(f"line {line}: {name}")
+        inside = name.split(".")[len(there.split(".")) :]  # the names below the layer
+        if there != here and inside and inside[0].startswith("_"):
+            bad.append(f"line {line}: private {name}")
+    return bad
+
+
 @pytest.mark.parametrize(
     ("pkg", "path"), MODULES, ids=[str(p.relative_to(ROOT)) for _, p in MODULES]
 )
 def test_imports_respect_the_layers(pkg, path):
-    bad = []
-    for line, name in _imports(path):
-        top = name.split(".")[0]
-        if top in PACKAGES and top not in ALLOWED[pkg]:
-            bad.append(f"line {line}: {name}")
-        parts = name.split(".")
-        if top in PACKAGES and top != pkg and any(p.startswith("_") for p in parts[1:2]):
-            bad.append(f"line {line}: private {name}")
+    bad = _layer_violations(_module_name(path), _imports(path))
     assert not bad, f"{path.relative_to(ROOT)}: " + "; ".join(bad)
+
+
+def test_the_layer_rule_catches_back_edges():
+    # Planted edges, each up a layer or into another layer's private module, are found.
+    planted = {
+        "planners._solver": "planners.paths.GraphRoutes",
+        "planners.tracking._model": "planners.paths",
+        "planners._registry": "scenarios.benchmark",
+        "scenarios._kinds": "planners.paths._graph",
+        "scenarios._spline": "planners.paths",
+        "planners.paths._graph": "analysis",
+        "planners.paths._ompl": "planners._driver",
+        "planners.paths._ompl_planners": "scenarios._route_graph",
+        "analysis.evidence._pathplots": "planners.paths._ompl",
+    }
+    for module, name in planted.items():
+        assert _layer_violations(module, [(1, name)]), f"{module} -> {name}: not caught"
+    # The layout itself: planners.paths on the public names of planners and scenarios.
+    ok = [(1, "scenarios.PathProblem"), (1, "planners.Driven"), (1, "planners.paths._ompl")]
+    assert _layer_violations("planners.paths._graph", ok) == []
+    assert _layer_violations("analysis.evidence._pathplots", [(1, "planners.paths")]) == []
+    assert _layer_violations("scenarios._kinds", [(1, "planners.OptimizeResult")]) == []
+
+
+def test_importing_planners_imports_no_scenarios():
+    # planners.paths sits above scenarios: the core must not pull either in.
+    code = (
+        "import planners, sys; print(*(m in sys.modules for m in ('scenarios', 'planners.paths')))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.stdout.split() == ["False", "False"], out.stderr
 
 
 def _room(module: str) -> str | None:

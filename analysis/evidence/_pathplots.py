@@ -166,7 +166,7 @@ def plan_title(result: Any) -> str:
     ``"vpso+ipopt: polished path (IPOPT from the best path after 100 iterations)"``,
     ``"graph+ipopt: polished path (IPOPT from 4 starts)"``, ``"ompl-bitstar: BIT* polyline,
     0.21 s"``; a rejected polish says so."""
-    from scenarios import PLANNER_LABELS
+    from planners.paths import PLANNER_LABELS
 
     e = getattr(result, "extra", None) or {}  # a stored run may carry no extra
     accepted = e.get("polish_accepted")

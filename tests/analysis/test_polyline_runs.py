@@ -73,7 +73,7 @@ def test_an_ompl_run_keeps_its_polyline_exactly_and_its_metrics_are_its_own(stor
     line = np.array(run["extra"]["polyline"])
     assert line.shape[0] >= 3 and line.shape[1] == 2  # round the disk: at least one turn
     # the same seed and iteration cap plan the same polyline: stored to the last bit
-    from scenarios._path_solvers import BITstar
+    from planners.paths import BITstar
 
     problem = SplinePathProblem(load_scenario("single-disk"))
     again = BITstar(time_limit=5.0, iterations=200, simplify=True).solve(problem, rng=run["seed"])

@@ -16,8 +16,8 @@ from __future__ import annotations
 import argparse
 import statistics
 
-from scenarios import generate_scenario, list_scenarios, load_scenario
-from scenarios._ompl import ompl_plan, polyline_metrics
+from planners.paths import ompl_plan
+from scenarios import generate_scenario, list_scenarios, load_scenario, polyline_metrics
 from scenarios._route_graph import k_shortest_routes
 
 

@@ -82,7 +82,7 @@ def measure(name: str) -> dict:
         for seed in SEEDS[:1] if label == "graph+ipopt" else SEEDS:
             run, cpu, wall, bc, bw = _twice(lambda s=solver, k=seed: s.solve(problem, rng=k))
             if label == "bitstar-0.1s":
-                from scenarios._ompl import polyline_metrics
+                from scenarios import polyline_metrics
 
                 m = polyline_metrics(problem.scenario, run.solution)
             else:

@@ -54,8 +54,8 @@ from scenarios import (  # noqa: E402
     list_scenarios,
     load_scenario,
     path_nlp,
+    polyline_metrics,  # noqa: E402
 )
-from scenarios._ompl import polyline_metrics  # noqa: E402
 from scenarios._route_graph import k_shortest_routes  # noqa: E402
 from scenarios._routes import spline_route  # noqa: E402
 

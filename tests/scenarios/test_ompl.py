@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from planners import make_solver
+from planners.paths import PLANNERS, OMPLPath, ompl_plan
 from planners.validation import InputError
-from scenarios import load_scenario, scenario_optimum
-from scenarios._ompl import PLANNERS, OMPLPath, ompl_plan, polyline_metrics
+from scenarios import load_scenario, polyline_metrics, scenario_optimum
 from scenarios._routes import polyline_route
 
 pytest.importorskip("ompl")
