@@ -3,14 +3,15 @@
 - benchmark functions (:func:`benchmark`) and spline paths through obstacle scenarios
   (:class:`SplinePathProblem`, :func:`load_scenario`), with their geometry: Ferguson
   splines, exact clearance, the exact shortest path;
-- the path problem's polish capability (IPOPT with certified clearance, settings
-  :class:`IpoptSettings`), which ``planners.Polished`` composes with any solver;
+- the path problem's polish capabilities, which ``planners.Polished`` composes with any
+  solver; the path problem hands them to its polish method (:class:`PathPolish`: the IPOPT
+  polish of ``planners.paths``, a layer above this package);
 - the problem kinds ``function``, ``scenario``, ``generated`` (shipped hard scenes) and
   ``bbob`` (COCO's BBOB suite through the optional ``ioh`` package) for
   study files, registered with ``planners`` on import.
 """
 
-from planners import register_polisher, register_problem_kind
+from planners import register_problem_kind
 
 from ._bbob import BBOB, BBOB_FUNCTIONS, BBOBKind, BBOBProblem, bbob_problem
 from ._clearance import ClearanceResult, clearance, clearance_where, sampled_clearance
@@ -18,14 +19,12 @@ from ._functions import BENCHMARKS, BenchmarkFunction, benchmark
 from ._generate import GENERATED, generate_hard_scenario, generate_scenario
 from ._kinds import FUNCTION, SCENARIO, FunctionKind, ScenarioKind
 from ._optimum import ShortestPath, polyline_clearance, scenario_optimum, shortest_path
-from ._path_nlp import IpoptSettings, PathNLP, path_nlp
-from ._path_polish import polish_path
-from ._path_problem import FEASIBILITY_TOL, FITNESSES, PathProblem, SplinePathProblem
-from ._path_refine import RefinedPolish, refine_certified, refine_polish
+from ._path_problem import FEASIBILITY_TOL, FITNESSES, PathPolish, PathProblem, SplinePathProblem
 from ._polyline import polyline_metrics, result_polyline
-from ._route_graph import fit_spline
-from ._routes import polyline_route
+from ._route_graph import fit_spline, optimal_routes, problem_routes
+from ._routes import polyline_route, spline_route
 from ._scenario import (
+    MAX_SPLINES,
     Scenario,
     list_scenarios,
     load_scenario,
@@ -55,12 +54,12 @@ __all__ = [
     "FITNESSES",
     "FUNCTION",
     "HERMITE",
+    "MAX_SPLINES",
     "SCENARIO",
     "BenchmarkFunction",
     "ClearanceResult",
     "FunctionKind",
-    "IpoptSettings",
-    "PathNLP",
+    "PathPolish",
     "PathProblem",
     "Scenario",
     "ScenarioKind",
@@ -82,14 +81,11 @@ __all__ = [
     "map_clearance",
     "max_curvature",
     "path_length",
-    "path_nlp",
-    "polish_path",
-    "refine_polish",
-    "refine_certified",
-    "RefinedPolish",
     "polyline_clearance",
     "polyline_metrics",
     "polyline_route",
+    "optimal_routes",
+    "problem_routes",
     "read_scenario_text",
     "result_polyline",
     "sampled_clearance",
@@ -98,6 +94,7 @@ __all__ = [
     "scenario_to_toml",
     "segment_coefficients",
     "shortest_path",
+    "spline_route",
     "with_margin",
 ]
 
@@ -105,13 +102,15 @@ register_problem_kind(FUNCTION)
 register_problem_kind(SCENARIO)
 register_problem_kind(BBOB)
 register_problem_kind(GENERATED)
-register_polisher("ipopt", IpoptSettings)
-# The path planners (graph, ompl-*, graph+ipopt) are in planners.paths, a layer above this
-# package (docs/architecture.md); they are published as entry points (pyproject.toml).
+# The path planners (graph, ompl-*, graph+ipopt) and the IPOPT polish of a path (the polish
+# method ipopt) are in planners.paths, a layer above this package (docs/architecture.md);
+# they are published as entry points (pyproject.toml).
 
 #: Names this package exported before the path planners moved to ``planners.paths``: read
 #: on access only, with a DeprecationWarning (this package never imports that layer itself).
-MOVED = ("GraphRoutes", "OMPLPlanner", "OMPL_SOLVERS", "PLANNER_LABELS")
+MOVED = ("GraphRoutes", "OMPLPlanner", "OMPL_SOLVERS", "PLANNER_LABELS", "IpoptSettings")
+MOVED += ("PathNLP", "path_nlp", "polish_path", "RefinedPolish", "refine_certified")
+MOVED += ("refine_polish",)
 
 
 def __getattr__(name: str) -> object:

@@ -12,7 +12,7 @@ without knowing what they are::
 
 ``segments`` replaces the scene's ``n_splines`` (1 to 50): the problem every solver of the
 cell searches. To refine only the polished result, use the IPOPT setting ``segments``
-(an integer or ``"adaptive"``, :mod:`scenarios._path_refine`) in the solver's entry.
+(an integer or ``"adaptive"``, :mod:`planners.paths._ipopt_refine`) in the solver's entry.
 """
 
 from __future__ import annotations

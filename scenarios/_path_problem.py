@@ -37,43 +37,37 @@ exact clearance is ``>= d_safe - FEASIBILITY_TOL`` and it stays inside the map.
 
 Polish
 ------
-The problem offers the ``polish`` capability (:class:`planners.Polishable`): an IPOPT
-solve of a smooth model of the path with certified clearance (``_path_nlp``), which
-:class:`planners.Polished` composes with any solver (``NAME+ipopt``); and the multi-start
-capability (:class:`planners.MultiStart`): the polish starts from ``IpoptSettings.routes``
-distinct route classes among the base solver's best and its population; and the global-start
-capability (:class:`planners.GlobalStarts`): the visibility graph's ``graph_routes`` shortest
-routes, fitted to splines, join them (a class is polished twice only when its first polish
-failed), so a swarm's route is never the only one polished. The same routes
-(:meth:`SplinePathProblem.route_starts`) are the ``graph`` solver's answer. The bounds
-capability (:class:`planners.StartBounds`): no path of a route class is shorter than the
-class's exact shortest path (the graph's), so the polish tries its starts shortest class
-first and skips those that cannot win.
+The problem offers the capabilities a polished solver (:class:`planners.Polished`,
+``NAME+ipopt``) composes: ``polish`` (:class:`planners.Polishable`: IPOPT on a smooth model
+of the path, certified), ``select_starts`` (:class:`planners.MultiStart`: ``routes``
+distinct route classes of the base's answer), ``global_starts``
+(:class:`planners.GlobalStarts`: the visibility graph's ``graph_routes`` shortest routes,
+the ``graph`` solver's answer) and ``start_bounds`` (:class:`planners.StartBounds`: no
+path of a class is shorter than its exact shortest path, so a start that cannot win is
+skipped). The polish itself is in ``planners.paths``, a layer above: the problem hands it
+to the settings it is given (:class:`PathPolish`, ``planners.paths.IpoptSettings``).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from planners import Polish, PolishBudget
+from planners import Polish, PolishBudget, polisher
 from planners.validation import InputError, integer
 
 from . import _clearance, _spline
 from ._optimum import scenario_optimum
-from ._path_nlp import IpoptSettings
-from ._path_polish import polish_path
-from ._path_refine import refine_certified
-from ._path_starts import graph_starts, retry_due, retry_finer, start_bounds
 from ._route_graph import fit_spline, k_shortest_routes, problem_routes
 from ._routes import spline_route
 from ._scenario import FEASIBILITY_TOL, MAX_SPLINES, Scenario
 from ._spline import _outside_depth, map_clearance
 
-__all__ = ["PathProblem", "SplinePathProblem", "FITNESSES", "FEASIBILITY_TOL", "map_clearance"]
+__all__ = ["PathPolish", "PathProblem", "SplinePathProblem", "FITNESSES", "FEASIBILITY_TOL"]
+__all__ += ["map_clearance"]
 
 FITNESSES = ("paper", "penalty", "feasible-first")
 #: ``feasible-first``: an infeasible path scores at least this many start-goal distances.
@@ -107,6 +101,50 @@ class PathProblem(Protocol):
     def sample(self, x: np.ndarray, points_per_segment: int = 100) -> np.ndarray: ...
 
 
+@runtime_checkable
+class PathPolish(Protocol):
+    """A polish method of a spline path (``planners.paths.IpoptSettings``, the method
+    ``ipopt``): what :class:`SplinePathProblem` hands its polish capabilities to, so this
+    package holds none of the polish (it lives in ``planners.paths``, a layer above)."""
+
+    method: str
+
+    def polish_path(self, problem: Any, x0: np.ndarray, budget: PolishBudget | None) -> Polish:
+        """The polished, certified path from ``x0`` (retried on more splines if due)."""
+        ...
+
+    def refine_path(self, problem: Any, x: np.ndarray) -> Polish | None:
+        """The certified ``x`` refined on more splines, or None when none is asked for."""
+        ...
+
+    def path_starts(
+        self, problem: Any, chosen: np.ndarray
+    ) -> tuple[list[tuple[str, np.ndarray, int | None]], dict[str, Any]]:
+        """Polish starts beyond the base's ``chosen`` ones, and figures about the base."""
+        ...
+
+    def path_bounds(self, problem: Any, X: np.ndarray) -> np.ndarray:
+        """Lower bounds ``(m,)`` on what a polish from each start in ``X`` can reach."""
+        ...
+
+
+@runtime_checkable
+class _Named(Protocol):
+    """A polish method's settings: its name (``method``), as every registered one has."""
+
+    method: str
+
+
+def _method(problem: Any, settings: Any) -> PathPolish:
+    """``settings`` (default: the ``ipopt`` method's, found by name) as a path's polish
+    method; one line when it is no polish method of a path."""
+    settings = polisher("ipopt")() if settings is None else settings
+    if not isinstance(settings, PathPolish):
+        name = settings.method if isinstance(settings, _Named) else type(settings).__name__
+        raise InputError(f"{problem.name}: no polish method {name!r} (only 'ipopt')")
+    return settings
+
+
 @dataclass(frozen=True, eq=False)
 class SplinePathProblem:
     """Plan a path through a :class:`Scenario` as a string of Ferguson splines.
@@ -134,6 +172,9 @@ class SplinePathProblem:
     upper: np.ndarray = field(init=False, repr=False)
     optimal_length: float = field(init=False)
     f_opt: None = field(init=False, default=None)
+    #: How many route classes the swarms' ``init_routes``, the polish's bounds and its retry
+    #: take from the graph.
+    route_classes: ClassVar[int] = ROUTE_CLASSES
 
     def __post_init__(self) -> None:
         fitness = self.fitness or "paper"
@@ -240,59 +281,28 @@ class SplinePathProblem:
         return length + (v > 0) * L * (1.0 + 10.0 * v / scale)
 
     def polish(
-        self,
-        x0: np.ndarray,
-        settings: IpoptSettings | None = None,
-        budget: PolishBudget | None = None,
+        self, x0: np.ndarray, settings: Any = None, budget: PolishBudget | None = None
     ) -> Polish:
-        """Polish the path ``x0`` with IPOPT and certify its clearance (see ``_path_nlp``),
-        retried on more splines when it fails (:func:`scenarios._path_starts.retry_due`).
+        """Polish the path ``x0`` with IPOPT and certify its clearance, retried on more
+        splines when it fails (:class:`planners.Polishable`): handed to ``settings``
+        (:class:`PathPolish`; by default the ``ipopt`` method's), ``budget`` what the
+        polish may spend (:class:`planners.Polished` caps ``settings`` to it; None:
+        unbounded)."""
+        return _method(self, settings).polish_path(self, x0, budget)
 
-        ``settings`` are :class:`IpoptSettings` (the settings of the ``ipopt`` method),
-        ``budget`` what the polish may spend (:class:`planners.Polished` caps ``settings``
-        to it; None: unbounded).
-        """
-        settings = settings or IpoptSettings()
-        if getattr(settings, "method", None) != "ipopt":
-            method = getattr(settings, "method", type(settings).__name__)
-            raise InputError(f"{self.name}: no polish method {method!r} (only 'ipopt')")
-        pol = polish_path(self, x0, settings)
-        again = retry_due(pol, settings, self.n_splines, budget)
-        if again is None:
-            return pol
-        x0 = np.asarray(x0, dtype=float)
-        return retry_finer(self, pol, x0, again, settings.retry_finer, ROUTE_CLASSES)
-
-    def refine(self, x: np.ndarray, settings: IpoptSettings | None = None) -> Polish | None:
-        """The certified path ``x`` refined on more splines (:class:`planners.Refinable`,
-        :func:`scenarios.refine_certified`) as ``settings.segments`` asks; None when it asks
-        for none (a count not above the problem's own splines, or, for a path ``x`` with more
-        splines than the problem's, a polish retried on more, a count not above or not a
-        multiple of its own). The polish's ``problem`` is the finer problem when a finer
-        path was kept; ``extra`` has ``segments`` (the
-        splines of its ``x``) and ``segments_tried`` (the counts polished, e.g. ``"5 20"``)."""
-        settings = settings or IpoptSettings()
-        S, segments = self.n_splines, settings.segments
-        if segments != "adaptive" and segments <= S:
-            return None  # the problem's own splines (the default 5 on a finer problem too)
-        if segments != "adaptive" and segments % S:
-            raise InputError(
-                f"{self.name}: ipopt: segments: must be 'adaptive' or a multiple of the "
-                f"problem's {S} splines, got {segments}"
-            )
-        owner = self.for_path(x)  # a polish retried on more splines returns a finer path
-        n = owner.n_splines
-        if segments != "adaptive" and (segments <= n or segments % n):
-            return None  # it has as many already, or no whole split of it reaches the count
-        ref = refine_certified(owner, x, settings, segments=segments)
-        pol, fine = ref.polish, ref.problem
-        tried = " ".join(str(n) for n in pol.extra.get("segments", [n]))
-        extra = {"segments": fine.n_splines, "segments_tried": tried}
-        return replace(pol, extra=extra, problem=None if fine is owner else fine)
+    def refine(self, x: np.ndarray, settings: Any = None) -> Polish | None:
+        """The certified path ``x`` refined on more splines (:class:`planners.Refinable`)
+        as ``settings.segments`` asks; None when it asks for none (a count not above the
+        problem's own splines, or, for a path ``x`` with more splines than the problem's, a
+        polish retried on more, a count not above or not a multiple of its own). The
+        polish's ``problem`` is the finer problem when a finer path was kept; ``extra`` has
+        ``segments`` (the splines of its ``x``) and ``segments_tried`` (the counts polished,
+        e.g. ``"5 20"``). Handed to ``settings`` (:class:`PathPolish`)."""
+        return _method(self, settings).refine_path(self, x)
 
     def for_path(self, x: np.ndarray) -> SplinePathProblem:
         """The problem whose particle ``x`` is: this one, or the same scene with
-        ``len(x) / 4`` splines (a refined polish's result, :mod:`scenarios._path_refine`),
+        ``len(x) / 4`` splines (a refined polish's result, :mod:`planners.paths._ipopt_refine`),
         chosen by the length of ``x`` alone (cached per problem and count)."""
         n = int(np.shape(x)[-1])
         if n == self.dim:
@@ -315,7 +325,7 @@ class SplinePathProblem:
         :class:`planners.FinerPoints` asks: the harness checks a result's ``fun`` on it)."""
         return self.for_path(x)
 
-    def polish_starts(self, settings: IpoptSettings) -> int:
+    def polish_starts(self, settings: Any) -> int:
         """How many route classes the polish starts from: ``settings.routes``."""
         return int(settings.routes)
 
@@ -335,18 +345,18 @@ class SplinePathProblem:
         return picked
 
     def global_starts(
-        self, settings: IpoptSettings, chosen: np.ndarray
+        self, settings: Any, chosen: np.ndarray
     ) -> tuple[list[tuple[str, np.ndarray, int | None]], dict[str, Any]]:
         """Starts of the polish beyond the base's ``chosen`` ones: the graph's
         ``settings.graph_routes`` shortest routes, fitted, and figures about the base
-        (:class:`planners.GlobalStarts`; :func:`scenarios._path_starts.graph_starts`)."""
-        return graph_starts(self, settings, chosen)
+        (:class:`planners.GlobalStarts`; handed to ``settings``, :class:`PathPolish`)."""
+        return _method(self, settings).path_starts(self, chosen)
 
-    def start_bounds(self, settings: IpoptSettings, X: np.ndarray) -> np.ndarray:
+    def start_bounds(self, settings: Any, X: np.ndarray) -> np.ndarray:
         """Lower bounds ``(m,)`` on the length a certified polish from each start in ``X``
-        can reach, its class's shortest length (:class:`planners.StartBounds`;
-        :func:`scenarios._path_starts.start_bounds`)."""
-        return start_bounds(self, settings, X, ROUTE_CLASSES)
+        can reach, its class's shortest length (:class:`planners.StartBounds`; handed to
+        ``settings``, :class:`PathPolish`)."""
+        return _method(self, settings).path_bounds(self, X)
 
     def split(self, x: np.ndarray, k: int = 2) -> tuple[SplinePathProblem, np.ndarray]:
         """The same curve as a path of ``k`` times the splines: the problem with

@@ -111,7 +111,7 @@ def test_model_swarm_defaults_are_the_code_defaults():
 def test_model_ipopt_settings_are_the_code_defaults():
     from dataclasses import fields
 
-    from scenarios import IpoptSettings
+    from planners.paths import IpoptSettings
 
     row = next(line for line in _section(MODEL, 7).splitlines() if "| IPOPT polish |" in line)
     stated = _stated(row)

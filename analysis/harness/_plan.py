@@ -95,7 +95,7 @@ def plan(
     result = solve_checked(solve, problem, rng=seed, where=f"solver {solver!r}")
     full = params_of(solve, params)
     polyline = result_polyline(result)
-    if polyline is None:  # a refined polish's x has more splines (scenarios._path_refine)
+    if polyline is None:  # a refined polish's x has more splines (planners.paths._ipopt_refine)
         return PlanOutcome(problem, result, problem.for_path(result.x).metrics(result.x), full)
     polyline = polyline.copy()
     polyline.setflags(write=False)

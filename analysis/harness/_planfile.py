@@ -160,7 +160,7 @@ def read_plan(path: str | Path) -> LoadedPlan:
 
 def _spline_problem(problem: Any, segments: Any, where: str) -> Any:
     """The problem of a spline plan's path: the scene with the plan's ``segments`` splines
-    (more than the scene's after a refined polish, ``scenarios._path_refine``)."""
+    (more than the scene's after a refined polish, ``planners.paths._ipopt_refine``)."""
     if isinstance(segments, bool) or not isinstance(segments, int) or segments < 1:
         raise InputError(f"{where}: segments: must be a positive integer, got {shown(segments)}")
     try:

@@ -5,7 +5,11 @@ use, on ``scenarios``' geometry.
   fitted to splines; ``graph+ipopt``, the IPOPT polish from each of them;
 - ``ompl-bitstar``, ``ompl-rrtstar``, ``ompl-informedrrtstar``, ``ompl-prmstar``
   (:class:`OMPLPlanner`, :data:`OMPL_SOLVERS`): OMPL's optimal sampling planners
-  (:func:`ompl_plan`, the optional ``ompl`` package, imported when a plan is made).
+  (:func:`ompl_plan`, the optional ``ompl`` package, imported when a plan is made);
+- the IPOPT polish of a spline path, the polish method ``ipopt`` (:class:`IpoptSettings`,
+  which a :class:`scenarios.SplinePathProblem` hands its polish to; the NLP
+  :func:`path_nlp`, a certified solve :func:`polish_path`, the refinement on more splines
+  :func:`refine_polish`); CasADi is imported when a polish first runs.
 
 A layer above ``scenarios``: it imports ``planners`` and ``scenarios``; ``import planners``
 does not import it, nor does ``scenarios`` (``tests/test_architecture.py``). Its solvers are
@@ -13,9 +17,13 @@ published as entry points (``pyproject.toml``), so ``planners.make_solver("graph
 them by name; importing this package also registers ``graph+ipopt``.
 """
 
-from planners import compose, register_solver
+from planners import compose, register_polisher, register_solver
 
 from ._graph import GraphRoutes, Planned, path_scene
+from ._ipopt_nlp import PathNLP, path_nlp
+from ._ipopt_polish import polish_path
+from ._ipopt_refine import RefinedPolish, refine_certified, refine_polish
+from ._ipopt_settings import IpoptSettings
 from ._ompl import CLOCKS, PLANNER_LABELS, PLANNERS, OMPLPath, ompl_plan
 from ._ompl_planners import (
     OMPL_SOLVERS,
@@ -31,18 +39,26 @@ __all__ = [
     "CLOCKS",
     "GraphRoutes",
     "InformedRRTstar",
+    "IpoptSettings",
     "OMPLPath",
     "OMPLPlanner",
     "OMPL_SOLVERS",
+    "PathNLP",
     "PLANNERS",
     "PLANNER_LABELS",
     "PRMstar",
     "Planned",
     "RRTstar",
+    "RefinedPolish",
     "ompl_plan",
+    "path_nlp",
     "path_scene",
+    "polish_path",
+    "refine_certified",
+    "refine_polish",
 ]
 
+register_polisher("ipopt", IpoptSettings)
 register_solver(
     "graph+ipopt",
     compose("graph", "ipopt"),

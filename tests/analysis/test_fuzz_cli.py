@@ -356,7 +356,7 @@ _FILE_OPTIONS += ["print_timing_statistics", "print_info_string", "Output_File",
 
 
 def _ipopt_names() -> st.SearchStrategy[str]:
-    from scenarios._ipopt_guard import ALLOWED_OPTIONS
+    from planners.paths._ipopt_guard import ALLOWED_OPTIONS
 
     return st.one_of(
         st.sampled_from(sorted(ALLOWED_OPTIONS)),
@@ -393,7 +393,7 @@ def sandbox(tmp_path, monkeypatch):
 @st.composite
 def _valid_ipopt_option(draw) -> tuple[str, str]:
     """An allowed option and a value within its range, as TOML."""
-    from scenarios._ipopt_guard import ALLOWED_OPTIONS
+    from planners.paths._ipopt_guard import ALLOWED_OPTIONS
 
     name = draw(st.sampled_from(sorted(ALLOWED_OPTIONS)))
     option = ALLOWED_OPTIONS[name]

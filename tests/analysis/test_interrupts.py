@@ -346,7 +346,7 @@ def _converted() -> None:
 
 @pytest.mark.parametrize("casadi", [_swallowed, _converted])
 def test_the_ipopt_guard_gives_back_an_interrupt_casadi_took(casadi):
-    from scenarios._ipopt_guard import interruptible
+    from planners.paths._ipopt_guard import interruptible
 
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     after = []
@@ -360,7 +360,7 @@ def test_the_ipopt_guard_gives_back_an_interrupt_casadi_took(casadi):
 
 
 def test_the_ipopt_guard_keeps_other_errors():
-    from scenarios._ipopt_guard import interruptible
+    from planners.paths._ipopt_guard import interruptible
 
     with pytest.raises(SystemError, match="not an interrupt"):
         with interruptible():

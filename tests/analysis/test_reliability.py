@@ -37,10 +37,11 @@ from analysis.harness import (
     run_study,
 )
 from planners import InputError, make_solver
+from planners.paths import IpoptSettings
+from planners.paths._ipopt_guard import interruptible
 from planners.tracking import MAX_SPEED, PathReference
-from scenarios import IpoptSettings, _tangent_graph, generate_scenario, scenario_to_toml
 from scenarios import _optimum as optimum
-from scenarios._ipopt_guard import interruptible
+from scenarios import _tangent_graph, generate_scenario, scenario_to_toml
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -148,7 +149,8 @@ def test_interruptible_outside_the_main_thread_installs_nothing():
 
 
 def test_ctrl_c_during_a_real_ipopt_solve_raises():
-    from scenarios import SplinePathProblem, load_scenario, path_nlp, polish_path
+    from planners.paths import path_nlp, polish_path
+    from scenarios import SplinePathProblem, load_scenario
 
     problem = SplinePathProblem(load_scenario("cluttered"))
     settings = IpoptSettings(max_iter=3000, samples_per_segment=40)

@@ -24,7 +24,8 @@ import statistics
 import time
 
 from planners import make_solver
-from scenarios import IpoptSettings, SplinePathProblem, generate_scenario, load_scenario, path_nlp
+from planners.paths import IpoptSettings, path_nlp
+from scenarios import SplinePathProblem, generate_scenario, load_scenario
 from scenarios._route_graph import optimal_routes
 
 SHIPPED = ("paper", "cluttered", "single-disk", "corridor")

@@ -65,11 +65,12 @@ def _twice(fn):
 def measure(name: str) -> dict:
     """Every figure of one scene (plain numbers: JSON for the reference subprocess)."""
     from planners import make_solver
-    from scenarios import SplinePathProblem, load_scenario, path_nlp, polish_path
+    from planners.paths import path_nlp, polish_path
+    from scenarios import SplinePathProblem, load_scenario
 
     problem = SplinePathProblem(load_scenario(name))
     try:  # NLP shapes are built when a polish first needs them (since the pruned polish)
-        from scenarios._nlp_shape import build_seconds, nlp_shape
+        from planners.paths._nlp_shape import build_seconds, nlp_shape
     except ImportError:  # an older revision (--reference): path_nlp built them
         build_seconds, nlp_shape = None, None
     _, build_cpu, build_wall = _clock(lambda: path_nlp(problem))

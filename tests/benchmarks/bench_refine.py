@@ -32,13 +32,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from planners import make_solver  # noqa: E402
-from scenarios import (  # noqa: E402
-    SplinePathProblem,
-    generate_scenario,
-    list_scenarios,
-    load_scenario,
-    path_nlp,
-)
+from planners.paths import path_nlp  # noqa: E402
+from scenarios import SplinePathProblem, generate_scenario, list_scenarios, load_scenario  # noqa: E402
 
 
 def scenarios(n_generated: int, seed: int = 2024) -> list:

@@ -47,14 +47,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from planners import make_solver  # noqa: E402
+from planners.paths import IpoptSettings, path_nlp  # noqa: E402
 from scenarios import (  # noqa: E402
-    IpoptSettings,
     SplinePathProblem,
     generate_scenario,
     list_scenarios,
     load_scenario,
-    path_nlp,
-    polyline_metrics,  # noqa: E402
+    polyline_metrics,
 )
 from scenarios._route_graph import k_shortest_routes  # noqa: E402
 from scenarios._routes import spline_route  # noqa: E402

@@ -42,9 +42,10 @@ import time
 import numpy as np
 
 from planners import make_solver
-from scenarios import SCENARIO, IpoptSettings, SplinePathProblem, load_scenario
+from planners.paths import IpoptSettings
+from planners.paths._nlp_shape import build_seconds
+from scenarios import SCENARIO, SplinePathProblem, load_scenario
 from scenarios._generate import GENERATED, hard_scenes
-from scenarios._nlp_shape import build_seconds
 
 SHIPPED = ("paper", "single-disk", "corridor", "cluttered")
 PLANNERS = {

@@ -3,7 +3,7 @@
 Per scene (the 4 shipped ones, 8 generated ``generate_scenario(n, 100 + i)``, 4 harder ones
 as in ``bench_global_polish.py``): ``graph+ipopt`` plans (5 segments, its best of the graph's
 routes); from that plan's path, the plain polish again (5 segments: the yardstick) and
-:func:`scenarios.refine_polish` with ``segments`` 10, 20 and ``"adaptive"``. Printed: the gap
+:func:`planners.paths.refine_polish` with ``segments`` 10, 20 and ``"adaptive"``. Printed: the gap
 to the exact optimum, the CPU seconds (``time.process_time``; wall beside it), and each time
 as a ratio to the 5-segment polish of the same start and to the whole 5-segment plan.
 
@@ -22,13 +22,8 @@ import statistics
 import time
 
 from planners import make_solver
-from scenarios import (
-    SplinePathProblem,
-    generate_scenario,
-    load_scenario,
-    polish_path,
-    refine_polish,
-)
+from planners.paths import polish_path, refine_polish
+from scenarios import SplinePathProblem, generate_scenario, load_scenario
 
 SHIPPED = ("paper", "cluttered", "single-disk", "corridor")
 GENERATED = (8, 12, 16, 20, 8, 12, 16, 20)

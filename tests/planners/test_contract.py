@@ -29,7 +29,8 @@ from planners import (
     resolve_rng,
     solve_checked,
 )
-from scenarios import IpoptSettings, SplinePathProblem, bbob_problem, benchmark, load_scenario
+from planners.paths import IpoptSettings
+from scenarios import SplinePathProblem, bbob_problem, benchmark, load_scenario
 
 
 class UserSampler:

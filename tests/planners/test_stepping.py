@@ -226,7 +226,7 @@ def test_swarms_declare_what_they_support():
 
 def test_the_polish_passes_the_callback_to_its_base():
     from planners import DifferentialEvolution, Polished
-    from scenarios import IpoptSettings
+    from planners.paths import IpoptSettings
 
     f = benchmark("sphere", 3, 1)
     de = DifferentialEvolution(popsize=4, maxiter=10)

@@ -18,7 +18,8 @@ from planners import (
     make_solver,
     solver_parameters,
 )
-from scenarios import IpoptSettings, SplinePathProblem, load_scenario
+from planners.paths import IpoptSettings
+from scenarios import SplinePathProblem, load_scenario
 from scenarios._route_graph import optimal_routes, problem_routes
 
 #: Seeds where VPSO (100 iterations) ends outside the optimal route class (measured).
@@ -264,7 +265,7 @@ def test_the_retry_is_decided_on_the_polish_and_its_budget():
     """``retry_due``, the one rule: a failed polish is retried unless its budget stopped it
     (the budget lowered IPOPT's cap and IPOPT ended there, or < 2 evaluations are left);
     the retry is capped to what is left."""
-    from scenarios._path_starts import retry_due
+    from planners.paths._ipopt_starts import retry_due
 
     def failed(status, nfev=50):
         return Polish(np.zeros(20), False, nfev, 10, "x", {"ipopt_status": status})

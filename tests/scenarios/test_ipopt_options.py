@@ -8,8 +8,8 @@ import pytest
 
 from analysis.cli import main
 from planners import InputError
-from scenarios import IpoptSettings
-from scenarios._ipopt_guard import ALLOWED_OPTIONS, MAX_PRINT_LEVEL, MAX_SECONDS
+from planners.paths import IpoptSettings
+from planners.paths._ipopt_guard import ALLOWED_OPTIONS, MAX_PRINT_LEVEL, MAX_SECONDS
 
 #: Options that name a file, load a library or print without bound: never passed on.
 REFUSED = [

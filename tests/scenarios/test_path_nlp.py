@@ -12,16 +12,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planners import Polished, make_solver, solver_parameters
+from planners.paths import IpoptSettings, path_nlp, polish_path
 from planners.validation import InputError
 from scenarios import (
-    IpoptSettings,
     SplinePathProblem,
     benchmark,
     evaluate,
     generate_scenario,
     load_scenario,
-    path_nlp,
-    polish_path,
     scenario_optimum,
     segment_coefficients,
 )

@@ -5,15 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from planners.paths import polish_path, refine_polish
 from planners.validation import InputError
-from scenarios import (
-    SplinePathProblem,
-    evaluate,
-    load_scenario,
-    polish_path,
-    refine_polish,
-    segment_coefficients,
-)
+from scenarios import SplinePathProblem, evaluate, load_scenario, segment_coefficients
 
 
 @pytest.fixture(scope="module")

@@ -12,8 +12,9 @@ import pytest
 from analysis.cli import main
 from analysis.harness import load_study, read_plan, read_runs, run_study
 from planners import make_solver
+from planners.paths import IpoptSettings
 from planners.validation import InputError
-from scenarios import SCENARIO, IpoptSettings, SplinePathProblem, load_scenario
+from scenarios import SCENARIO, SplinePathProblem, load_scenario
 
 
 def _single_disk_optimum() -> float:

@@ -1,5 +1,5 @@
 """The CasADi build of the polish's NLP by *shape*: splines, constraint slots per segment,
-and the settings that enter the expressions (:mod:`scenarios._path_nlp` has the program,
+and the settings that enter the expressions (:mod:`planners.paths._ipopt_nlp` has the program,
 its constraints within reach and the scene's data).
 
 Every constraint is a slot: a point ``r_s(t)`` of segment ``s`` and
@@ -26,8 +26,9 @@ from typing import Any
 
 import numpy as np
 
+from scenarios import HERMITE
+
 from ._ipopt_guard import BASE_OPTIONS
-from ._spline import HERMITE
 
 __all__ = ["CAPACITIES", "NLPShape", "build_seconds", "capacity_for", "nlp_shape"]
 

@@ -21,18 +21,15 @@ from typing import Any
 import numpy as np
 
 from planners import Polish, PolishBudget
+from scenarios import MAX_SPLINES, fit_spline, optimal_routes, problem_routes, spline_route
 
-from ._path_nlp import IpoptSettings
-from ._path_polish import polish_path
-from ._route_graph import fit_spline, optimal_routes, problem_routes
-from ._routes import spline_route
-from ._scenario import MAX_SPLINES
+from ._ipopt_polish import polish_path
 
 __all__ = ["graph_starts", "retry_due", "retry_finer", "start_bounds"]
 
 
 def graph_starts(
-    problem: Any, settings: IpoptSettings, chosen: np.ndarray
+    problem: Any, settings: Any, chosen: np.ndarray
 ) -> tuple[list[tuple[str, np.ndarray, int | None]], dict[str, Any]]:
     """Starts of the polish beyond the base's ``chosen`` ones (``(m, dim)``, its best
     first), and figures about the base (:class:`planners.GlobalStarts`).
@@ -42,7 +39,7 @@ def graph_starts(
     shortest), each with the index of the start in ``chosen`` of the same class (None: a
     class no start covers); of two starts of one class the second is polished only when the
     first's polish failed. The figures: ``swarm_route_optimal``, whether the base's best is
-    in an optimal route class (:func:`scenarios._route_graph.optimal_routes`).
+    in an optimal route class (:func:`scenarios.optimal_routes`).
     """
     covered = spline_route(problem, np.asarray(chosen, dtype=float))
     info = {"swarm_route_optimal": bool(covered[0] in optimal_routes(problem))}
@@ -57,7 +54,7 @@ def graph_starts(
     return starts, info
 
 
-def start_bounds(problem: Any, settings: IpoptSettings, X: np.ndarray, k: int) -> np.ndarray:
+def start_bounds(problem: Any, settings: Any, X: np.ndarray, k: int) -> np.ndarray:
     """Lower bounds ``(m,)`` on the length a certified polish from each start in ``X`` can
     reach (:class:`planners.StartBounds`): the exact shortest length of the start's route
     class, from the graph's ``k`` shortest classes (cached per problem); a class not among
@@ -88,9 +85,7 @@ def start_bounds(problem: Any, settings: IpoptSettings, X: np.ndarray, k: int) -
     return np.array([length.get(c, other) for c in spline_route(problem, X)])
 
 
-def retry_due(
-    pol: Polish, settings: IpoptSettings, n_splines: int, budget: PolishBudget | None
-) -> IpoptSettings | None:
+def retry_due(pol: Polish, settings: Any, n_splines: int, budget: PolishBudget | None) -> Any:
     """The settings of the retry on more splines of the failed polish ``pol`` of a path of
     ``n_splines``, or None when it is not due: it is due when ``settings.retry_finer`` asks
     for ``k > 1`` times the splines, ``k n_splines`` are at most ``MAX_SPLINES``, and the
@@ -110,7 +105,7 @@ def retry_due(
 
 
 def retry_finer(
-    problem: Any, failed: Polish, x0: np.ndarray, settings: IpoptSettings, k: int, classes: int
+    problem: Any, failed: Polish, x0: np.ndarray, settings: Any, k: int, classes: int
 ) -> Polish:
     """The failed polish from ``x0`` tried again on ``k`` times the splines
     (``IpoptSettings.retry_finer``): from the graph's shortest path of ``x0``'s class (one of

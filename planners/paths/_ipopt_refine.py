@@ -38,10 +38,10 @@ import numpy as np
 
 from planners import Polish
 from planners.validation import InputError, integer, real
+from scenarios import evaluate
 
-from ._path_nlp import IpoptSettings
-from ._path_polish import polish_path
-from ._spline import evaluate
+from ._ipopt_nlp import default_settings
+from ._ipopt_polish import polish_path
 
 __all__ = ["RefinedPolish", "active_arcs", "refine_certified", "refine_polish"]
 
@@ -77,7 +77,7 @@ _MAX_SEGMENTS = 50  # the scenarios' MAX_SPLINES
 def refine_polish(
     problem: Any,
     x0: np.ndarray,
-    settings: IpoptSettings | None = None,
+    settings: Any = None,
     *,
     segments: int | str = "adaptive",
     max_segments: int = 20,
@@ -89,7 +89,7 @@ def refine_polish(
     ----------
     problem : SplinePathProblem
     x0 : ndarray, shape (dim,)
-    settings : IpoptSettings, optional
+    settings : planners.paths.IpoptSettings, optional
     segments : int or "adaptive", default "adaptive"
         A count (a multiple of the problem's splines ``S``: one split, one more polish), or
         ``"adaptive"``: when some segment's clearance constraint is active over an arc of
@@ -107,7 +107,7 @@ def refine_polish(
         Never worse than the first polish: a finer path is kept only when it is certified
         and strictly shorter. ``nfev`` and ``nit`` are the sums over every polish.
     """
-    settings = settings or IpoptSettings()
+    settings = settings or default_settings()
     segments, cap, arc = _refine_options(problem, segments, max_segments, arc)
     first = polish_path(problem, x0, settings)
     if not first.success:
@@ -118,7 +118,7 @@ def refine_polish(
 def refine_certified(
     problem: Any,
     x: np.ndarray,
-    settings: IpoptSettings | None = None,
+    settings: Any = None,
     *,
     segments: int | str = "adaptive",
     max_segments: int = 20,
@@ -127,7 +127,7 @@ def refine_certified(
     """:func:`refine_polish` of a path ``x`` that is already polished and certified (the
     planner's result, module docstring): the finer polishes only, so ``nfev`` and ``nit``
     count those alone; a finer path that is not certified or not shorter leaves ``x``."""
-    settings = settings or IpoptSettings()
+    settings = settings or default_settings()
     segments, cap, arc = _refine_options(problem, segments, max_segments, arc)
     x = np.asarray(x, dtype=float)
     done = Polish(x=x.copy(), success=True, nfev=0, nit=0, message="kept", extra={})
@@ -155,7 +155,7 @@ def _refine(problem, first: Polish, settings, segments, cap: int, arc: float) ->
     return RefinedPolish(best_problem, _with_levels(best, counts, lengths))
 
 
-def _finer(settings: IpoptSettings, k: int) -> IpoptSettings:
+def _finer(settings: Any, k: int) -> Any:
     """The settings of a polish on ``k`` times the splines: the samples per segment cut to
     keep about as many in all, but at least half of them (``M = 12``: 6 at 10 and 20 splines;
     on 4 scenes 6 took 0.3-1x the time of 12 for the same gaps, 3 lost up to 0.02 %)."""
@@ -167,7 +167,7 @@ def _with_levels(pol: Polish, counts: list[int], lengths: list[float]) -> Polish
     return replace(pol, extra={**pol.extra, "segments": counts, "lengths": lengths})
 
 
-def _factors(problem, x, segments, cap: int, arc: float, s: IpoptSettings) -> list[int]:
+def _factors(problem, x, segments, cap: int, arc: float, s: Any) -> list[int]:
     """The split factors to try in turn (the first certified and shorter one is kept):
     ``segments / S``, or for ``"adaptive"`` (when a long arc is active) ``cap // S``, then 2."""
     S = problem.n_splines

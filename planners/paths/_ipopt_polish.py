@@ -1,11 +1,11 @@
-"""The IPOPT polish of a spline path, certified: solve the NLP of :mod:`scenarios._path_nlp`
+"""The IPOPT polish of a spline path, certified: solve the NLP of :mod:`planners.paths._ipopt_nlp`
 from a start, check the exact clearance, add certification points, solve again.
 
 Certification
 -------------
 Between samples a path may cut into an inflated disk (by about 2e-3 on ``paper`` with the
 default 12 samples per segment). After each IPOPT solve the exact clearance per obstacle
-(:func:`scenarios._spline.clearance_where`) is computed; every obstacle whose clearance is not
+(:func:`scenarios.clearance_where`) is computed; every obstacle whose clearance is not
 above ``d_safe`` gets a constraint point at its closest point on the path (segment and
 parameter) and the problem is solved again, warm-started from the last primal-dual solution,
 at most ``rounds`` times (an exchange method for the semi-infinite constraint). From the
@@ -23,7 +23,7 @@ The polish's evaluations are IPOPT's evaluations of the NLP objective.
 
 Omitted constraints
 -------------------
-A solve carries only the sample constraints within reach (:mod:`scenarios._path_nlp`):
+A solve carries only the sample constraints within reach (:mod:`planners.paths._ipopt_nlp`):
 every sample of a segment against each obstacle whose inflated disk is within
 ``reach * L / S`` of the segment (its exact clearance) and each map edge near one of its
 samples. After each solve all omitted sample constraints are checked; if one is violated,
@@ -36,7 +36,7 @@ per scene): ``reach`` 0.2 certified the same starts as every pair (``reach=1e9``
 its CPU time on ``paper`` and 1/10 on ``cluttered``; on 51 starts of 8 generated scenes and
 ``corridor``, all 51 certified either way, at 1/3.
 
-More segments: :mod:`scenarios._path_refine`.
+More segments: :mod:`planners.paths._ipopt_refine`.
 """
 
 from __future__ import annotations
@@ -48,17 +48,16 @@ import numpy as np
 
 from planners import Polish
 from planners.validation import InputError
+from scenarios import clearance, clearance_where, map_clearance
 
-from ._clearance import clearance, clearance_where
 from ._ipopt_guard import interruptible
+from ._ipopt_nlp import PathNLP, default_settings, path_nlp
 from ._nlp_shape import build_seconds, capacity_for
-from ._path_nlp import IpoptSettings, PathNLP, path_nlp
-from ._spline import map_clearance
 
 __all__ = ["polish_path"]
 
 
-def polish_path(problem: Any, x0: np.ndarray, settings: IpoptSettings | None = None) -> Polish:
+def polish_path(problem: Any, x0: np.ndarray, settings: Any = None) -> Polish:
     """Polish the spline path ``x0`` of ``problem`` with IPOPT and certify it.
 
     Parameters
@@ -67,7 +66,7 @@ def polish_path(problem: Any, x0: np.ndarray, settings: IpoptSettings | None = N
         The path problem (anything with ``scenario``, ``decode``, ``lower``, ``upper``).
     x0 : ndarray, shape (dim,)
         The seed particle.
-    settings : IpoptSettings, optional
+    settings : planners.paths.IpoptSettings, optional
 
     Returns
     -------
@@ -82,7 +81,7 @@ def polish_path(problem: Any, x0: np.ndarray, settings: IpoptSettings | None = N
     InputError
         If ``x0`` has the wrong shape.
     """
-    settings = settings or IpoptSettings()
+    settings = settings or default_settings()
     x0 = np.asarray(x0, dtype=float)
     if x0.shape != (problem.dim,):
         raise InputError(f"ipopt polish: x0 must have shape ({problem.dim},), got {x0.shape}")
@@ -98,7 +97,7 @@ def polish_path(problem: Any, x0: np.ndarray, settings: IpoptSettings | None = N
     return Polish(x=x, success=True, nfev=nfev, nit=iters, message=reason, extra=extra)
 
 
-def _certified_solve(problem: Any, nlp: PathNLP, x0: np.ndarray, s: IpoptSettings):
+def _certified_solve(problem: Any, nlp: PathNLP, x0: np.ndarray, s: Any):
     """IPOPT, then the omitted constraints and the exact clearance checked, and re-solves
     with the violated pairs and certification points added.
 
