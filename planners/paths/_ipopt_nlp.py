@@ -53,7 +53,7 @@ ones, and the pairs within reach there, are added and IPOPT solves again
 (:mod:`planners.paths._ipopt_polish`). A point accepted satisfies *every* constraint above, the
 omitted ones inactive: a KKT point of the full program, and the exact clearance check that
 certifies it is unchanged. From a far start the path IPOPT takes can differ, and so can the
-local optimum (``tests/scenarios/test_path_nlp.py`` pins the fixed starts where it does
+local optimum (``tests/planners/paths/test_ipopt_nlp.py`` pins the fixed starts where it does
 not). ``reach=1e9`` carries every pair.
 
 The NLP's shape
