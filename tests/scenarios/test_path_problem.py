@@ -144,3 +144,62 @@ def test_optimum_never_above_planned_paths_on_random_scenes():
                 checked += 1
                 assert m["length"] >= p.optimal_length * (1 - 1e-9), (seed, m)
     assert checked >= 6
+
+
+class _Echo:
+    """A polish method of a path that only says what it was handed (a PathPolish)."""
+
+    method = "echo"
+
+    def polish_path(self, problem, x0, budget):
+        return ("polish", problem, x0, budget)
+
+    def refine_path(self, problem, x):
+        return ("refine", problem, x)
+
+    def path_starts(self, problem, chosen):
+        return ("starts", problem, chosen)
+
+    def path_bounds(self, problem, X):
+        return ("bounds", problem, X)
+
+
+def test_the_path_problem_hands_its_polish_to_the_method(paper):
+    # scenarios holds no polish: each capability is the method's (planners.paths above).
+    from scenarios import PathPolish
+
+    echo, x, X, budget = _Echo(), paper.straight_line(), paper.straight_line()[None], object()
+    assert isinstance(echo, PathPolish)
+    calls = [
+        (paper.polish(x, echo, budget), ("polish", paper, x, budget)),
+        (paper.polish(x, echo), ("polish", paper, x, None)),
+        (paper.refine(x, echo), ("refine", paper, x)),
+        (paper.global_starts(echo, X), ("starts", paper, X)),
+        (paper.start_bounds(echo, X), ("bounds", paper, X)),
+    ]
+    for got, want in calls:  # the very objects, handed on
+        assert len(got) == len(want) and all(g is w for g, w in zip(got, want, strict=True))
+
+
+def test_without_settings_the_polish_is_the_ipopt_methods_defaults(paper):
+    from planners import polisher
+    from planners.paths import IpoptSettings
+
+    assert polisher("ipopt") is IpoptSettings
+    x0 = paper.straight_line()
+    default, given = paper.polish(x0), paper.polish(x0, IpoptSettings())
+    assert default.success and np.array_equal(default.x, given.x)
+    assert (default.nfev, default.message) == (given.nfev, given.message)
+
+
+def test_a_settings_object_of_another_method_is_one_line(paper):
+    class Halfway:  # a method's settings without the polish of a path
+        method = "echo"
+
+        def polish_path(self, problem, x0, budget):
+            return None
+
+    with pytest.raises(InputError, match=r"paper: no polish method 'echo' \(only 'ipopt'\)"):
+        paper.polish(paper.straight_line(), Halfway())
+    with pytest.raises(InputError, match="no polish method 'int'"):
+        paper.refine(paper.straight_line(), 3)
