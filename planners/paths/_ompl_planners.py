@@ -15,6 +15,7 @@ is time. That is also why they build their result themselves rather than on the 
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -105,33 +106,24 @@ class OMPLPlanner:
         )  # fmt: skip
 
 
-@dataclass(frozen=True)
-class BITstar(OMPLPlanner):
-    """OMPL's BIT* (batch informed trees) on the path problem's scene."""
-
-    planner: str = "bitstar"
-
-
-@dataclass(frozen=True)
-class RRTstar(OMPLPlanner):
-    """OMPL's RRT* on the path problem's scene."""
-
-    planner: str = "rrtstar"
-
-
-@dataclass(frozen=True)
-class InformedRRTstar(OMPLPlanner):
-    """OMPL's Informed RRT* on the path problem's scene."""
-
-    planner: str = "informedrrtstar"
+def _planner(name: str, planner: str, what: str) -> type[OMPLPlanner]:
+    """The solver class ``name``: :class:`OMPLPlanner` with ``planner`` as its default (the
+    same fields, so the same parameters and hashes; a class of this module, so it pickles)."""
+    cls = dataclasses.make_dataclass(
+        name,
+        [("planner", str, dataclasses.field(default=planner))],
+        bases=(OMPLPlanner,),
+        frozen=True,
+        namespace={"__doc__": f"OMPL's {what} on the path problem's scene."},
+    )
+    cls.__module__ = __name__
+    return cls
 
 
-@dataclass(frozen=True)
-class PRMstar(OMPLPlanner):
-    """OMPL's PRM* on the path problem's scene (not reproducible: it plans in a thread)."""
-
-    planner: str = "prmstar"
-
+BITstar = _planner("BITstar", "bitstar", "BIT* (batch informed trees)")
+RRTstar = _planner("RRTstar", "rrtstar", "RRT*")
+InformedRRTstar = _planner("InformedRRTstar", "informedrrtstar", "Informed RRT*")
+PRMstar = _planner("PRMstar", "prmstar", "PRM* (not reproducible: it plans in a thread)")
 
 #: Registered name -> factory of each OMPL planner.
 OMPL_SOLVERS = {
