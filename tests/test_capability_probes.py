@@ -20,11 +20,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("planners", "scenarios", "analysis")
 
-PARTS = "issue 30: removed by the paths/report part"
 #: (file, function, reason): where a probe is accepted, and why.
 ALLOWED = [
     ("planners/validation.py", "<module>", "OS constants some platforms lack (os.O_CLOEXEC)"),
-    ("scenarios/_path_solvers.py", "result_polyline", PARTS),
 ]
 
 
