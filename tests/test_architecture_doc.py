@@ -31,6 +31,7 @@ import re
 from functools import cache
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -304,10 +305,34 @@ def test_the_doc_names_every_protocol_and_registry():
     assert not missing, f"{len(missing)} protocols or registries not named: {missing}"
 
 
+def _examples() -> list[str]:
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    return re.findall(r"```python\n(.*?)```", text, re.S)
+
+
+def test_the_ask_tell_solver_example_is_ten_lines_and_runs_everywhere():
+    """The new solver of docs/architecture.md: its class in at most ten lines, and it runs
+    in solve, solve_many (bit for bit the same runs) and the swarmpath optimize command."""
+    code = _examples()[0]
+    solver = code[code.index("@dataclass") :].strip().splitlines()
+    assert len(solver) <= 10, solver
+    namespace: dict = {}
+    exec(compile(code, "docs/architecture.md", "exec"), namespace)
+    Walk = namespace["Walk"]
+    from scenarios import benchmark
+
+    f = benchmark("sphere", 4)
+    one = Walk(iterations=40).solve(f, rng=3)
+    many = Walk(iterations=40).solve_many(f, [3, 4])
+    assert one.nfev == 400 and one.nit == 40 and one.solver == "walk"
+    assert many[0].fun == one.fun and np.array_equal(many[0].x, one.x)
+    assert one.fun < 0.01 * one.history[0]  # it walks downhill from its uniform points
+    assert one.fun == float(f.evaluate(one.x[None])[0])
+
+
 def test_the_stepping_example_runs():
     """The ask/tell example of docs/architecture.md runs as written (its assert included)."""
-    text = (ROOT / "docs" / "architecture.md").read_text()
-    code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+    code = _examples()[1]
     assert len(code.strip().splitlines()) <= 12
     namespace: dict = {}
     exec(compile(code, "docs/architecture.md", "exec"), namespace)
