@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from matplotlib.axes import Axes
+from matplotlib.ticker import EngFormatter
 
 from planners.validation import InputError, shown
 
@@ -132,8 +133,9 @@ def convergence_plot(
             ax.fill_between(xs, lo, hi, color=color_of(colors, solver), alpha=0.25, lw=0)
     ax.set_yscale("log" if log else "linear")
     ax.set_xlabel("function evaluations" if x == "nfev" else "iteration")
-    # 10^5 evaluations and more as "1e5" times a factor: six-digit tick labels overlap
-    ax.ticklabel_format(axis="x", style="sci", scilimits=(-4, 4), useMathText=True)
+    # 20000 as "20k": six-digit tick labels overlap, and an offset factor ("x10^4") at the
+    # axis end collides with the label of a narrow panel
+    ax.xaxis.set_major_formatter(EngFormatter(sep=""))
     ax.set_ylabel(ylabel)
     title = f"{problem}: median and IQR over runs"
     if flat:

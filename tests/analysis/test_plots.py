@@ -6,6 +6,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 
+import matplotlib.pyplot  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
@@ -134,3 +135,25 @@ def test_save_figures(runs, history, tmp_path):
     )
     for path in paths:
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("budget", [2_000, 20_000, 1_500_000])
+def test_convergence_plot_evaluation_ticks_need_no_factor(budget):
+    """Large evaluation counts read as 20k, 1.5M: no offset factor at the axis end (it
+    collided with the axis label of a narrow panel), tick labels apart and off the label."""
+    nfev = np.linspace(budget / 100, budget, 100)
+    rows = hist_rows("f", "PSO", 0, nfev, 1.0 / nfev)
+    fig = matplotlib.pyplot.figure(figsize=(2.4, 2.0))
+    ax = convergence_plot(pd.DataFrame(rows, columns=COLUMNS), "f", f_opt=0.0, ax=fig.add_subplot())
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    assert ax.xaxis.get_offset_text().get_text() == ""
+    lo, hi = ax.get_xlim()
+    shown = [t for t, v in zip(ax.get_xticklabels(), ax.get_xticks(), strict=True) if lo <= v <= hi]
+    texts = [t.get_text() for t in shown]
+    assert all(len(t) <= 5 for t in texts), texts
+    boxes = [t.get_window_extent(renderer) for t in shown]
+    assert not any(a.overlaps(b) for a, b in zip(boxes[:-1], boxes[1:], strict=True)), texts
+    label = ax.xaxis.label.get_window_extent(renderer)
+    assert not any(b.overlaps(label) for b in boxes)
+    matplotlib.pyplot.close(fig)
