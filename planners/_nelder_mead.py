@@ -4,11 +4,13 @@ How it steps. scipy's ``minimize(method="Nelder-Mead")`` owns its loop and calls
 objective one point at a time; handing each point over from a helper thread would cost a
 thread round trip (~20 us of CPU) per evaluation, more than the evaluation of a cheap
 problem. So :func:`nelder_mead` is scipy's algorithm (``_minimize_neldermead`` of
-``scipy.optimize._optimize``, scipy >= 1.11: the initial simplex and its reflection into
+``scipy.optimize._optimize`` as of scipy 1.13: the initial simplex and its reflection into
 the box, the clipping of every point, the adaptive coefficients, the order of the
 operations, the two sorts, the ``iterations`` count, the convergence test, the stop at
 ``maxfev`` inside an iteration) as a generator, ``f = yield x``; a test compares it with
-scipy bit for bit on hundreds of random problems and starts.
+scipy bit for bit on hundreds of random problems and starts. scipy 1.11 and 1.12 only
+clipped an initial simplex that crosses the upper bound (1.13 reflects it inside): for
+such a start the run here is scipy 1.13's, whichever scipy is installed.
 
 The driver owns the rng (the random start), the counts, the history, the callback and
 ``MaxIterations``/``MaxEvaluations``/``Target``; a step is one evaluation, and the steps
