@@ -20,18 +20,16 @@ random search's second row ``RS-loop``; those compare ``x`` and ``fun`` only.
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
-import tarfile
 import tempfile
 import time
 from dataclasses import dataclass
-from io import BytesIO
 from pathlib import Path
 from types import SimpleNamespace
 from typing import ClassVar
 
 import numpy as np
+from _before import package_at
 
 import planners
 from scenarios import benchmark
@@ -130,13 +128,7 @@ def _problems() -> dict:
 
 def _before(commit: str, where: Path):
     """The planners package of ``commit``, imported as ``planners_before``."""
-    tar = subprocess.run(
-        ["git", "-C", str(ROOT), "archive", commit, "planners"], capture_output=True, check=True
-    ).stdout
-    with tarfile.open(fileobj=BytesIO(tar)) as t:
-        t.extractall(where, filter="data")
-    (where / "planners").rename(where / "planners_before")
-    sys.path.insert(0, str(where))
+    package_at(commit, "planners", where)
     import planners_before
 
     return planners_before

@@ -21,15 +21,12 @@ after / before <= 1.03.
 from __future__ import annotations
 
 import argparse
-import subprocess
-import sys
-import tarfile
 import tempfile
 import time
-from io import BytesIO
 from pathlib import Path
 
 import numpy as np
+from _before import package_at
 
 from planners import Polished
 from planners.paths import GraphRoutes, IpoptSettings
@@ -41,15 +38,8 @@ BEFORE = "292f9a6"  # the branch point of issue 30's path planners move
 
 def _before(commit: str, where: Path):
     """The scenarios package of ``commit``, imported as ``scenarios_before``."""
-    tar = subprocess.run(
-        ["git", "-C", str(ROOT), "archive", commit, "scenarios"], capture_output=True, check=True
-    ).stdout
-    with tarfile.open(fileobj=BytesIO(tar)) as t:
-        t.extractall(where, filter="data")
-    pkg = where / "scenarios_before"
-    (where / "scenarios").rename(pkg)
+    pkg = package_at(commit, "scenarios", where)
     (pkg / "__init__.py").write_text("")
-    sys.path.insert(0, str(where))
     import scenarios_before._path_problem as problem
     import scenarios_before._path_solvers as solvers
     import scenarios_before._scenario as scenario
