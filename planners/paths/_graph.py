@@ -3,20 +3,20 @@ of the tangent visibility graph (``scenarios``' geometry), fitted to the spline
 parametrisation: a deterministic, strong start for the IPOPT polish (``graph+ipopt``
 polishes each of them and keeps the shortest certified path).
 
-It runs on the one driver (:class:`planners.Driven`): a :class:`~planners.Run` whose one
-ask is the fitted splines and which halts after their values are told, so the driver
-counts the evaluations (one per route), keeps the evaluation-exact history and the best,
-and builds the result with the one verdict, as for every other solver.
+It runs on the one driver (a :class:`planners.DrivenSolver`): a :class:`~planners.Run`
+whose one ask is the fitted splines and which halts after their values are told, so the
+driver counts the evaluations (one per route), keeps the evaluation-exact history and the
+best, and builds the result with the one verdict, as for every other solver.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
-from planners import Driven, Problem, Run, Stop, Termination, drive
+from planners import DrivenSolver, Problem, Run, Stop, Termination
 from planners.validation import InputError, integer
 from scenarios import PathProblem
 
@@ -54,32 +54,35 @@ class Planned(Run):
 
 
 @dataclass(frozen=True)
-class GraphRoutes:
+class GraphRoutes(DrivenSolver):
     """The k shortest routes of the tangent visibility graph, fitted to splines.
 
     Parameters
     ----------
     k : int, default 4
         How many distinct route classes (shortest first).
+
+    Notes
+    -----
+    ``solve`` evaluates the fitted splines of the ``k`` routes; the best is ``x``, all of
+    them the ``population`` (deterministic: ``rng`` is recorded, not used). It takes no
+    callback: the plan is one step.
     """
 
     k: int = 4
     name: ClassVar[str] = "graph"
+    supports_callback: ClassVar[bool] = False
+    supports_ask_tell: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         integer(self.k, self.name, "k", minimum=1, maximum=64)
 
-    def params(self) -> dict[str, Any]:
-        return asdict(self)
+    def termination(self) -> Termination:
+        """None: the run halts after its one step."""
+        return Termination()
 
-    def solve(self, problem: Any, *, rng: int | np.random.Generator | None = None):
-        """Evaluate the fitted splines of the ``k`` routes; the best is ``x``, all of them
-        the ``population`` (deterministic: ``rng`` is recorded, not used)."""
+    def begin(self, problem: Problem, gens: tuple[np.random.Generator, ...]) -> Planned:
         path_scene(problem, self.name)
-        driven = Driven(self.name, problem, self._start, [rng], Termination(), single=True)
-        return drive(driven, problem)[0]
-
-    def _start(self, problem: Problem, gens: tuple[np.random.Generator, ...]) -> Planned:
         X = problem.route_starts(self.k)
         if len(X):
             return Planned(X, Stop("method", f"{len(X)} route(s) of the visibility graph", True))
